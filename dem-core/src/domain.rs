@@ -1,0 +1,274 @@
+//! The box: per-axis periodic or bounded, with flat walls normal to z.
+
+use crate::error::CoreError;
+use crate::vector::{Vec3, ZERO};
+use serde::{Deserialize, Serialize};
+
+/// Axis names, for messages.
+pub const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
+
+/// Which face of the box a wall sits on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WallSide {
+    /// The wall at the lower z bound; its normal into the box is `+ẑ`.
+    Bottom,
+    /// The wall at the upper z bound; its normal into the box is `−ẑ`.
+    Top,
+}
+
+/// A flat wall normal to z, moving in its own plane (SPEC: the top wall moves with
+/// `v_w = v_aff x̂`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Wall {
+    /// Which face.
+    pub side: WallSide,
+    /// Height `z_w` of the wall plane.
+    pub z: f64,
+    /// Wall velocity `v_w` (its z component must be zero: the walls do not move in z).
+    pub velocity: Vec3,
+}
+
+impl Wall {
+    /// A wall at rest.
+    pub fn at_rest(side: WallSide, z: f64) -> Self {
+        Self {
+            side,
+            z,
+            velocity: ZERO,
+        }
+    }
+
+    /// Unit normal pointing into the box: `+ẑ` at the bottom, `−ẑ` at the top.
+    pub fn normal(&self) -> Vec3 {
+        match self.side {
+            WallSide::Bottom => Vec3::new(0.0, 0.0, 1.0),
+            WallSide::Top => Vec3::new(0.0, 0.0, -1.0),
+        }
+    }
+
+    /// Signed distance of a point at height `z` from the wall, positive inside the box.
+    pub fn signed_distance(&self, z: f64) -> f64 {
+        match self.side {
+            WallSide::Bottom => z - self.z,
+            WallSide::Top => self.z - z,
+        }
+    }
+}
+
+/// The simulation box `[lo, hi)`, periodic or bounded per axis, with walls normal to z.
+///
+/// Pair vectors use the minimum image along periodic axes ([`Domain::minimum_image`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Domain {
+    /// Lower corner.
+    pub lo: Vec3,
+    /// Upper corner.
+    pub hi: Vec3,
+    /// Whether each axis is periodic.
+    pub periodic: [bool; 3],
+    /// Walls (at most one per side of z).
+    pub walls: Vec<Wall>,
+}
+
+impl Domain {
+    /// An open box: nothing periodic, no walls (grains may leave it; used for tests and
+    /// free collisions).
+    pub fn open(lo: Vec3, hi: Vec3) -> Self {
+        Self {
+            lo,
+            hi,
+            periodic: [false; 3],
+            walls: Vec::new(),
+        }
+    }
+
+    /// A box periodic along every axis, no walls.
+    pub fn fully_periodic(lo: Vec3, hi: Vec3) -> Self {
+        Self {
+            lo,
+            hi,
+            periodic: [true; 3],
+            walls: Vec::new(),
+        }
+    }
+
+    /// The paper's shear cell `[0,lx)×[0,ly)×[0,lz]`: periodic in x and y, a static wall
+    /// at z = 0 and a wall at z = lz moving with `top_velocity`.
+    pub fn shear_cell(lx: f64, ly: f64, lz: f64, top_velocity: Vec3) -> Self {
+        Self {
+            lo: ZERO,
+            hi: Vec3::new(lx, ly, lz),
+            periodic: [true, true, false],
+            walls: vec![
+                Wall::at_rest(WallSide::Bottom, 0.0),
+                Wall {
+                    side: WallSide::Top,
+                    z: lz,
+                    velocity: top_velocity,
+                },
+            ],
+        }
+    }
+
+    /// Edge lengths `hi − lo`.
+    pub fn lengths(&self) -> Vec3 {
+        self.hi - self.lo
+    }
+
+    /// Volume of the box.
+    pub fn volume(&self) -> f64 {
+        let l = self.lengths();
+        l.x * l.y * l.z
+    }
+
+    /// The wall on `side`, if any.
+    pub fn wall(&self, side: WallSide) -> Option<&Wall> {
+        self.walls.iter().find(|w| w.side == side)
+    }
+
+    /// Minimum-image form of a separation vector `d = r_i − r_j` of two wrapped
+    /// positions: along each periodic axis, `d` is brought into `[−L/2, L/2]`.
+    #[inline]
+    pub fn minimum_image(&self, mut d: Vec3) -> Vec3 {
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.hi[k] - self.lo[k];
+                let half = 0.5 * l;
+                if d[k] > half {
+                    d[k] -= l;
+                } else if d[k] < -half {
+                    d[k] += l;
+                }
+            }
+        }
+        d
+    }
+
+    /// Minimum-image form of any separation vector, however many box lengths apart.
+    pub fn minimum_image_any(&self, mut d: Vec3) -> Vec3 {
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.hi[k] - self.lo[k];
+                d[k] -= l * (d[k] / l).round();
+            }
+        }
+        d
+    }
+
+    /// Wraps a position into `[lo, hi)` along the periodic axes.
+    #[inline]
+    pub fn wrap(&self, p: &mut Vec3) {
+        for k in 0..3 {
+            if self.periodic[k] {
+                let (lo, hi) = (self.lo[k], self.hi[k]);
+                if p[k] < lo || p[k] >= hi {
+                    let l = hi - lo;
+                    p[k] -= l * ((p[k] - lo) / l).floor();
+                    if p[k] >= hi || p[k] < lo {
+                        p[k] = lo;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Checks the box: finite, `hi > lo`, walls only along a bounded z, at most one
+    /// wall per side, walls at the z bounds and moving only in their plane.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        for k in 0..3 {
+            let (lo, hi) = (self.lo[k], self.hi[k]);
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                return Err(CoreError::InvalidDomain(format!(
+                    "axis {}: bounds [{lo}, {hi}] must be finite with hi > lo",
+                    AXIS_NAMES[k]
+                )));
+            }
+        }
+        if !self.walls.is_empty() && self.periodic[2] {
+            return Err(CoreError::InvalidDomain(
+                "walls need a bounded z axis, but z is periodic".into(),
+            ));
+        }
+        for side in [WallSide::Bottom, WallSide::Top] {
+            if self.walls.iter().filter(|w| w.side == side).count() > 1 {
+                return Err(CoreError::InvalidDomain(format!(
+                    "more than one {side:?} wall; at most one per side"
+                )));
+            }
+        }
+        for w in &self.walls {
+            if !w.z.is_finite() || w.velocity.iter().any(|c| !c.is_finite()) {
+                return Err(CoreError::InvalidDomain(format!(
+                    "{:?} wall has a non-finite height or velocity",
+                    w.side
+                )));
+            }
+            if w.velocity.z != 0.0 {
+                return Err(CoreError::InvalidDomain(format!(
+                    "{:?} wall velocity has z component {}; walls move only in their plane",
+                    w.side, w.velocity.z
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that every position lies inside the box along bounded axes (periodic
+    /// axes are wrapped by the engine).
+    pub fn check_inside(&self, ids: &[u64], positions: &[Vec3]) -> Result<(), CoreError> {
+        for (index, p) in positions.iter().enumerate() {
+            for k in 0..3 {
+                if !self.periodic[k] && !self.walls.is_empty() && k == 2 {
+                    let (lo, hi) = (self.lo[k], self.hi[k]);
+                    if p[k] < lo || p[k] > hi {
+                        return Err(CoreError::OutsideDomain {
+                            index,
+                            id: ids.get(index).copied().unwrap_or(index as u64),
+                            axis: AXIS_NAMES[k],
+                            value: p[k],
+                            lo,
+                            hi,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimum_image_and_wrap() {
+        let d = Domain::shear_cell(10.0, 10.0, 10.0, ZERO);
+        let m = d.minimum_image(Vec3::new(9.0, -6.0, 9.0));
+        assert_eq!(m, Vec3::new(-1.0, 4.0, 9.0));
+        let mut p = Vec3::new(-0.5, 10.25, 3.0);
+        d.wrap(&mut p);
+        assert_eq!(p, Vec3::new(9.5, 0.25, 3.0));
+        let mut tiny = Vec3::new(-1e-17, 0.0, 0.0);
+        d.wrap(&mut tiny);
+        assert!(tiny.x >= 0.0 && tiny.x < 10.0);
+        assert_eq!(
+            d.minimum_image_any(Vec3::new(25.0, 0.0, 0.0)),
+            Vec3::new(-5.0, 0.0, 0.0)
+        );
+    }
+
+    #[test]
+    fn walls_normals_point_inside() {
+        let d = Domain::shear_cell(10.0, 10.0, 8.0, Vec3::new(1.0, 0.0, 0.0));
+        let bottom = d.wall(WallSide::Bottom).unwrap();
+        let top = d.wall(WallSide::Top).unwrap();
+        assert_eq!(bottom.normal().z, 1.0);
+        assert_eq!(top.normal().z, -1.0);
+        assert_eq!(top.signed_distance(7.0), 1.0);
+        assert!(d.validate().is_ok());
+        let mut bad = d.clone();
+        bad.periodic[2] = true;
+        assert!(bad.validate().is_err());
+    }
+}

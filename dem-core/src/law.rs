@@ -1,0 +1,204 @@
+//! What a contact law sees and returns: the geometry of one contact (computed once by
+//! the engine), the contact's history, and the forces and torques it produces.
+//!
+//! Sign conventions (SPEC): for a pair `(i, j)`, `n̂ = (r_i − r_j)/|r_i − r_j|` points
+//! from `j` to `i`, `δ = R_i + R_j − r_ij > 0` is the overlap, and every force reported
+//! is the force **on i** (on `j` it is the opposite). For a wall, `n̂` points into the
+//! box and `δ_w = R_i − |z_i − z_w|`.
+
+use crate::vector::{Vec3, ZERO};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+/// What the engine tells a law about the current force evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// Time step `δt`.
+    pub dt: f64,
+    /// Whether contact histories advance in this evaluation. False for the first force
+    /// evaluation of a run (LAMMPS's setup), true for every step after.
+    pub advance_history: bool,
+}
+
+/// State a contact carries from step to step (for Mindlin: the tangential displacement
+/// `ξ`). `Default` is the state of a contact that has just formed.
+pub trait ContactHistory:
+    Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + Serialize + DeserializeOwned + 'static
+{
+}
+
+impl<T> ContactHistory for T where
+    T: Copy
+        + Default
+        + PartialEq
+        + Send
+        + Sync
+        + std::fmt::Debug
+        + Serialize
+        + DeserializeOwned
+        + 'static
+{
+}
+
+/// Geometry and kinematics of one touching pair, computed once by the engine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairGeometry {
+    /// Unit normal `n̂`, from `j` to `i`.
+    pub normal: Vec3,
+    /// Centre distance `r_ij` (minimum image).
+    pub distance: f64,
+    /// Overlap `δ = R_i + R_j − r_ij` (positive: the law is called only for contacts).
+    pub overlap: f64,
+    /// Radius `R_i`.
+    pub radius_i: f64,
+    /// Radius `R_j`.
+    pub radius_j: f64,
+    /// Mass `m_i`.
+    pub mass_i: f64,
+    /// Mass `m_j`.
+    pub mass_j: f64,
+    /// Relative velocity of the centres `v_ij = v_i − v_j`.
+    pub relative_velocity: Vec3,
+    /// Angular velocity `ω_i`.
+    pub spin_i: Vec3,
+    /// Angular velocity `ω_j`.
+    pub spin_j: Vec3,
+}
+
+impl PairGeometry {
+    /// Reduced radius `R* = R_i R_j / (R_i + R_j)`.
+    #[inline]
+    pub fn reduced_radius(&self) -> f64 {
+        self.radius_i * self.radius_j / (self.radius_i + self.radius_j)
+    }
+
+    /// Reduced mass `m* = m_i m_j / (m_i + m_j)`.
+    #[inline]
+    pub fn reduced_mass(&self) -> f64 {
+        self.mass_i * self.mass_j / (self.mass_i + self.mass_j)
+    }
+
+    /// Lever arm of the contact point from `i`'s centre, `R_i − δ/2`.
+    #[inline]
+    pub fn lever_i(&self) -> f64 {
+        self.radius_i - 0.5 * self.overlap
+    }
+
+    /// Lever arm of the contact point from `j`'s centre, `R_j − δ/2`.
+    #[inline]
+    pub fn lever_j(&self) -> f64 {
+        self.radius_j - 0.5 * self.overlap
+    }
+}
+
+/// Force and torques of one pair contact.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PairForce {
+    /// Normal force on `i`, `F_n` (elastic plus damping).
+    pub normal: Vec3,
+    /// Tangential force on `i`, `F_t`.
+    pub tangential: Vec3,
+    /// Torque on `i`.
+    pub torque_i: Vec3,
+    /// Torque on `j`.
+    pub torque_j: Vec3,
+    /// Whether the contact slid (the Coulomb cap was applied) in this evaluation.
+    pub sliding: bool,
+}
+
+impl PairForce {
+    /// No force.
+    pub const ZERO: Self = Self {
+        normal: ZERO,
+        tangential: ZERO,
+        torque_i: ZERO,
+        torque_j: ZERO,
+        sliding: false,
+    };
+
+    /// Total force on `i`, `F_n + F_t`.
+    #[inline]
+    pub fn on_i(&self) -> Vec3 {
+        self.normal + self.tangential
+    }
+}
+
+/// A contact law between two grains.
+pub trait PairLaw: Sync {
+    /// Per-contact state carried from step to step.
+    type History: ContactHistory;
+
+    /// Force and torques on a touching pair, advancing `history` when
+    /// `step.advance_history`. Called only for `overlap > 0`; the engine resets the
+    /// history to `Default` when a contact breaks.
+    fn force(
+        &self,
+        geometry: &PairGeometry,
+        history: &mut Self::History,
+        step: &StepInfo,
+    ) -> PairForce;
+}
+
+/// Geometry and kinematics of one grain touching a flat wall.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallGeometry {
+    /// Unit wall normal pointing into the box.
+    pub normal: Vec3,
+    /// Distance `|z_i − z_w|` of the centre from the wall plane.
+    pub distance: f64,
+    /// Overlap `δ_w = R_i − |z_i − z_w|` (positive).
+    pub overlap: f64,
+    /// Radius `R_i`.
+    pub radius: f64,
+    /// Mass `m_i`.
+    pub mass: f64,
+    /// Velocity relative to the wall, `v_i − v_w`.
+    pub relative_velocity: Vec3,
+    /// Angular velocity `ω_i`.
+    pub spin: Vec3,
+}
+
+/// Force and torque of one wall contact.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WallForce {
+    /// Normal force on the grain.
+    pub normal: Vec3,
+    /// Tangential force on the grain.
+    pub tangential: Vec3,
+    /// Torque on the grain.
+    pub torque: Vec3,
+    /// Whether the contact slid in this evaluation.
+    pub sliding: bool,
+}
+
+impl WallForce {
+    /// No force.
+    pub const ZERO: Self = Self {
+        normal: ZERO,
+        tangential: ZERO,
+        torque: ZERO,
+        sliding: false,
+    };
+
+    /// Total force on the grain.
+    #[inline]
+    pub fn total(&self) -> Vec3 {
+        self.normal + self.tangential
+    }
+}
+
+/// A contact law between a grain and a flat wall.
+pub trait WallLaw: Sync {
+    /// Per-(grain, wall) state carried from step to step.
+    type History: ContactHistory;
+
+    /// Force and torque on a grain touching a wall (`overlap > 0`), advancing `history`
+    /// when `step.advance_history`. The engine resets the history when the contact
+    /// breaks.
+    fn force(
+        &self,
+        geometry: &WallGeometry,
+        history: &mut Self::History,
+        step: &StepInfo,
+    ) -> WallForce;
+}

@@ -1,0 +1,87 @@
+//! # dem-core
+//!
+//! The vocabulary and the stepping engine of the `dem` workspace for Discrete Element
+//! Method simulations of granular matter:
+//!
+//! - [`Grains`]: every per-grain quantity as a structure of arrays;
+//! - [`Domain`]: the box, periodic or bounded per axis, with flat walls normal to z;
+//! - the traits a contact law implements ([`PairLaw`], [`WallLaw`]) and a neighbor
+//!   structure implements ([`NeighborFinder`]);
+//! - [`Simulation`]: velocity Verlet with rotation in LAMMPS's order, global damping,
+//!   contact histories carried by stable ids, a parallel force pass that gives bitwise
+//!   the same result for any number of threads;
+//! - [`Snapshot`]: what analysis reads (grains, box, contacts with branch vectors and
+//!   forces);
+//! - [`Powder`]: the paper's Table I and the count rule.
+//!
+//! Concrete contact laws live in `dem-contact`, neighbor structures in `dem-neighbor`.
+//!
+//! ```
+//! use dem_core::{
+//!     Domain, EngineSettings, Grain, Grains, NeighborError, NeighborFinder, PairForce,
+//!     PairGeometry, PairLaw, PairList, Simulation, StepInfo, Vec3, WallForce,
+//!     WallGeometry, WallLaw,
+//! };
+//!
+//! /// A linear repulsive spring, to show the shape of a law.
+//! struct Spring { stiffness: f64 }
+//! impl PairLaw for Spring {
+//!     type History = ();
+//!     fn force(&self, g: &PairGeometry, _: &mut (), _: &StepInfo) -> PairForce {
+//!         PairForce { normal: g.normal * (self.stiffness * g.overlap), ..PairForce::ZERO }
+//!     }
+//! }
+//! struct NoWall;
+//! impl WallLaw for NoWall {
+//!     type History = ();
+//!     fn force(&self, _: &WallGeometry, _: &mut (), _: &StepInfo) -> WallForce { WallForce::ZERO }
+//! }
+//! /// Every pair is a candidate (fine for two grains).
+//! struct AllPairs;
+//! impl NeighborFinder for AllPairs {
+//!     fn rebuild(&mut self, x: &[Vec3], _: &[f64], _: &Domain, _: f64, pairs: &mut PairList)
+//!         -> Result<(), NeighborError> {
+//!         pairs.clear();
+//!         for i in 0..x.len() as u32 { for j in i + 1..x.len() as u32 { pairs.pairs.push([i, j]); } }
+//!         Ok(())
+//!     }
+//!     fn name(&self) -> &'static str { "all pairs" }
+//! }
+//!
+//! let mut a = Grain::at_rest(1, 1, 0.5, 1.0, Vec3::new(0.0, 0.0, 0.0));
+//! a.velocity = Vec3::new(1.0, 0.0, 0.0);
+//! let b = Grain::at_rest(2, 1, 0.5, 1.0, Vec3::new(1.05, 0.0, 0.0));
+//! let domain = Domain::open(Vec3::new(-10.0, -10.0, -10.0), Vec3::new(10.0, 10.0, 10.0));
+//! let settings = EngineSettings { time_step: 1e-3, global_damping: 0.0, ..Default::default() };
+//! let mut sim = Simulation::new(Grains::from_grains(&[a, b]), domain, Spring { stiffness: 1e4 },
+//!                               NoWall, AllPairs, settings).unwrap();
+//! let p0 = sim.grains().linear_momentum();
+//! sim.run(200).unwrap();
+//! // the collision reversed the velocities and kept the momentum
+//! assert!(sim.grains().velocity[0].x < 0.0);
+//! assert!((sim.grains().linear_momentum() - p0).norm() < 1e-12);
+//! ```
+
+pub mod domain;
+pub mod error;
+pub mod grains;
+pub mod history;
+pub mod law;
+pub mod neighbor;
+pub mod powder;
+pub mod sim;
+pub mod snapshot;
+pub mod vector;
+
+pub use domain::{Domain, Wall, WallSide};
+pub use error::{CoreError, NeighborError};
+pub use grains::{Grain, Grains};
+pub use history::PairHistoryStore;
+pub use law::{
+    ContactHistory, PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallGeometry, WallLaw,
+};
+pub use neighbor::{NeighborFinder, PairList, SpatialOrder};
+pub use powder::{GrainType, Powder};
+pub use sim::{EngineCounters, EngineSettings, Simulation};
+pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
+pub use vector::Vec3;
