@@ -31,6 +31,8 @@
 //! assert!((f.normal.x - expected).abs() < 1e-9 * expected);
 //! ```
 
+#![warn(clippy::unwrap_used)]
+
 pub mod error;
 pub mod hertz_mindlin;
 pub mod tsuji;

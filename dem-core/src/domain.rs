@@ -173,14 +173,13 @@ impl Domain {
     }
 
     /// Checks the box: finite, `hi > lo`, walls only along a bounded z, at most one
-    /// wall per side, walls at the z bounds and moving only in their plane.
+    /// wall per side, walls moving only in their plane.
     pub fn validate(&self) -> Result<(), CoreError> {
-        for k in 0..3 {
+        for (k, axis) in AXIS_NAMES.iter().enumerate() {
             let (lo, hi) = (self.lo[k], self.hi[k]);
             if !(lo.is_finite() && hi.is_finite() && hi > lo) {
                 return Err(CoreError::InvalidDomain(format!(
-                    "axis {}: bounds [{lo}, {hi}] must be finite with hi > lo",
-                    AXIS_NAMES[k]
+                    "axis {axis}: bounds [{lo}, {hi}] must be finite with hi > lo"
                 )));
             }
         }
@@ -213,24 +212,23 @@ impl Domain {
         Ok(())
     }
 
-    /// Checks that every position lies inside the box along bounded axes (periodic
-    /// axes are wrapped by the engine).
+    /// Checks that every centre lies between the walls (when there are walls; an open
+    /// box lets grains leave, and periodic axes are wrapped by the engine).
     pub fn check_inside(&self, ids: &[u64], positions: &[Vec3]) -> Result<(), CoreError> {
+        if self.walls.is_empty() {
+            return Ok(());
+        }
+        let (lo, hi) = (self.lo.z, self.hi.z);
         for (index, p) in positions.iter().enumerate() {
-            for k in 0..3 {
-                if !self.periodic[k] && !self.walls.is_empty() && k == 2 {
-                    let (lo, hi) = (self.lo[k], self.hi[k]);
-                    if p[k] < lo || p[k] > hi {
-                        return Err(CoreError::OutsideDomain {
-                            index,
-                            id: ids.get(index).copied().unwrap_or(index as u64),
-                            axis: AXIS_NAMES[k],
-                            value: p[k],
-                            lo,
-                            hi,
-                        });
-                    }
-                }
+            if !(p.z >= lo && p.z <= hi) {
+                return Err(CoreError::OutsideDomain {
+                    index,
+                    id: ids.get(index).copied().unwrap_or(index as u64),
+                    axis: "z",
+                    value: p.z,
+                    lo,
+                    hi,
+                });
             }
         }
         Ok(())

@@ -62,6 +62,8 @@
 //! assert!((sim.grains().linear_momentum() - p0).norm() < 1e-12);
 //! ```
 
+#![warn(clippy::unwrap_used)]
+
 pub mod domain;
 pub mod error;
 pub mod grains;

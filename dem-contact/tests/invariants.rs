@@ -1,0 +1,184 @@
+//! Invariants of the engine with the paper's laws, as property tests on random dense
+//! clusters of the paper's grain types: momentum, angular momentum, the Coulomb cap,
+//! history across rebuilds, determinism across thread counts.
+
+mod common;
+
+use common::*;
+use dem_core::{Domain, Vec3};
+use proptest::prelude::*;
+
+fn open_box() -> Domain {
+    Domain::open(
+        Vec3::new(-200.0, -200.0, -200.0),
+        Vec3::new(200.0, 200.0, 200.0),
+    )
+}
+
+/// Sum of |m v| over grains: the scale momentum errors are measured against.
+fn momentum_scale(sim: &PaperSim) -> f64 {
+    let g = sim.grains();
+    g.mass
+        .iter()
+        .zip(&g.velocity)
+        .map(|(m, v)| m * v.norm())
+        .sum()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+
+    /// Linear momentum is conserved to 1e-12 relative over 500 steps (no walls, no
+    /// global damping), in an open box and in a fully periodic one. The tolerance is
+    /// round-off: each step the gathered forces cancel only to ~1e-16 of their size.
+    #[test]
+    fn linear_momentum_is_conserved(seed in 0u64..1_000_000, n in 8usize..40, periodic in any::<bool>()) {
+        let grains = dense_cluster(seed, n, 6, 0.01, 0.5, 2.0, Vec3::new(30.0, 30.0, 30.0));
+        let domain = if periodic {
+            Domain::fully_periodic(Vec3::zeros(), Vec3::new(60.0, 60.0, 60.0))
+        } else {
+            open_box()
+        };
+        let mut sim = paper_sim(grains, domain, undamped_settings(0.4));
+        let p0 = sim.grains().linear_momentum();
+        let scale = momentum_scale(&sim);
+        sim.run(500).unwrap();
+        let p1 = sim.grains().linear_momentum();
+        prop_assert!((p1 - p0).norm() <= 1e-12 * scale, "dp = {:e}, scale {scale}", (p1 - p0).norm());
+    }
+
+    /// Angular momentum, orbital plus spin, about a fixed point is conserved to 1e-10
+    /// relative in an open box: pair torques act at one contact point for both grains.
+    #[test]
+    fn angular_momentum_is_conserved(seed in 0u64..1_000_000, n in 8usize..40) {
+        let grains = dense_cluster(seed, n, 6, 0.01, 0.5, 2.0, Vec3::new(3.0, -2.0, 1.0));
+        let mut sim = paper_sim(grains, open_box(), undamped_settings(0.4));
+        let origin = Vec3::zeros();
+        let l0 = sim.grains().angular_momentum(&origin);
+        let g = sim.grains();
+        let scale: f64 = (0..g.len()).map(|i| {
+            (g.position[i] - origin).cross(&(g.velocity[i] * g.mass[i])).norm()
+                + g.spin[i].norm() / g.inverse_inertia[i]
+        }).sum();
+        sim.run(500).unwrap();
+        let l1 = sim.grains().angular_momentum(&origin);
+        prop_assert!((l1 - l0).norm() <= 1e-10 * scale, "dL = {:e}, scale {scale}", (l1 - l0).norm());
+    }
+
+    /// After every step every contact has |F_t| ≤ μ|F_n| (to 1e-12 relative, round-off
+    /// of the rescale), and contacts that slid sit on the limit to 1e-12.
+    #[test]
+    fn coulomb_cap_holds(seed in 0u64..1_000_000, n in 8usize..40) {
+        let grains = dense_cluster(seed, n, 6, 0.01, 1.0, 5.0, Vec3::new(0.0, 0.0, 0.0));
+        let mut sim = paper_sim(grains, open_box(), undamped_settings(0.4));
+        let mu = sim.pair_law().friction;
+        let mut sliding_seen = 0;
+        for _ in 0..300 {
+            sim.step().unwrap();
+            for f in sim.pair_forces() {
+                let limit = mu * f.normal.norm();
+                let ft = f.tangential.norm();
+                prop_assert!(ft <= limit * (1.0 + 1e-12), "|F_t| {ft} > mu|F_n| {limit}");
+                if f.sliding {
+                    sliding_seen += 1;
+                    prop_assert!((ft - limit).abs() <= 1e-12 * limit, "sliding |F_t| {ft} vs {limit}");
+                }
+            }
+        }
+        prop_assert!(sliding_seen > 0 || n < 10, "no sliding contact seen: the test exercised nothing");
+    }
+
+    /// Histories survive neighbor rebuilds: the trajectory does not depend on how often
+    /// the list is rebuilt (a tiny skin rebuilds almost every step, a large one rarely,
+    /// and a forced rebuild every step), to 1e-12. The all-pairs finder keeps the
+    /// relative order of touching pairs, so the results should in fact be identical.
+    #[test]
+    fn trajectory_independent_of_rebuilds(seed in 0u64..1_000_000, n in 8usize..30) {
+        let grains = dense_cluster(seed, n, 6, 0.01, 0.5, 2.0, Vec3::zeros());
+        let mut rare = paper_sim(grains.clone(), open_box(), undamped_settings(3.0));
+        let mut often = paper_sim(grains.clone(), open_box(), undamped_settings(0.001));
+        let mut always = paper_sim(grains, open_box(), undamped_settings(0.4));
+        for _ in 0..500 {
+            rare.step().unwrap();
+            often.step().unwrap();
+            always.request_rebuild();
+            always.step().unwrap();
+        }
+        prop_assert!(often.counters().rebuilds > 5 * rare.counters().rebuilds.max(1));
+        let d1 = max_state_deviation(rare.grains(), often.grains());
+        let d2 = max_state_deviation(rare.grains(), always.grains());
+        prop_assert!(d1 <= 1e-12 && d2 <= 1e-12, "deviations {d1:e} {d2:e}");
+        prop_assert_eq!(rare.pair_histories().len(), often.pair_histories().len());
+    }
+
+    /// Re-ordering the grains mid-run carries ids and histories: the trajectory matches
+    /// the one without re-ordering (matched by id) to 1e-12 (sums run in another order).
+    #[test]
+    fn reordering_carries_histories(seed in 0u64..1_000_000, n in 8usize..30) {
+        let grains = dense_cluster(seed, n, 6, 0.01, 0.5, 2.0, Vec3::zeros());
+        let mut plain = paper_sim(grains.clone(), open_box(), undamped_settings(0.4));
+        let mut shuffled = paper_sim(grains, open_box(), undamped_settings(0.4));
+        plain.run(200).unwrap();
+        shuffled.run(200).unwrap();
+        let histories_before = shuffled.pair_histories();
+        let mut order: Vec<usize> = (0..n.min(shuffled.grains().len())).rev().collect();
+        let shift = seed as usize % order.len().max(1);
+        order.rotate_left(shift);
+        shuffled.reorder(&order).unwrap();
+        prop_assert_eq!(shuffled.pair_histories(), histories_before);
+        plain.run(300).unwrap();
+        shuffled.run(300).unwrap();
+        let d = max_state_deviation(plain.grains(), shuffled.grains());
+        prop_assert!(d <= 1e-12, "deviation {d:e}");
+    }
+}
+
+/// A contact's history is erased when it breaks: two grains touch, slide past each
+/// other and separate while still neighbor candidates; no history remains.
+#[test]
+fn history_erased_when_contact_breaks() {
+    use dem_core::{Grain, Grains};
+    let mut a = Grain::at_rest(1, 4, 1.106, 4.12, Vec3::new(0.0, 0.0, 0.0));
+    let mut b = Grain::at_rest(2, 4, 1.106, 4.12, Vec3::new(2.21, 0.0, 0.0));
+    a.velocity = Vec3::new(0.0, 0.5, 0.0);
+    b.velocity = Vec3::new(0.05, -0.5, 0.0);
+    let mut sim = paper_sim(
+        Grains::from_grains(&[a, b]),
+        open_box(),
+        undamped_settings(5.0),
+    );
+    sim.run(20).unwrap();
+    assert_eq!(
+        sim.pair_histories().len(),
+        1,
+        "touching pair carries a history"
+    );
+    sim.run(20_000).unwrap();
+    assert_eq!(sim.pair_list().len(), 1, "still a candidate");
+    assert!(
+        sim.pair_histories().is_empty(),
+        "history erased after separation"
+    );
+}
+
+/// 1 and 2 rayon threads give bitwise identical states after 500 steps, on a system
+/// large enough (about 1500 grains) that the force pass really splits.
+#[test]
+fn thread_count_does_not_change_results() {
+    let grains = dense_cluster(7, 1500, 6, 0.01, 0.5, 2.0, Vec3::zeros());
+    assert!(grains.len() > 1200);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = paper_sim(grains.clone(), open_box(), undamped_settings(0.4));
+            sim.run(500).unwrap();
+            sim.grains().clone()
+        })
+    };
+    let one = run(1);
+    let two = run(2);
+    assert!(one == two, "states differ between 1 and 2 threads");
+}
