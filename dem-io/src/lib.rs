@@ -1,1 +1,6 @@
-//! placeholder
+//! # dem-io
+//!
+//! Input and output for the `dem` workspace.
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
+pub mod config;
