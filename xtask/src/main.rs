@@ -1,1 +1,49 @@
-fn main() {}
+//! Developer tasks for the `dem` workspace, run as `cargo xtask <task> [options]`
+//! (the alias in `.cargo/config.toml` builds this crate in release).
+//!
+//! Tasks register themselves in [`TASKS`]; each gets the arguments after its name.
+
+mod bench_neighbors;
+
+use anyhow::{Result, bail};
+
+/// A developer task: its name, a one-line summary, and the function that runs it.
+struct Task {
+    name: &'static str,
+    summary: &'static str,
+    run: fn(&[String]) -> Result<()>,
+}
+
+/// Every task, in the order `cargo xtask help` lists them.
+const TASKS: &[Task] = &[Task {
+    name: "bench-neighbors",
+    summary: "neighbor schemes x systems table: build/query ns per grain, pairs, contacts, bytes (--quick, --reps N, --large)",
+    run: bench_neighbors::run,
+}];
+
+fn usage() -> String {
+    let mut s = String::from("usage: cargo xtask <task> [options]\n\ntasks:\n");
+    for t in TASKS {
+        s.push_str(&format!("  {:<18} {}\n", t.name, t.summary));
+    }
+    s
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some(name) = args.first() else {
+        eprint!("{}", usage());
+        bail!("no task given");
+    };
+    if name == "help" || name == "--help" || name == "-h" {
+        print!("{}", usage());
+        return Ok(());
+    }
+    match TASKS.iter().find(|t| t.name == name) {
+        Some(task) => (task.run)(&args[1..]),
+        None => {
+            eprint!("{}", usage());
+            bail!("unknown task {name:?}")
+        }
+    }
+}
