@@ -325,7 +325,7 @@ pub fn cube_analysis(snapshot: &Snapshot<'_>, settings: &CubeSettings) -> Result
         }
     }
     let floor = snapshot.domain.lo.z;
-    for i in 0..g.len() {
+    for (i, &contacts) in contacts_of.iter().enumerate() {
         let slot = type_slot.get(&g.grain_type[i]).copied().unwrap_or(0);
         global[slot] += weight(i);
         let Some(k) = grid.cube_of(&g.position[i], snapshot.domain) else {
@@ -340,7 +340,7 @@ pub fn cube_analysis(snapshot: &Snapshot<'_>, settings: &CubeSettings) -> Result
             rate_sum[k] += g.velocity[i].x / height;
             rate_n[k] += 1;
         }
-        contact_sum[k] += u64::from(contacts_of[i]);
+        contact_sum[k] += u64::from(contacts);
     }
 
     let global_total: f64 = global.iter().sum();
