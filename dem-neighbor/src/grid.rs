@@ -156,12 +156,13 @@ struct Segment {
     offset: f64,
 }
 
-/// The cells a search box covers along one axis.
+/// The cells a search box covers along one axis, as unwrapped cell coordinates.
 #[derive(Debug, Clone, Copy, Default)]
 struct Span {
-    segments: [Segment; 3],
-    count: usize,
-    /// The box covers the whole periodic axis: take the minimum image per candidate.
+    first: i64,
+    last: i64,
+    /// The box covers the whole periodic axis: every cell once, minimum image per
+    /// candidate.
     min_image: bool,
 }
 
@@ -215,43 +216,73 @@ impl AxisGrid {
     /// The cells within `reach` of `x`.
     #[inline]
     fn span(&self, x: f64, reach: f64) -> Span {
-        let mut span = Span::default();
         if !self.periodic {
-            span.segments[0] = Segment {
-                first: self.cell(x - reach),
-                last: self.cell(x + reach),
-                offset: 0.0,
+            return Span {
+                first: i64::from(self.cell(x - reach)),
+                last: i64::from(self.cell(x + reach)),
+                min_image: false,
             };
-            span.count = 1;
-            return span;
         }
         let n = i64::from(self.n);
-        let c0 = self.raw_cell(x - reach);
-        let c1 = self.raw_cell(x + reach);
-        if c1 - c0 + 1 >= n {
-            span.segments[0] = Segment {
+        let first = self.raw_cell(x - reach);
+        let last = self.raw_cell(x + reach);
+        if last - first + 1 >= n {
+            Span {
                 first: 0,
-                last: self.n - 1,
-                offset: 0.0,
-            };
-            span.count = 1;
-            span.min_image = true;
-            return span;
+                last: n - 1,
+                min_image: true,
+            }
+        } else {
+            Span {
+                first,
+                last,
+                min_image: false,
+            }
         }
-        // fewer than n cells: each wrapped cell appears once, with its image offset
-        let k0 = c0.div_euclid(n);
-        let k1 = c1.div_euclid(n);
-        for k in k0..=k1 {
-            let first = c0.max(k * n) - k * n;
-            let last = c1.min(k * n + n - 1) - k * n;
-            span.segments[span.count] = Segment {
+    }
+
+    /// The wrapped cell of unwrapped cell `u` and the image offset of its grains.
+    #[inline(always)]
+    fn wrapped(&self, u: i64) -> (usize, f64) {
+        if self.periodic {
+            let k = u.div_euclid(i64::from(self.n));
+            ((u - k * i64::from(self.n)) as usize, -(k as f64) * self.length)
+        } else {
+            (u as usize, 0.0)
+        }
+    }
+
+    /// Unwrapped cells `first..=last` (fewer than `n`, or an open axis) as runs of
+    /// wrapped cells with their offsets.
+    #[inline]
+    fn segments(&self, first: i64, last: i64, out: &mut [Segment; 3]) -> usize {
+        if first > last {
+            return 0;
+        }
+        if !self.periodic {
+            out[0] = Segment {
                 first: first as u32,
                 last: last as u32,
+                offset: 0.0,
+            };
+            return 1;
+        }
+        let n = i64::from(self.n);
+        let k0 = first.div_euclid(n);
+        let k1 = last.div_euclid(n);
+        let mut count = 0;
+        for k in k0..=k1 {
+            if count == 3 {
+                break;
+            }
+            out[count] = Segment {
+                first: (first.max(k * n) - k * n) as u32,
+                last: (last.min(k * n + n - 1) - k * n) as u32,
                 offset: -(k as f64) * self.length,
             };
-            span.count += 1;
+            count += 1;
         }
-        span
+        count
     }
 }
 
@@ -274,6 +305,8 @@ pub(crate) struct Level {
     cell_of: Vec<u32>,
     /// Scratch: the level's grains in index order.
     pub(crate) unsorted: Vec<u32>,
+    /// Whether same-level searches use the forward half neighbourhood.
+    half: bool,
 }
 
 impl Level {
@@ -301,6 +334,8 @@ impl Level {
         extents: &[(f64, f64); 3],
         domain: &Domain,
         cell_cap: usize,
+        skin: f64,
+        slot_of: &mut [u32],
     ) {
         let mut h = self.cell_size.max(f64::MIN_POSITIVE);
         loop {
@@ -341,23 +376,39 @@ impl Level {
             self.cell_start[c as usize] += 1;
             self.members[slot] = i;
             self.packed[slot] = all[i as usize];
+            slot_of[i as usize] = slot as u32;
         }
         for c in (1..=n_cells).rev() {
             self.cell_start[c] = self.cell_start[c - 1];
         }
         self.cell_start[0] = 0;
+        self.half = self.half_neighbourhood_ok(skin);
+    }
+
+    /// Whether every same-level search of this level stays below a whole periodic
+    /// axis, so that the half neighbourhood (forward cells only) finds each pair once.
+    fn half_neighbourhood_ok(&self, skin: f64) -> bool {
+        let reach = 2.0 * self.max_radius + skin;
+        let reach = reach + 1e-9 * (reach + 1.0);
+        self.axes.iter().all(|a| {
+            !a.periodic || ((2.0 * reach * a.inv_h).floor() + 2.0) < f64::from(a.n)
+        })
     }
 
     /// Appends `[i, j]` for every grain `j` of this level with
-    /// `|r_i − r_j| < R_i + R_j + skin` (minimum image); with `only_higher`, only
-    /// `j > i`.
+    /// `|r_i − r_j| < R_i + R_j + skin` (minimum image). With `own_slot` (the searcher
+    /// belongs to this level), each pair of the level is found once: by the grain for
+    /// which the other lies in a forward cell (lexicographic in z, y, x) or later in
+    /// the same cell, or, where the box wraps a whole periodic axis, by the lower
+    /// index.
     #[inline]
     pub fn collect(
         &self,
         i: u32,
         p: &[f64; 4],
         skin: f64,
-        only_higher: bool,
+        own_slot: Option<u32>,
+        scratch: &mut Vec<u32>,
         out: &mut Vec<[u32; 2]>,
     ) {
         if self.members.is_empty() {
@@ -367,72 +418,169 @@ impl Level {
         // a tiny pad so that no rounding in the cell arithmetic can drop a pair
         let reach = reach + 1e-9 * (reach + 1.0);
         let [ax, ay, az] = self.axes;
-        let sx = ax.span(p[0], reach);
-        let sy = ay.span(p[1], reach);
-        let sz = az.span(p[2], reach);
-        if sx.min_image || sy.min_image || sz.min_image {
-            let mi = [
-                sx.min_image.then_some(ax.length),
-                sy.min_image.then_some(ay.length),
-                sz.min_image.then_some(az.length),
-            ];
-            self.collect_spans::<true>(i, p, skin, only_higher, [&sx, &sy, &sz], mi, out);
+        let spans = [ax.span(p[0], reach), ay.span(p[1], reach), az.span(p[2], reach)];
+        let mut kept = 0usize;
+        if spans.iter().any(|s| s.min_image) {
+            let mi = [0, 1, 2].map(|k| spans[k].min_image.then_some(self.axes[k].length));
+            self.scan_box::<true>(i, p, skin, own_slot.is_some(), &spans, mi, scratch, &mut kept);
+        } else if let (Some(slot), true) = (own_slot, self.half) {
+            self.scan_half(i, p, skin, slot, &spans, scratch, &mut kept);
         } else {
-            self.collect_spans::<false>(i, p, skin, only_higher, [&sx, &sy, &sz], [None; 3], out);
+            self.scan_box::<false>(i, p, skin, own_slot.is_some(), &spans, [None; 3], scratch, &mut kept);
         }
+        out.extend(scratch[..kept].iter().map(|&j| [i, j]));
     }
 
+    /// Candidates in sorted slots `s0..s1` with image offsets `offset`: written to
+    /// `scratch` unconditionally, kept by advancing `kept` (no data-dependent branch).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn collect_spans<const MIN_IMAGE: bool>(
+    fn scan_slots<const MIN_IMAGE: bool>(
         &self,
         i: u32,
         p: &[f64; 4],
         skin: f64,
         only_higher: bool,
-        [sx, sy, sz]: [&Span; 3],
+        (s0, s1): (usize, usize),
+        offset: [f64; 3],
         mi: [Option<f64>; 3],
-        out: &mut Vec<[u32; 2]>,
+        scratch: &mut Vec<u32>,
+        kept: &mut usize,
     ) {
-        let nx = self.axes[0].n as usize;
-        let ny = self.axes[1].n as usize;
+        let members = &self.members[s0..s1];
+        let packed = &self.packed[s0..s1];
+        if scratch.len() < *kept + members.len() {
+            scratch.resize(*kept + members.len(), 0);
+        }
         let (xi, yi, zi, ri) = (p[0], p[1], p[2], p[3]);
-        for seg_z in &sz.segments[..sz.count] {
-            for cz in seg_z.first..=seg_z.last {
-                for seg_y in &sy.segments[..sy.count] {
-                    for cy in seg_y.first..=seg_y.last {
-                        let row = (cz as usize * ny + cy as usize) * nx;
-                        for seg_x in &sx.segments[..sx.count] {
-                            let s0 = self.cell_start[row + seg_x.first as usize] as usize;
-                            let s1 = self.cell_start[row + seg_x.last as usize + 1] as usize;
-                            let members = &self.members[s0..s1];
-                            let packed = &self.packed[s0..s1];
-                            for (&j, q) in members.iter().zip(packed) {
-                                if only_higher && j <= i {
-                                    continue;
-                                }
-                                let mut dx = (xi - q[0]) + seg_x.offset;
-                                let mut dy = (yi - q[1]) + seg_y.offset;
-                                let mut dz = (zi - q[2]) + seg_z.offset;
-                                if MIN_IMAGE {
-                                    if let Some(l) = mi[0] {
-                                        dx = min_image_1d(dx, l);
-                                    }
-                                    if let Some(l) = mi[1] {
-                                        dy = min_image_1d(dy, l);
-                                    }
-                                    if let Some(l) = mi[2] {
-                                        dz = min_image_1d(dz, l);
-                                    }
-                                }
-                                // (R_i + R_j) + skin, the oracle's order of addition
-                                let cutoff = ri + q[3] + skin;
-                                if closer_than(dx, dy, dz, cutoff) {
-                                    out.push([i, j]);
-                                }
-                            }
-                        }
-                    }
+        let mut k = *kept;
+        for (&j, q) in members.iter().zip(packed) {
+            let mut dx = (xi - q[0]) + offset[0];
+            let mut dy = (yi - q[1]) + offset[1];
+            let mut dz = (zi - q[2]) + offset[2];
+            if MIN_IMAGE {
+                if let Some(l) = mi[0] {
+                    dx = min_image_1d(dx, l);
+                }
+                if let Some(l) = mi[1] {
+                    dy = min_image_1d(dy, l);
+                }
+                if let Some(l) = mi[2] {
+                    dz = min_image_1d(dz, l);
+                }
+            }
+            // (R_i + R_j) + skin, the oracle's order of addition
+            let cutoff = ri + q[3] + skin;
+            let keep = closer_than(dx, dy, dz, cutoff) & (!only_higher | (j > i));
+            scratch[k] = j;
+            k += usize::from(keep);
+        }
+        *kept = k;
+    }
+
+    /// The whole box.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn scan_box<const MIN_IMAGE: bool>(
+        &self,
+        i: u32,
+        p: &[f64; 4],
+        skin: f64,
+        only_higher: bool,
+        spans: &[Span; 3],
+        mi: [Option<f64>; 3],
+        scratch: &mut Vec<u32>,
+        kept: &mut usize,
+    ) {
+        let [ax, ay, az] = self.axes;
+        let (nx, ny) = (ax.n as usize, ay.n as usize);
+        let mut xs = [Segment::default(); 3];
+        let nxs = ax.segments(spans[0].first, spans[0].last, &mut xs);
+        for uz in spans[2].first..=spans[2].last {
+            let (cz, oz) = az.wrapped(uz);
+            for uy in spans[1].first..=spans[1].last {
+                let (cy, oy) = ay.wrapped(uy);
+                let row = (cz * ny + cy) * nx;
+                for seg in &xs[..nxs] {
+                    let s0 = self.cell_start[row + seg.first as usize] as usize;
+                    let s1 = self.cell_start[row + seg.last as usize + 1] as usize;
+                    self.scan_slots::<MIN_IMAGE>(
+                        i,
+                        p,
+                        skin,
+                        only_higher,
+                        (s0, s1),
+                        [seg.offset, oy, oz],
+                        mi,
+                        scratch,
+                        kept,
+                    );
+                }
+            }
+        }
+    }
+
+    /// The forward half of the box: rows after the searcher's (z, y) row, the cells
+    /// after its own in its row, and the slots after its own in its cell.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn scan_half(
+        &self,
+        i: u32,
+        p: &[f64; 4],
+        skin: f64,
+        own_slot: u32,
+        spans: &[Span; 3],
+        scratch: &mut Vec<u32>,
+        kept: &mut usize,
+    ) {
+        let [ax, ay, az] = self.axes;
+        let (nx, ny) = (ax.n as usize, ay.n as usize);
+        let own = [ax.cell(p[0]), ay.cell(p[1]), az.cell(p[2])].map(i64::from);
+        let mut full = [Segment::default(); 3];
+        let n_full = ax.segments(spans[0].first, spans[0].last, &mut full);
+        let mut tail = [Segment::default(); 3];
+        let n_tail = ax.segments(own[0] + 1, spans[0].last, &mut tail);
+        for uz in own[2]..=spans[2].last {
+            let (cz, oz) = az.wrapped(uz);
+            let first_y = if uz == own[2] { own[1] } else { spans[1].first };
+            for uy in first_y..=spans[1].last {
+                let (cy, oy) = ay.wrapped(uy);
+                let row = (cz * ny + cy) * nx;
+                let own_row = uz == own[2] && uy == own[1];
+                let segs = if own_row {
+                    // later slots of the searcher's own cell
+                    let cell = row + own[0] as usize;
+                    let s1 = self.cell_start[cell + 1] as usize;
+                    self.scan_slots::<false>(
+                        i,
+                        p,
+                        skin,
+                        false,
+                        (own_slot as usize + 1, s1),
+                        [0.0; 3],
+                        [None; 3],
+                        scratch,
+                        kept,
+                    );
+                    &tail[..n_tail]
+                } else {
+                    &full[..n_full]
+                };
+                for seg in segs {
+                    let s0 = self.cell_start[row + seg.first as usize] as usize;
+                    let s1 = self.cell_start[row + seg.last as usize + 1] as usize;
+                    self.scan_slots::<false>(
+                        i,
+                        p,
+                        skin,
+                        false,
+                        (s0, s1),
+                        [seg.offset, oy, oz],
+                        [None; 3],
+                        scratch,
+                        kept,
+                    );
                 }
             }
         }
@@ -470,10 +618,12 @@ pub(crate) struct MultiGrid {
     pub levels: Vec<Level>,
     /// Level of each grain.
     pub level_of: Vec<u8>,
+    /// Sorted slot of each grain within its level.
+    pub slot_of: Vec<u32>,
     /// `[x, y, z, R]` of each grain (wrapped), in index order.
     pub packed: Vec<[f64; 4]>,
-    /// Per-chunk pair buffers, reused across rebuilds.
-    chunks: Vec<Vec<[u32; 2]>>,
+    /// Per-chunk pair buffers and candidate scratch, reused across rebuilds.
+    chunks: Vec<(Vec<[u32; 2]>, Vec<u32>)>,
     pub skin: f64,
     pub direction: CrossLevelSearch,
     /// Whether [`bin`](Self::bin) has run since the last change of input.
@@ -487,11 +637,12 @@ impl MultiGrid {
         self.levels.iter().map(Level::heap_bytes).sum::<usize>()
             + self.levels.capacity() * size_of::<Level>()
             + self.level_of.capacity()
+            + self.slot_of.capacity() * size_of::<u32>()
             + self.packed.capacity() * size_of::<[f64; 4]>()
             + self
                 .chunks
                 .iter()
-                .map(|c| c.capacity() * size_of::<[u32; 2]>())
+                .map(|c| c.0.capacity() * size_of::<[u32; 2]>() + c.1.capacity() * size_of::<u32>())
                 .sum::<usize>()
     }
 
@@ -526,12 +677,14 @@ impl MultiGrid {
         }
         let cell_cap = CELLS_PER_GRAIN_CAP * self.packed.len() + MIN_CELL_CAP;
         let packed = &self.packed;
+        self.slot_of.clear();
+        self.slot_of.resize(packed.len(), 0);
         for (level, q) in self.levels.iter_mut().zip(requests) {
             level.cell_size = match q.cell_size {
                 Some(h) if h > 0.0 && h.is_finite() => h,
                 _ => q.cell_factor.max(1e-3) * (2.0 * level.max_radius + skin),
             };
-            level.bin(packed, extents, domain, cell_cap);
+            level.bin(packed, extents, domain, cell_cap, skin, &mut self.slot_of);
         }
         self.binned = true;
     }
@@ -541,9 +694,11 @@ impl MultiGrid {
     pub fn query(&mut self, pairs: &mut Vec<[u32; 2]>) {
         let n = self.packed.len();
         let n_chunks = n.div_ceil(QUERY_CHUNK);
-        self.chunks.resize_with(n_chunks.max(self.chunks.len()), Vec::new);
+        self.chunks
+            .resize_with(n_chunks.max(self.chunks.len()), Default::default);
         let levels = &self.levels;
         let level_of = &self.level_of;
+        let slot_of = &self.slot_of;
         let packed = &self.packed;
         let skin = self.skin;
         let direction = self.direction;
@@ -551,7 +706,7 @@ impl MultiGrid {
         self.chunks[..n_chunks]
             .par_iter_mut()
             .enumerate()
-            .for_each(|(c, out)| {
+            .for_each(|(c, (out, scratch))| {
                 out.clear();
                 let start = c * QUERY_CHUNK;
                 let end = (start + QUERY_CHUNK).min(n);
@@ -564,14 +719,15 @@ impl MultiGrid {
                         CrossLevelSearch::FromSmaller => a..n_levels,
                     };
                     for b in searched {
-                        levels[b].collect(i, p, skin, a == b, out);
+                        let own_slot = (a == b).then(|| slot_of[i as usize]);
+                        levels[b].collect(i, p, skin, own_slot, scratch, out);
                     }
                 }
             });
         pairs.clear();
-        let total: usize = self.chunks[..n_chunks].iter().map(Vec::len).sum();
+        let total: usize = self.chunks[..n_chunks].iter().map(|c| c.0.len()).sum();
         pairs.reserve(total);
-        for chunk in &self.chunks[..n_chunks] {
+        for (chunk, _) in &self.chunks[..n_chunks] {
             pairs.extend_from_slice(chunk);
         }
     }
