@@ -69,7 +69,11 @@ fn two_phase<F: TwoPhaseFinder>(c: &mut Criterion, scheme: &str, make: impl Fn()
         .rebuild(&s.positions, &s.radii, &s.domain, SKIN, &mut pairs)
         .expect("rebuild");
     group.bench_function("build", |b| {
-        b.iter(|| finder.bin(&s.positions, &s.radii, &s.domain, SKIN).expect("bin"))
+        b.iter(|| {
+            finder
+                .bin(&s.positions, &s.radii, &s.domain, SKIN)
+                .expect("bin")
+        })
     });
     group.bench_function("query", |b| {
         b.iter(|| {

@@ -1,8 +1,8 @@
 //! The uniform cell list: one grid, cells of the largest search distance
 //! `2 R_max + skin`.
 
-use crate::grid::{MultiGrid, LevelRequest, extents, pack_positions};
 use crate::TwoPhaseFinder;
+use crate::grid::{LevelRequest, MultiGrid, extents, pack_positions};
 use dem_core::{Domain, NeighborError, NeighborFinder, PairList, Vec3};
 
 /// A uniform cell list: every grain in one grid whose cells are at least
@@ -53,7 +53,11 @@ impl TwoPhaseFinder for CellList {
         let request = LevelRequest {
             upper_radius: f64::INFINITY,
             cell_size: None,
-            cell_factor: if self.cell_factor > 0.0 { self.cell_factor } else { 1.0 },
+            cell_factor: if self.cell_factor > 0.0 {
+                self.cell_factor
+            } else {
+                1.0
+            },
         };
         self.grid
             .bin(&[request], &extents(domain, &summary), domain, skin);
@@ -62,7 +66,9 @@ impl TwoPhaseFinder for CellList {
 
     fn query(&mut self, pairs: &mut PairList) -> Result<(), NeighborError> {
         if !self.grid.binned {
-            return Err(NeighborError::Other("query before bin: call bin first".into()));
+            return Err(NeighborError::Other(
+                "query before bin: call bin first".into(),
+            ));
         }
         self.grid.query(&mut pairs.pairs);
         Ok(())

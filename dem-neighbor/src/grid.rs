@@ -83,8 +83,7 @@ pub(crate) fn pack_positions(
         radius_sum: 0.0,
     };
     for (index, (p, &r)) in positions.iter().zip(radii).enumerate() {
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && r.is_finite() && r >= 0.0)
-        {
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && r.is_finite() && r >= 0.0) {
             return Err(NeighborError::NonFinite { index });
         }
         let mut w = *p;
@@ -246,7 +245,10 @@ impl AxisGrid {
     fn wrapped(&self, u: i64) -> (usize, f64) {
         if self.periodic {
             let k = u.div_euclid(i64::from(self.n));
-            ((u - k * i64::from(self.n)) as usize, -(k as f64) * self.length)
+            (
+                (u - k * i64::from(self.n)) as usize,
+                -(k as f64) * self.length,
+            )
         } else {
             (u as usize, 0.0)
         }
@@ -339,8 +341,7 @@ impl Level {
     ) {
         let mut h = self.cell_size.max(f64::MIN_POSITIVE);
         loop {
-            for k in 0..3 {
-                let (lo, extent) = extents[k];
+            for (k, &(lo, extent)) in extents.iter().enumerate() {
                 self.axes[k] = AxisGrid::new(lo, extent, h, domain.periodic[k], u32::MAX / 4);
             }
             let cells: f64 = self.axes.iter().map(|a| f64::from(a.n)).product();
@@ -390,9 +391,9 @@ impl Level {
     fn half_neighbourhood_ok(&self, skin: f64) -> bool {
         let reach = 2.0 * self.max_radius + skin;
         let reach = reach + 1e-9 * (reach + 1.0);
-        self.axes.iter().all(|a| {
-            !a.periodic || ((2.0 * reach * a.inv_h).floor() + 2.0) < f64::from(a.n)
-        })
+        self.axes
+            .iter()
+            .all(|a| !a.periodic || ((2.0 * reach * a.inv_h).floor() + 2.0) < f64::from(a.n))
     }
 
     /// Appends `[i, j]` for every grain `j` of this level with
@@ -418,15 +419,37 @@ impl Level {
         // a tiny pad so that no rounding in the cell arithmetic can drop a pair
         let reach = reach + 1e-9 * (reach + 1.0);
         let [ax, ay, az] = self.axes;
-        let spans = [ax.span(p[0], reach), ay.span(p[1], reach), az.span(p[2], reach)];
+        let spans = [
+            ax.span(p[0], reach),
+            ay.span(p[1], reach),
+            az.span(p[2], reach),
+        ];
         let mut kept = 0usize;
         if spans.iter().any(|s| s.min_image) {
             let mi = [0, 1, 2].map(|k| spans[k].min_image.then_some(self.axes[k].length));
-            self.scan_box::<true>(i, p, skin, own_slot.is_some(), &spans, mi, scratch, &mut kept);
+            self.scan_box::<true>(
+                i,
+                p,
+                skin,
+                own_slot.is_some(),
+                &spans,
+                mi,
+                scratch,
+                &mut kept,
+            );
         } else if let (Some(slot), true) = (own_slot, self.half) {
             self.scan_half(i, p, skin, slot, &spans, scratch, &mut kept);
         } else {
-            self.scan_box::<false>(i, p, skin, own_slot.is_some(), &spans, [None; 3], scratch, &mut kept);
+            self.scan_box::<false>(
+                i,
+                p,
+                skin,
+                own_slot.is_some(),
+                &spans,
+                [None; 3],
+                scratch,
+                &mut kept,
+            );
         }
         out.extend(scratch[..kept].iter().map(|&j| [i, j]));
     }

@@ -13,7 +13,9 @@
 //! per grain, plus binning), or set by hand ([`LevelPlan::Manual`]).
 
 use crate::TwoPhaseFinder;
-use crate::grid::{CrossLevelSearch, LevelRequest, MultiGrid, PackSummary, extents, pack_positions};
+use crate::grid::{
+    CrossLevelSearch, LevelRequest, MultiGrid, PackSummary, extents, pack_positions,
+};
 use dem_core::{Domain, NeighborError, NeighborFinder, PairList, Vec3};
 
 /// One level asked for by hand.
@@ -203,11 +205,14 @@ impl HierarchicalGrid {
                     lengths: [0.0; 3],
                     ..*f
                 };
-                if self.fingerprint.map(|f| stable(&f)) == Some(stable(&fp)) && !self.chosen.is_empty() {
+                if self.fingerprint.map(|f| stable(&f)) == Some(stable(&fp))
+                    && !self.chosen.is_empty()
+                {
                     return;
                 }
                 self.scratch_radii.clear();
-                self.scratch_radii.extend(self.grid.packed.iter().map(|p| p[3]));
+                self.scratch_radii
+                    .extend(self.grid.packed.iter().map(|p| p[3]));
                 let buckets = size_buckets(&mut self.scratch_radii);
                 let model = CostModel {
                     extents: ext.map(|e| e.1),
@@ -253,7 +258,9 @@ impl TwoPhaseFinder for HierarchicalGrid {
 
     fn query(&mut self, pairs: &mut PairList) -> Result<(), NeighborError> {
         if !self.grid.binned {
-            return Err(NeighborError::Other("query before bin: call bin first".into()));
+            return Err(NeighborError::Other(
+                "query before bin: call bin first".into(),
+            ));
         }
         self.grid.query(&mut pairs.pairs);
         Ok(())
@@ -414,12 +421,11 @@ impl CostModel {
         }
         let reach = radius + b.max_radius + self.skin;
         let mut volume = 1.0;
-        let mut cells = [1.0; 3];
-        for k in 0..3 {
-            cells[k] = (2.0 * reach / b.h[k] + 1.0).min(b.n[k]);
-            volume *= cells[k] * b.h[k];
+        let cells = [0, 1, 2].map(|k| (2.0 * reach / b.h[k] + 1.0).min(b.n[k]));
+        for (c, h) in cells.iter().zip(&b.h) {
+            volume *= c * h;
         }
-        let checks = b.density * volume * if same { 0.6 } else { 1.0 };
+        let checks = b.density * volume * if same { 0.5 } else { 1.0 };
         count as f64 * (COST_SEARCH + COST_ROW * cells[1] * cells[2] + COST_CHECK * checks)
     }
 
@@ -440,7 +446,8 @@ impl CostModel {
             };
             for b in searched {
                 for bucket in &buckets[s..e] {
-                    total += self.search_cost(bucket.count, bucket.max_radius, &shapes[b].2, a == b);
+                    total +=
+                        self.search_cost(bucket.count, bucket.max_radius, &shapes[b].2, a == b);
                 }
             }
         }
@@ -461,7 +468,10 @@ impl CostModel {
                 if mask.count_ones() as usize + 1 > max_levels {
                     continue;
                 }
-                let mut cuts: Vec<usize> = (0..b - 1).filter(|k| mask & (1 << k) != 0).map(|k| k + 1).collect();
+                let mut cuts: Vec<usize> = (0..b - 1)
+                    .filter(|k| mask & (1 << k) != 0)
+                    .map(|k| k + 1)
+                    .collect();
                 cuts.push(b);
                 let c = self.cost(buckets, &cuts);
                 if c < best.0 {
@@ -504,9 +514,18 @@ mod tests {
         assert_eq!(
             b,
             vec![
-                SizeBucket { count: 3, max_radius: 0.5 },
-                SizeBucket { count: 2, max_radius: 1.0 },
-                SizeBucket { count: 1, max_radius: 2.0 }
+                SizeBucket {
+                    count: 3,
+                    max_radius: 0.5
+                },
+                SizeBucket {
+                    count: 2,
+                    max_radius: 1.0
+                },
+                SizeBucket {
+                    count: 1,
+                    max_radius: 2.0
+                }
             ]
         );
         let mut r: Vec<f64> = (0..1000).map(|k| 0.5 + 0.01 * k as f64).collect();
@@ -520,8 +539,14 @@ mod tests {
     fn planner_separates_the_paper_giant() {
         // 10962 type-4 grains and one d = 21.39 grain in L = 54.241
         let buckets = [
-            SizeBucket { count: 10962, max_radius: 1.106 },
-            SizeBucket { count: 1, max_radius: 10.695 },
+            SizeBucket {
+                count: 10962,
+                max_radius: 1.106,
+            },
+            SizeBucket {
+                count: 1,
+                max_radius: 10.695,
+            },
         ];
         let model = CostModel {
             extents: [54.241; 3],

@@ -60,7 +60,9 @@ pub use brute::BruteForce;
 pub use cell_list::CellList;
 pub use dem_core::{NeighborError, NeighborFinder, PairList};
 pub use grid::CrossLevelSearch;
-pub use hierarchical::{HierarchicalGrid, LevelInfo, LevelPlan, LevelSpec, SizeBucket, size_buckets};
+pub use hierarchical::{
+    HierarchicalGrid, LevelInfo, LevelPlan, LevelSpec, SizeBucket, size_buckets,
+};
 pub use order::{MortonOrder, morton_key};
 
 use dem_core::{Domain, Vec3};
@@ -96,7 +98,11 @@ pub(crate) fn check_skin(skin: f64) -> Result<(), NeighborError> {
 /// Returns [`NeighborError::PeriodicAxisTooShort`] if a periodic length is not more
 /// than twice the largest search distance `2 R_max + skin`, that is where a grain could
 /// be a candidate of two images of another (the pair list holds one image per pair).
-pub fn check_periodic_images(domain: &Domain, radii: &[f64], skin: f64) -> Result<(), NeighborError> {
+pub fn check_periodic_images(
+    domain: &Domain,
+    radii: &[f64],
+    skin: f64,
+) -> Result<(), NeighborError> {
     let r_max = radii.iter().copied().fold(0.0, f64::max);
     let cutoff = 2.0 * r_max + skin;
     for k in 0..3 {

@@ -57,10 +57,16 @@ impl SpatialOrder for MortonOrder {
                     .iter()
                     .map(|p| p[k])
                     .filter(|x| x.is_finite())
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)))
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                        (a.min(x), b.max(x))
+                    })
             };
             lo[k] = if l.is_finite() { l } else { 0.0 };
-            inv[k] = if h > l && (h - l).is_finite() { 1.0 / (h - l) } else { 0.0 };
+            inv[k] = if h > l && (h - l).is_finite() {
+                1.0 / (h - l)
+            } else {
+                0.0
+            };
         }
         let mut keyed: Vec<(u64, usize)> = positions
             .iter()

@@ -158,7 +158,11 @@ pub fn relaxed_random_packing_with(
     let mut rng = Pcg64::seed_from_u64(seed);
     // types in decreasing size; the largest placed first, the others shuffled
     let mut by_size: Vec<usize> = (0..powder.types.len()).collect();
-    by_size.sort_by(|&a, &b| powder.types[b].diameter.total_cmp(&powder.types[a].diameter));
+    by_size.sort_by(|&a, &b| {
+        powder.types[b]
+            .diameter
+            .total_cmp(&powder.types[a].diameter)
+    });
     let mut order: Vec<usize> = Vec::new();
     let mut rest: Vec<usize> = Vec::new();
     for (rank, &s) in by_size.iter().enumerate() {

@@ -19,7 +19,14 @@ struct Config {
 
 /// Box kinds: 0 shear cell (periodic x/y, walls in z), 1 open box (grains may be
 /// outside it), 2 fully periodic.
-fn make_config(seed: u64, n: usize, size_ratio: f64, kind: u8, box_scale: f64, skin: f64) -> Config {
+fn make_config(
+    seed: u64,
+    n: usize,
+    size_ratio: f64,
+    kind: u8,
+    box_scale: f64,
+    skin: f64,
+) -> Config {
     let mut rng = Pcg64::seed_from_u64(seed);
     let r_min = 0.5;
     let r_big = r_min * size_ratio;
@@ -43,11 +50,21 @@ fn make_config(seed: u64, n: usize, size_ratio: f64, kind: u8, box_scale: f64, s
     // than the big grain; in short periodic boxes many pairs see several images
     let solid: f64 = radii.iter().map(|r| 4.19 * r * r * r).sum();
     let side = ((solid / 0.3).cbrt() * box_scale).max(1.2 * r_big);
-    let lengths = Vec3::new(side, side * rng.random_range(0.6..1.4), side * rng.random_range(0.6..1.4));
+    let lengths = Vec3::new(
+        side,
+        side * rng.random_range(0.6..1.4),
+        side * rng.random_range(0.6..1.4),
+    );
     let domain = match kind {
         0 => Domain::shear_cell(lengths.x, lengths.y, lengths.z, Vec3::new(1.0, 0.0, 0.0)),
-        1 => Domain::open(Vec3::new(-1.0, 2.0, 0.0), Vec3::new(-1.0, 2.0, 0.0) + lengths),
-        _ => Domain::fully_periodic(Vec3::new(-3.0, 0.0, 5.0), Vec3::new(-3.0, 0.0, 5.0) + lengths),
+        1 => Domain::open(
+            Vec3::new(-1.0, 2.0, 0.0),
+            Vec3::new(-1.0, 2.0, 0.0) + lengths,
+        ),
+        _ => Domain::fully_periodic(
+            Vec3::new(-3.0, 0.0, 5.0),
+            Vec3::new(-3.0, 0.0, 5.0) + lengths,
+        ),
     };
     let mut positions = Vec::with_capacity(n);
     for _ in 0..n {
@@ -61,7 +78,11 @@ fn make_config(seed: u64, n: usize, size_ratio: f64, kind: u8, box_scale: f64, s
             }
             if domain.periodic[k] && rng.random_bool(0.01) {
                 // exactly on the lower bound, or just below the upper one
-                p[k] = if rng.random_bool(0.5) { domain.lo[k] } else { domain.hi[k] - 1e-12 };
+                p[k] = if rng.random_bool(0.5) {
+                    domain.lo[k]
+                } else {
+                    domain.hi[k] - 1e-12
+                };
             }
         }
         positions.push(p);
@@ -69,10 +90,16 @@ fn make_config(seed: u64, n: usize, size_ratio: f64, kind: u8, box_scale: f64, s
     // a few grains exactly at the same place or touching exactly
     if n > 4 {
         positions[n - 1] = positions[n - 2];
-        positions[n - 3] = positions[n - 4] + Vec3::new(radii[n - 3] + radii[n - 4] + skin, 0.0, 0.0);
+        positions[n - 3] =
+            positions[n - 4] + Vec3::new(radii[n - 3] + radii[n - 4] + skin, 0.0, 0.0);
         domain.wrap(&mut positions[n - 3]);
     }
-    Config { positions, radii, domain, skin }
+    Config {
+        positions,
+        radii,
+        domain,
+        skin,
+    }
 }
 
 fn run(finder: &mut dyn NeighborFinder, c: &Config) -> PairList {
@@ -90,13 +117,29 @@ fn assert_same_as_oracle(c: &Config) {
         Box::new(HierarchicalGrid::new()),
         Box::new(HierarchicalGrid::new().with_cross_level_search(CrossLevelSearch::FromSmaller)),
         Box::new(HierarchicalGrid::new().with_max_levels(1)),
-        Box::new(HierarchicalGrid::new().with_cell_factor(0.37).expect("factor")),
+        Box::new(
+            HierarchicalGrid::new()
+                .with_cell_factor(0.37)
+                .expect("factor"),
+        ),
         Box::new(
             HierarchicalGrid::with_levels(vec![
-                LevelSpec { upper_radius: 0.7, cell_size: Some(0.3) },
-                LevelSpec { upper_radius: 2.0, cell_size: None },
-                LevelSpec { upper_radius: 9.0, cell_size: Some(50.0) },
-                LevelSpec { upper_radius: 10.0, cell_size: None },
+                LevelSpec {
+                    upper_radius: 0.7,
+                    cell_size: Some(0.3),
+                },
+                LevelSpec {
+                    upper_radius: 2.0,
+                    cell_size: None,
+                },
+                LevelSpec {
+                    upper_radius: 9.0,
+                    cell_size: Some(50.0),
+                },
+                LevelSpec {
+                    upper_radius: 10.0,
+                    cell_size: None,
+                },
             ])
             .expect("levels"),
         ),
@@ -109,9 +152,20 @@ fn assert_same_as_oracle(c: &Config) {
         let canonical = pairs.canonical();
         let mut dedup = canonical.clone();
         dedup.dedup();
-        assert_eq!(dedup.len(), canonical.len(), "{}: a pair appears twice", f.name());
+        assert_eq!(
+            dedup.len(),
+            canonical.len(),
+            "{}: a pair appears twice",
+            f.name()
+        );
         assert_eq!(canonical.len(), pairs.len());
-        assert!(canonical == oracle, "{}: {} pairs, oracle {}", f.name(), canonical.len(), oracle.len());
+        assert!(
+            canonical == oracle,
+            "{}: {} pairs, oracle {}",
+            f.name(),
+            canonical.len(),
+            oracle.len()
+        );
         // a second rebuild into reused buffers gives the same list
         let again = run(f.as_mut(), c);
         assert_eq!(again, pairs, "{}: not deterministic", f.name());
@@ -178,19 +232,31 @@ fn bin_then_query_equals_rebuild_and_buffers_are_reused() {
     let second_b = run(&mut grid, &b);
     assert_eq!(first_b, second_b);
     let mut pairs = PairList::new();
-    grid.bin(&a.positions, &a.radii, &a.domain, a.skin).expect("bin");
+    grid.bin(&a.positions, &a.radii, &a.domain, a.skin)
+        .expect("bin");
     grid.query(&mut pairs).expect("query");
     assert_eq!(pairs, run(&mut HierarchicalGrid::new(), &a));
-    assert!(CellList::new().query(&mut pairs).is_err(), "query before bin is an error");
+    assert!(
+        CellList::new().query(&mut pairs).is_err(),
+        "query before bin is an error"
+    );
 }
 
 #[test]
 fn same_pair_list_for_one_and_two_threads() {
     let c = make_config(11, 3000, 21.39, 0, 1.0, 0.4);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
-    let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().expect("pool");
-    let finders: [fn() -> Box<dyn NeighborFinder>; 2] =
-        [|| Box::new(CellList::new()), || Box::new(HierarchicalGrid::new())];
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("pool");
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("pool");
+    let finders: [fn() -> Box<dyn NeighborFinder>; 2] = [
+        || Box::new(CellList::new()),
+        || Box::new(HierarchicalGrid::new()),
+    ];
     for make in finders {
         let p1 = one.install(|| run(make().as_mut(), &c));
         let p2 = two.install(|| run(make().as_mut(), &c));
@@ -205,12 +271,22 @@ fn bad_input_is_an_error_not_a_panic() {
     let mut pos = c.positions.clone();
     pos[7].y = f64::NAN;
     let mut pairs = PairList::new();
-    for f in [&mut CellList::new() as &mut dyn NeighborFinder, &mut HierarchicalGrid::new(), &mut BruteForce::new()] {
+    for f in [
+        &mut CellList::new() as &mut dyn NeighborFinder,
+        &mut HierarchicalGrid::new(),
+        &mut BruteForce::new(),
+    ] {
         assert!(matches!(
             f.rebuild(&pos, &c.radii, &c.domain, c.skin, &mut pairs),
             Err(dem_core::NeighborError::NonFinite { index: 7 })
         ));
-        assert!(f.rebuild(&c.positions, &c.radii[1..], &c.domain, c.skin, &mut pairs).is_err());
-        assert!(f.rebuild(&c.positions, &c.radii, &c.domain, -1.0, &mut pairs).is_err());
+        assert!(
+            f.rebuild(&c.positions, &c.radii[1..], &c.domain, c.skin, &mut pairs)
+                .is_err()
+        );
+        assert!(
+            f.rebuild(&c.positions, &c.radii, &c.domain, -1.0, &mut pairs)
+                .is_err()
+        );
     }
 }

@@ -15,6 +15,7 @@ const SKIN: f64 = 0.4;
 const PHI: f64 = 0.6;
 
 struct Options {
+    cell_factor: f64,
     quick: bool,
     reps: usize,
     large: bool,
@@ -22,6 +23,7 @@ struct Options {
 
 fn parse(args: &[String]) -> Result<Options> {
     let mut o = Options {
+        cell_factor: 1.0,
         quick: false,
         reps: 7,
         large: true,
@@ -35,6 +37,14 @@ fn parse(args: &[String]) -> Result<Options> {
                 o.large = false;
             }
             "--large" => o.large = true,
+            "--cell-factor" => {
+                let v = it.next().context("--cell-factor needs a number")?;
+                o.cell_factor = v
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|&f| f.is_finite() && f > 0.0)
+                    .with_context(|| format!("--cell-factor {v}: a number > 0 is needed"))?;
+            }
             "--reps" => {
                 let v = it.next().context("--reps needs a number")?;
                 o.reps = v
@@ -44,7 +54,7 @@ fn parse(args: &[String]) -> Result<Options> {
                     .with_context(|| format!("--reps {v}: a positive integer is needed"))?;
             }
             other => bail!(
-                "bench-neighbors: unknown option {other:?}; allowed: --quick, --reps N, --large"
+                "bench-neighbors: unknown option {other:?}; allowed: --quick, --reps N, --large, --cell-factor F"
             ),
         }
     }
@@ -202,15 +212,36 @@ pub fn run(args: &[String]) -> Result<()> {
         systems.push(system(&format!("paper N={total}"), &paper, &counts, l, 1)?);
         // monodisperse type 4 at the same N and φ: L³ = N v₄ / φ
         let l_mono = (n as f64 * type4.volume() / PHI).cbrt();
-        systems.push(system(&format!("mono d=2.212 N={n}"), &mono, &[n], l_mono, 2)?);
+        systems.push(system(
+            &format!("mono d=2.212 N={n}"),
+            &mono,
+            &[n],
+            l_mono,
+            2,
+        )?);
     }
     let threads = rayon::current_num_threads();
     let mut rows = Vec::new();
     for s in &systems {
         let n = s.packing.radii.len();
-        let reps = if n > 50_000 { o.reps.div_ceil(2).max(3) } else { o.reps };
-        rows.push(bench_two_phase("uniform cell list", CellList::new, s, reps.min(if n > 50_000 { 3 } else { reps }))?);
-        rows.push(bench_two_phase("hierarchical grid", HierarchicalGrid::new, s, reps)?);
+        let reps = if n > 50_000 {
+            o.reps.div_ceil(2).max(3)
+        } else {
+            o.reps
+        };
+        rows.push(bench_two_phase(
+            "uniform cell list",
+            CellList::new,
+            s,
+            reps.min(if n > 50_000 { 3 } else { reps }),
+        )?);
+        let factor = o.cell_factor;
+        let hier = move || {
+            HierarchicalGrid::new()
+                .with_cell_factor(factor)
+                .unwrap_or_default()
+        };
+        rows.push(bench_two_phase("hierarchical grid", hier, s, reps)?);
         rows.push(bench_two_phase(
             "hier. (small searches large)",
             || HierarchicalGrid::new().with_cross_level_search(CrossLevelSearch::FromSmaller),
@@ -220,9 +251,15 @@ pub fn run(args: &[String]) -> Result<()> {
         if n <= 20_000 && !o.quick {
             rows.push(bench_brute(s, 3)?);
         }
-        let mut h = HierarchicalGrid::new();
+        let mut h = hier();
         let mut pairs = PairList::new();
-        h.rebuild(&s.packing.positions, &s.packing.radii, &s.domain, SKIN, &mut pairs)?;
+        h.rebuild(
+            &s.packing.positions,
+            &s.packing.radii,
+            &s.domain,
+            SKIN,
+            &mut pairs,
+        )?;
         for (k, l) in h.levels().iter().enumerate() {
             eprintln!(
                 "  {}: level {k}: {} grains, R_max {:.3}, cell {:.3}, cells {:?}",
@@ -261,7 +298,9 @@ pub fn run(args: &[String]) -> Result<()> {
     for &(n, _) in &sizes {
         let paper_name = systems
             .iter()
-            .find(|s| s.name.starts_with("paper") && s.packing.radii.len().abs_diff(n as usize) < 100)
+            .find(|s| {
+                s.name.starts_with("paper") && s.packing.radii.len().abs_diff(n as usize) < 100
+            })
             .map(|s| s.name.clone())
             .unwrap_or_default();
         let mono_name = format!("mono d=2.212 N={n}");
