@@ -227,6 +227,94 @@ pub fn bagnold_fit(
     power_law_fit(strain_rate_tcol, stress_kn, stress_errors)
 }
 
+/// A prefactor fit `y = A x^b` at a fixed exponent `b` (e.g. Bagnold's `b = 2`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PrefactorFit {
+    /// Prefactor `A`.
+    pub prefactor: f64,
+    /// Standard error of `A` by the delta method, `A · σ(ln A)`.
+    pub prefactor_error: f64,
+    /// `ln A`.
+    pub ln_prefactor: f64,
+    /// Standard error of `ln A`.
+    pub ln_prefactor_error: f64,
+    /// The fixed exponent `b`.
+    pub exponent: f64,
+    /// `χ²` of the log residuals.
+    pub chi_square: f64,
+    /// Degrees of freedom `n − 1`.
+    pub degrees_of_freedom: usize,
+    /// Number of points.
+    pub points: usize,
+    /// How the covariance was scaled.
+    pub error_scaling: ErrorScaling,
+}
+
+/// Fits the prefactor `A` of `y = A x^b` at a fixed exponent `b` by weighted least
+/// squares on `ln y − b ln x = ln A` (the paper quotes `A ≈ 180` for P and 62 for τ at
+/// `b = 2`). Errors and weights as in [`power_law_fit`]; without `y_errors` at least 2
+/// points are needed, with them 1.
+pub fn power_law_prefactor_fit(
+    x: &[f64],
+    y: &[f64],
+    y_errors: Option<&[f64]>,
+    exponent: f64,
+) -> Result<PrefactorFit> {
+    const WHAT: &str = "power-law prefactor fit";
+    let n = x.len();
+    check_len("power-law prefactor fit: y against x", n, y.len())?;
+    check_series("power-law prefactor fit: x", x, true)?;
+    check_series("power-law prefactor fit: y", y, true)?;
+    if !exponent.is_finite() {
+        return Err(AnalysisError::InvalidParameter {
+            name: "exponent",
+            value: exponent,
+            allowed: "a finite exponent",
+        });
+    }
+    let (weights, scaling, needed) = match y_errors {
+        Some(err) => {
+            check_len("power-law prefactor fit: y errors against x", n, err.len())?;
+            check_series("power-law prefactor fit: y errors", err, true)?;
+            let w = err.iter().zip(y).map(|(s, y)| (y / s).powi(2)).collect();
+            (w, ErrorScaling::Absolute, 1)
+        }
+        None => (vec![1.0; n], ErrorScaling::ResidualVariance, 2),
+    };
+    if n < needed {
+        return Err(AnalysisError::TooFewPoints {
+            what: WHAT,
+            needed,
+            found: n,
+        });
+    }
+    let target: Vec<f64> = x
+        .iter()
+        .zip(y)
+        .map(|(x, y)| y.ln() - exponent * x.ln())
+        .collect();
+    let sol = weighted_linear_least_squares(WHAT, n, 1, |_, _| 1.0, &target, &weights)?;
+    let dof = n - 1;
+    let scale = match scaling {
+        ErrorScaling::Absolute => 1.0,
+        ErrorScaling::ResidualVariance => sol.weighted_rss / dof as f64,
+    };
+    let ln_a = sol.params[0];
+    let ln_a_error = (scale * sol.normal_inverse[(0, 0)]).max(0.0).sqrt();
+    let prefactor = ln_a.exp();
+    Ok(PrefactorFit {
+        prefactor,
+        prefactor_error: prefactor * ln_a_error,
+        ln_prefactor: ln_a,
+        ln_prefactor_error: ln_a_error,
+        exponent,
+        chi_square: sol.weighted_rss,
+        degrees_of_freedom: dof,
+        points: n,
+        error_scaling: scaling,
+    })
+}
+
 /// The model of a relaxation fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -74,8 +74,8 @@ pub use cubes::{
 };
 pub use error::{AnalysisError, Result};
 pub use fit::{
-    ErrorScaling, PowerLawFit, RelaxationFit, RelaxationModel, RelaxationSettings, bagnold_fit,
-    power_law_fit, relaxation_fit,
+    ErrorScaling, PowerLawFit, PrefactorFit, RelaxationFit, RelaxationModel, RelaxationSettings,
+    bagnold_fit, power_law_fit, power_law_prefactor_fit, relaxation_fit,
 };
 pub use kinetic::{
     KineticTemperature, Pressure, PressureMeasurement, Temperature, kinetic_temperature, pressure,

@@ -2,7 +2,7 @@
 
 use crate::cubes::Weighting;
 use crate::error::Result;
-use crate::fit::{PowerLawFit, RelaxationFit};
+use crate::fit::{PowerLawFit, PrefactorFit, RelaxationFit};
 use crate::series::{MserOnset, SteadyState, mser_onset, steady_state_average};
 use crate::thermo::ThermoRow;
 use serde::{Deserialize, Serialize};
@@ -76,4 +76,8 @@ pub struct Summary {
     pub bagnold_pressure: Option<PowerLawFit>,
     /// Bagnold fit of steady `τ/k_n` against `γ̇ t_col`.
     pub bagnold_shear_stress: Option<PowerLawFit>,
+    /// Prefactor of steady `P/k_n` at the fixed Bagnold exponent `b = 2`.
+    pub bagnold_pressure_fixed_exponent: Option<PrefactorFit>,
+    /// Prefactor of steady `τ/k_n` at the fixed Bagnold exponent `b = 2`.
+    pub bagnold_shear_stress_fixed_exponent: Option<PrefactorFit>,
 }

@@ -3,7 +3,8 @@
 use approx::assert_relative_eq;
 use dem_analysis::{
     AnalysisError, ErrorScaling, RelaxationModel, RelaxationSettings, bagnold_fit, block_average,
-    collision_time, mser_onset, power_law_fit, relaxation_fit, steady_state_average,
+    collision_time, mser_onset, power_law_fit, power_law_prefactor_fit, relaxation_fit,
+    steady_state_average,
 };
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
@@ -208,6 +209,33 @@ fn power_law_exact_data_and_errors() {
         power_law_fit(&x, &y[..3], None),
         Err(AnalysisError::LengthMismatch { .. })
     ));
+}
+
+#[test]
+fn prefactor_at_fixed_exponent() {
+    // τ/k_n = 62 (γ̇ t_col)^2 with 3% log-normal scatter: A within 3σ on fixed seeds, and
+    // the error is the Gaussian one, σ_ln/√n, exactly (absolute errors, one parameter).
+    let rates: Vec<f64> = (0..6).map(|k| 1e-4 * 2f64.powi(k)).collect();
+    for seed in 0..5 {
+        let mut rng = Pcg64::seed_from_u64(500 + seed);
+        let y: Vec<f64> = rates
+            .iter()
+            .map(|x| 62.0 * x * x * (0.03 * gauss(&mut rng)).exp())
+            .collect();
+        let err: Vec<f64> = y.iter().map(|v| 0.03 * v).collect();
+        let fit = power_law_prefactor_fit(&rates, &y, Some(&err), 2.0).unwrap();
+        // a mean of six numbers: round-off only
+        assert_relative_eq!(
+            fit.ln_prefactor_error,
+            0.03 / 6f64.sqrt(),
+            max_relative = 1e-12
+        );
+        assert!((fit.ln_prefactor - 62f64.ln()).abs() < 3.0 * fit.ln_prefactor_error);
+        let unweighted = power_law_prefactor_fit(&rates, &y, None, 2.0).unwrap();
+        assert_eq!(unweighted.degrees_of_freedom, 5);
+    }
+    assert!(power_law_prefactor_fit(&[1.0], &[2.0], None, 2.0).is_err());
+    assert!(power_law_prefactor_fit(&[1.0], &[2.0], Some(&[0.1]), f64::NAN).is_err());
 }
 
 fn relaxation_data(offset: f64, sigma: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
