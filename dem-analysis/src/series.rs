@@ -204,7 +204,7 @@ pub struct MserOnset {
     pub index: usize,
     /// Batch size `b` used (1: plain MSER; 5: MSER-5).
     pub batch_size: usize,
-    /// The minimal statistic `MSER(d) = Σ_{j>d} (Z_j − Z̄_d)² / (k − d)²`.
+    /// The minimal statistic `MSER(d) = Σ_{j≥d} (Z_j − Z̄_d)² / (k − d)²` (batches `j` from 0).
     pub statistic: f64,
 }
 
