@@ -176,7 +176,13 @@ impl HierarchicalGrid {
             .collect()
     }
 
-    fn choose_levels(&mut self, summary: &PackSummary, ext: &[(f64, f64); 3], skin: f64) {
+    fn choose_levels(
+        &mut self,
+        summary: &PackSummary,
+        ext: &[(f64, f64); 3],
+        periodic: [bool; 3],
+        skin: f64,
+    ) {
         match &self.plan {
             LevelPlan::Manual(specs) => {
                 self.chosen.clear();
@@ -197,17 +203,11 @@ impl HierarchicalGrid {
                     n: self.grid.packed.len(),
                     summary_radii: (summary.min_radius, summary.max_radius, summary.radius_sum),
                     skin,
-                    lengths: [0, 1, 2].map(|k| if ext[k].1 > 0.0 { ext[k].1 } else { 0.0 }),
+                    // open axes change extent every rebuild: only radii, skin and the
+                    // periodic lengths decide whether to plan again
+                    lengths: [0, 1, 2].map(|k| if periodic[k] { ext[k].1 } else { 0.0 }),
                 };
-                // open axes change extent every rebuild: only radii, skin and the
-                // periodic lengths decide whether to plan again
-                let stable = |f: &Fingerprint| Fingerprint {
-                    lengths: [0.0; 3],
-                    ..*f
-                };
-                if self.fingerprint.map(|f| stable(&f)) == Some(stable(&fp))
-                    && !self.chosen.is_empty()
-                {
+                if self.fingerprint == Some(fp) && !self.chosen.is_empty() {
                     return;
                 }
                 self.scratch_radii.clear();
@@ -251,7 +251,7 @@ impl TwoPhaseFinder for HierarchicalGrid {
         crate::check_skin(skin)?;
         let summary = pack_positions(positions, radii, domain, &mut self.grid.packed)?;
         let ext = extents(domain, &summary);
-        self.choose_levels(&summary, &ext, skin);
+        self.choose_levels(&summary, &ext, domain.periodic, skin);
         self.grid.bin(&self.chosen, &ext, domain, skin);
         Ok(())
     }

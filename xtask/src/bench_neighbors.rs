@@ -16,6 +16,7 @@ const PHI: f64 = 0.6;
 
 struct Options {
     cell_factor: f64,
+    cache: bool,
     quick: bool,
     reps: usize,
     large: bool,
@@ -24,6 +25,7 @@ struct Options {
 fn parse(args: &[String]) -> Result<Options> {
     let mut o = Options {
         cell_factor: 1.0,
+        cache: true,
         quick: false,
         reps: 7,
         large: true,
@@ -37,6 +39,7 @@ fn parse(args: &[String]) -> Result<Options> {
                 o.large = false;
             }
             "--large" => o.large = true,
+            "--no-cache" => o.cache = false,
             "--cell-factor" => {
                 let v = it.next().context("--cell-factor needs a number")?;
                 o.cell_factor = v
@@ -54,7 +57,7 @@ fn parse(args: &[String]) -> Result<Options> {
                     .with_context(|| format!("--reps {v}: a positive integer is needed"))?;
             }
             other => bail!(
-                "bench-neighbors: unknown option {other:?}; allowed: --quick, --reps N, --large, --cell-factor F"
+                "bench-neighbors: unknown option {other:?}; allowed: --quick, --reps N, --large, --cell-factor F, --no-cache"
             ),
         }
     }
@@ -68,22 +71,111 @@ struct System {
     domain: Domain,
 }
 
-fn system(name: &str, powder: &Powder, counts: &[u64], l: f64, seed: u64) -> Result<System> {
+/// Where packings are cached between runs (they take most of a first run's time).
+fn cache_path(name: &str, counts: &[u64], l: f64, seed: u64) -> std::path::PathBuf {
+    let key: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    let total: u64 = counts.iter().sum();
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/xtask-cache")
+        .join(format!("packing-v1-{key}-{total}-{l}-{seed}.bin"))
+}
+
+fn save_packing(path: &std::path::Path, p: &Packing) -> Result<()> {
+    let mut bytes = Vec::new();
+    bytes.extend_from_slice(&(p.radii.len() as u64).to_le_bytes());
+    for (x, r) in p.positions.iter().zip(&p.radii) {
+        for v in [x.x, x.y, x.z, *r] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    for t in &p.grain_types {
+        bytes.extend_from_slice(&t.to_le_bytes());
+    }
+    bytes.extend_from_slice(&p.max_overlap_ratio.to_le_bytes());
+    bytes.extend_from_slice(&(p.sweeps as u64).to_le_bytes());
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(path, bytes)?;
+    Ok(())
+}
+
+fn load_packing(path: &std::path::Path) -> Option<Packing> {
+    let bytes = std::fs::read(path).ok()?;
+    let mut at = 0usize;
+    let mut take = |k: usize| -> Option<&[u8]> {
+        let s = bytes.get(at..at + k)?;
+        at += k;
+        Some(s)
+    };
+    let word = |s: &[u8]| -> Option<[u8; 8]> { s.try_into().ok() };
+    let n = u64::from_le_bytes(word(take(8)?)?) as usize;
+    let mut packing = Packing {
+        positions: Vec::with_capacity(n),
+        radii: Vec::with_capacity(n),
+        grain_types: Vec::with_capacity(n),
+        max_overlap_ratio: 0.0,
+        sweeps: 0,
+    };
+    for _ in 0..n {
+        let mut v = [0.0; 4];
+        for c in &mut v {
+            *c = f64::from_le_bytes(word(take(8)?)?);
+        }
+        packing.positions.push(Vec3::new(v[0], v[1], v[2]));
+        packing.radii.push(v[3]);
+    }
+    for _ in 0..n {
+        packing
+            .grain_types
+            .push(u32::from_le_bytes(take(4)?.try_into().ok()?));
+    }
+    packing.max_overlap_ratio = f64::from_le_bytes(word(take(8)?)?);
+    packing.sweeps = u64::from_le_bytes(word(take(8)?)?) as usize;
+    Some(packing)
+}
+
+fn system(
+    name: &str,
+    powder: &Powder,
+    counts: &[u64],
+    l: f64,
+    seed: u64,
+    use_cache: bool,
+) -> Result<System> {
     let domain = Domain::shear_cell(l, l, l, Vec3::zeros());
     let t = Instant::now();
-    let mut packing = relaxed_random_packing(powder, counts, &domain, seed)
-        .with_context(|| format!("packing {name}"))?;
+    let path = cache_path(name, counts, l, seed);
+    let cached = if use_cache { load_packing(&path) } else { None };
+    let from_cache = cached.is_some();
+    let mut packing = match cached {
+        Some(p) => p,
+        None => {
+            let p = relaxed_random_packing(powder, counts, &domain, seed)
+                .with_context(|| format!("packing {name}"))?;
+            if use_cache {
+                if let Err(e) = save_packing(&path, &p) {
+                    eprintln!("could not cache the packing at {}: {e}", path.display());
+                }
+            }
+            p
+        }
+    };
     // the engine re-orders grains along a space-filling curve; bench in that order
     let order = MortonOrder.order(&packing.positions, &domain);
     packing.positions = order.iter().map(|&k| packing.positions[k]).collect();
     packing.radii = order.iter().map(|&k| packing.radii[k]).collect();
     packing.grain_types = order.iter().map(|&k| packing.grain_types[k]).collect();
     eprintln!(
-        "packed {name}: N = {}, L = {l}, {} sweeps, max overlap {:.4} R_min, {:.1} s",
+        "packed {name}: N = {}, L = {l:.3}, {} sweeps, max overlap {:.4} R_min, {:.1} s{}",
         packing.radii.len(),
         packing.sweeps,
         packing.max_overlap_ratio,
-        t.elapsed().as_secs_f64()
+        t.elapsed().as_secs_f64(),
+        if from_cache { " (cached)" } else { "" }
     );
     Ok(System {
         name: name.to_string(),
@@ -111,6 +203,7 @@ struct Row {
     build: Option<f64>,
     query: Option<f64>,
     rebuild: f64,
+    rebuild_min: f64,
     pairs: f64,
     contacts: f64,
     bytes: f64,
@@ -160,6 +253,7 @@ fn bench_two_phase<F: TwoPhaseFinder>(
         system: s.name.clone(),
         build: Some(median(build)),
         query: Some(median(query)),
+        rebuild_min: rebuild.iter().copied().fold(f64::INFINITY, f64::min),
         rebuild: median(rebuild),
         pairs: pairs.len() as f64 / n,
         contacts: contacts(s, &pairs) as f64 / n,
@@ -183,6 +277,7 @@ fn bench_brute(s: &System, reps: usize) -> Result<Row> {
         system: s.name.clone(),
         build: None,
         query: None,
+        rebuild_min: rebuild.iter().copied().fold(f64::INFINITY, f64::min),
         rebuild: median(rebuild),
         pairs: pairs.len() as f64 / n,
         contacts: contacts(s, &pairs) as f64 / n,
@@ -209,7 +304,14 @@ pub fn run(args: &[String]) -> Result<()> {
     for &(n, l) in &sizes {
         let counts = paper.counts(l, PHI);
         let total: u64 = counts.iter().sum();
-        systems.push(system(&format!("paper N={total}"), &paper, &counts, l, 1)?);
+        systems.push(system(
+            &format!("paper N={total}"),
+            &paper,
+            &counts,
+            l,
+            1,
+            o.cache,
+        )?);
         // monodisperse type 4 at the same N and φ: L³ = N v₄ / φ
         let l_mono = (n as f64 * type4.volume() / PHI).cbrt();
         systems.push(system(
@@ -218,6 +320,7 @@ pub fn run(args: &[String]) -> Result<()> {
             &[n],
             l_mono,
             2,
+            o.cache,
         )?);
     }
     let threads = rayon::current_num_threads();
@@ -272,24 +375,33 @@ pub fn run(args: &[String]) -> Result<()> {
         o.reps
     );
     println!(
-        "{:<30} {:<20} {:>10} {:>10} {:>11} {:>10} {:>10} {:>10}",
-        "scheme", "system", "build", "query", "rebuild", "pairs/gr", "contacts", "bytes/gr"
+        "{:<30} {:<20} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9}",
+        "scheme",
+        "system",
+        "build",
+        "query",
+        "rebuild",
+        "(min)",
+        "pairs/gr",
+        "contacts",
+        "bytes/gr"
     );
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1}"));
     for r in &rows {
         println!(
-            "{:<30} {:<20} {:>10} {:>10} {:>11.1} {:>10.3} {:>10.3} {:>10.1}",
+            "{:<30} {:<20} {:>8} {:>8} {:>9.1} {:>9.1} {:>9.3} {:>9.3} {:>9.1}",
             r.scheme,
             r.system,
             fmt(r.build),
             fmt(r.query),
             r.rebuild,
+            r.rebuild_min,
             r.pairs,
             r.contacts,
             r.bytes
         );
     }
-    // the targets, on the rebuild (build + query) cost per grain
+    // the targets, on the median rebuild (build + query) cost per grain
     let find = |scheme: &str, system: &str| {
         rows.iter()
             .find(|r| r.scheme == scheme && r.system.starts_with(system))
