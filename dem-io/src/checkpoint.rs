@@ -262,6 +262,9 @@ fn decode_error(e: postcard::Error) -> CheckpointError {
     CheckpointError::Decode(e.to_string())
 }
 
+/// Pair and wall histories as stored after the state.
+type Histories<H, W> = (Vec<(u64, u64, H)>, Vec<W>);
+
 /// Decodes a checkpoint, checking magic, version, length and checksum first.
 pub fn decode<H: DeserializeOwned, W: DeserializeOwned>(
     bytes: &[u8],
@@ -269,7 +272,7 @@ pub fn decode<H: DeserializeOwned, W: DeserializeOwned>(
     let payload = verified_payload(bytes)?;
     let (state, rest): (SavedState, _) =
         postcard::take_from_bytes(payload).map_err(decode_error)?;
-    let ((pair_histories, wall_histories), rest): ((Vec<(u64, u64, H)>, Vec<W>), _) =
+    let ((pair_histories, wall_histories), rest): (Histories<H, W>, _) =
         postcard::take_from_bytes(rest).map_err(decode_error)?;
     if !rest.is_empty() {
         return Err(CheckpointError::Decode(format!(
@@ -408,7 +411,7 @@ impl CheckpointStore {
                 out.push((step, entry.path()));
             }
         }
-        out.sort_by(|a, b| b.0.cmp(&a.0));
+        out.sort_by_key(|a| std::cmp::Reverse(a.0));
         Ok(out)
     }
 

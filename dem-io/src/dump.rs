@@ -700,6 +700,11 @@ mod tests {
         assert!(f.grains.torque.iter().all(|t| *t == Vec3::zeros()));
     }
 
+    /// The `f64` nearest to a decimal (as LAMMPS's `%.17g` text is meant).
+    fn num(s: &str) -> f64 {
+        s.parse().unwrap()
+    }
+
     #[test]
     fn reads_lammps_reference_dump() {
         let frames = parse_dump(PAIR2).unwrap();
@@ -710,14 +715,14 @@ mod tests {
         assert_eq!(f.periodic(), [false; 3]);
         assert_eq!(f.hi, Vec3::repeat(20.0));
         assert_eq!(f.grains.len(), 2);
-        assert_eq!(f.grains.radius[0], 1.1060000000000001);
-        assert_eq!(f.grains.mass[1], 4.1200000000000001);
-        assert_eq!(f.grains.position[1].x, 11.473333333333301);
-        assert_eq!(f.grains.force[0].x, -895.33937494764098);
-        assert_eq!(f.grains.torque[0].z, 172.39286959991534);
+        assert_eq!(f.grains.radius[0], num("1.1060000000000001"));
+        assert_eq!(f.grains.mass[1], num("4.1200000000000001"));
+        assert_eq!(f.grains.position[1].x, num("11.473333333333301"));
+        assert_eq!(f.grains.force[0].x, num("-895.33937494764098"));
+        assert_eq!(f.grains.torque[0].z, num("172.39286959991534"));
         assert!(f.present.torque && f.present.force);
         assert_eq!(frames[2].step, 2);
-        assert_eq!(frames[1].grains.spin[0].x, -0.00021420122091620538);
+        assert_eq!(frames[1].grains.spin[0].x, num("-0.00021420122091620538"));
     }
 
     #[test]
