@@ -71,6 +71,8 @@ pub mod history;
 pub mod law;
 pub mod neighbor;
 pub mod powder;
+pub mod prepare;
+pub mod setup;
 pub mod sim;
 pub mod snapshot;
 pub mod vector;
@@ -84,6 +86,11 @@ pub use law::{
 };
 pub use neighbor::{NeighborFinder, PairList, SpatialOrder};
 pub use powder::{GrainType, Powder};
+pub use prepare::{
+    FireSettings, PreparationOutcome, PreparationProgress, PreparationSettings, PreparationStage,
+    prepare,
+};
+pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
 pub use sim::{EngineCounters, EngineSettings, Simulation};
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

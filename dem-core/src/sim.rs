@@ -150,6 +150,12 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     needs_rebuild: bool,
     forces_current: bool,
     counters: EngineCounters,
+    /// Largest relative change of a box length by [`Simulation::deform`] since the last
+    /// rebuild (affine remaps change pair distances without moving grains relative to
+    /// the reference positions).
+    affine_strain: f64,
+    /// Largest pair search distance `2 R_max + skin` at the last rebuild.
+    max_search_distance: f64,
 }
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
@@ -193,6 +199,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             needs_rebuild: true,
             forces_current: false,
             counters: EngineCounters::default(),
+            affine_strain: 0.0,
+            max_search_distance: 0.0,
         })
     }
 
@@ -378,8 +386,59 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             });
     }
 
+    /// Velocities and spins, for thermostats and minimizers that act between steps.
+    /// Unlike [`grains_mut`](Self::grains_mut) this keeps the neighbor list and forces
+    /// (velocity-dependent forces are re-evaluated at the next step as usual).
+    pub fn kinematics_mut(&mut self) -> (&mut [Vec3], &mut [Vec3]) {
+        (&mut self.grains.velocity, &mut self.grains.spin)
+    }
+
+    /// Scales the box about its lower corner by `scale` per axis and remaps every
+    /// position affinely (as LAMMPS `fix deform … remap x`); walls move with the z
+    /// bounds. Velocities are not changed. The neighbor list is kept while the affine
+    /// change of pair distances stays within the skin.
+    pub fn deform(&mut self, scale: Vec3) -> Result<(), CoreError> {
+        if scale.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(CoreError::InvalidSetting {
+                key: "deform scale",
+                value: scale.iter().copied().fold(f64::NAN, f64::min),
+                allowed: "finite factors > 0",
+            });
+        }
+        let lo = self.domain.lo;
+        let mut domain = self.domain.clone();
+        for k in 0..3 {
+            domain.hi[k] = lo[k] + (self.domain.hi[k] - lo[k]) * scale[k];
+        }
+        for w in domain.walls.iter_mut() {
+            w.z = lo.z + (w.z - lo.z) * scale.z;
+        }
+        domain.validate()?;
+        let remap = |p: &mut Vec3| {
+            for k in 0..3 {
+                p[k] = lo[k] + (p[k] - lo[k]) * scale[k];
+            }
+        };
+        for p in self.grains.position.iter_mut() {
+            remap(p);
+            domain.wrap(p);
+        }
+        for p in self.reference_positions.iter_mut() {
+            remap(p);
+            domain.wrap(p);
+        }
+        self.domain = domain;
+        let strain = scale.iter().map(|s| (s - 1.0).abs()).fold(0.0, f64::max);
+        self.affine_strain += strain;
+        Ok(())
+    }
+
     fn moved_beyond_half_skin(&self) -> bool {
-        let limit = 0.5 * self.settings.skin;
+        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
+        if skin_left <= 0.0 {
+            return true;
+        }
+        let limit = 0.5 * skin_left;
         let limit_sq = limit * limit;
         let domain = &self.domain;
         self.grains
@@ -673,6 +732,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.reference_positions.clone_from(&self.grains.position);
         self.needs_rebuild = false;
         self.counters.rebuilds += 1;
+        self.affine_strain = 0.0;
+        self.max_search_distance = 2.0 * self.grains.max_radius() + self.settings.skin;
         Ok(())
     }
 

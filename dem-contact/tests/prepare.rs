@@ -1,0 +1,96 @@
+//! The preparation protocol (placement, shrink, FIRE) on a small system: the paper's
+//! types 1–6 (the 21.39 grain would not fit a box this small) in a cube of side 16 at
+//! φ = 0.6, about 400 grains, unmixed start.
+
+use dem_contact::{HertzMindlin, HertzWall};
+use dem_core::setup::solid_volume;
+use dem_core::{EngineSettings, Powder, PreparationSettings, Simulation, SlabPlacement, prepare};
+use dem_neighbor::{HierarchicalGrid, MortonOrder};
+
+fn small_powder() -> Powder {
+    let mut powder = Powder::paper();
+    powder.types.truncate(6);
+    let total: f64 = powder.types.iter().map(|t| t.weight_fraction).sum();
+    for t in powder.types.iter_mut() {
+        t.weight_fraction /= total;
+    }
+    powder
+}
+
+#[test]
+fn small_unmixed_system_reaches_equilibrium() {
+    let powder = small_powder();
+    let l = 16.0;
+    let counts = powder.counts(l, 0.6);
+    let placement = SlabPlacement {
+        type_order: (1..=6).collect(),
+        ..Default::default()
+    };
+    let placed = placement.place(&powder, &counts, l).unwrap();
+    let n = placed.grains.len();
+    assert!((300..600).contains(&n), "{n} grains");
+    let mut sim = Simulation::new(
+        placed.grains,
+        placed.domain,
+        HertzMindlin::paper(),
+        HertzWall::paper(),
+        HierarchicalGrid::new(),
+        EngineSettings::default(),
+    )
+    .unwrap();
+    sim.set_spatial_order(Some(Box::new(MortonOrder)));
+    let settings = PreparationSettings {
+        shrink_steps: 10_000,
+        ..Default::default()
+    };
+    let mut reports = 0;
+    let outcome = prepare(&mut sim, l, &settings, &mut |_| reports += 1).unwrap();
+    assert!(reports > 10, "progress reported");
+    assert!(outcome.converged, "{outcome:?}");
+    assert!(outcome.force_ratio < settings.max_force_ratio);
+    assert!(outcome.kinetic_energy_per_grain < settings.max_kinetic_energy_per_grain);
+    assert_eq!(sim.settings().time_step, 1e-5, "engine time step restored");
+    // the box is the cube, at the requested volume fraction (exact up to the rounding
+    // of the counts)
+    approx::assert_relative_eq!(sim.domain().lengths().x, l, max_relative = 1e-12);
+    let phi = solid_volume(sim.grains()) / sim.domain().volume();
+    approx::assert_relative_eq!(phi, 0.6, max_relative = 0.01);
+    // a packing at equilibrium under P/k_n ~ 2e-3: Hertz overlaps of a small grain
+    // between large ones reach ~20–30% of R* at that pressure (k_n sqrt(R*) δ^{3/2} ~
+    // P d²); the bound catches a blown-up packing, not the physics
+    let worst = sim
+        .contacts()
+        .pairs
+        .iter()
+        .map(|c| {
+            let (ri, rj) = (
+                sim.grains().radius[c.i as usize],
+                sim.grains().radius[c.j as usize],
+            );
+            c.overlap / (ri * rj / (ri + rj))
+        })
+        .fold(0.0, f64::max);
+    let contacts = sim.contacts();
+    let virial: f64 = contacts
+        .pairs
+        .iter()
+        .map(|c| c.branch.dot(&c.force()))
+        .sum::<f64>()
+        + contacts
+            .walls
+            .iter()
+            .map(|c| c.branch.dot(&c.force()))
+            .sum::<f64>();
+    let p_kn = virial / (3.0 * sim.domain().volume()) / 17e6;
+    eprintln!(
+        "P/k_n {p_kn:e}, contacts/grain {}, worst overlap/R* {worst}",
+        contacts.pairs.len() as f64 / n as f64
+    );
+    assert!(worst < 0.5, "largest overlap / R* = {worst}");
+    assert!(
+        p_kn > 1e-5 && p_kn < 1e-2,
+        "jammed, not blown up: P/k_n = {p_kn}"
+    );
+    // every grain still between the walls
+    assert!(sim.grains().position.iter().all(|p| p.z > 0.0 && p.z < l));
+}

@@ -1,0 +1,370 @@
+//! The preparation protocol (SPEC steps 2–3): shrink the elongated box along x to its
+//! final length with the walls in place (damped dynamics with an affine remap of x),
+//! then bring the packing to mechanical equilibrium with FIRE (Bitzek et al. 2006: velocity Verlet plus velocity mixing
+//! toward the force and a quench whenever the power `Σ F·v + τ·ω` turns negative).
+//!
+//! Equilibrium criterion, checked every `check_interval` steps: the largest net force
+//! on a grain relative to the mean normal contact force is below `max_force_ratio`,
+//! and the kinetic energy per grain (translation plus rotation) is below
+//! `max_kinetic_energy_per_grain`.
+
+use crate::error::CoreError;
+use crate::law::{PairLaw, WallLaw};
+use crate::neighbor::NeighborFinder;
+use crate::sim::Simulation;
+use crate::vector::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// Settings of the FIRE minimizer.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FireSettings {
+    /// Largest time step FIRE may grow to, in units of the preparation time step.
+    pub max_time_step_factor: f64,
+    /// Initial mixing `α₀` (0.1).
+    pub alpha_start: f64,
+    /// Mixing decay `f_α` (0.99).
+    pub alpha_decay: f64,
+    /// Time-step growth `f_inc` (1.1).
+    pub time_step_increase: f64,
+    /// Time-step cut at a quench `f_dec` (0.5).
+    pub time_step_decrease: f64,
+    /// Steps of positive power before the time step may grow `N_min` (5).
+    pub min_steps_before_increase: u32,
+}
+
+impl Default for FireSettings {
+    fn default() -> Self {
+        Self {
+            max_time_step_factor: 2.0,
+            alpha_start: 0.1,
+            alpha_decay: 0.99,
+            time_step_increase: 1.1,
+            time_step_decrease: 0.5,
+            min_steps_before_increase: 5,
+        }
+    }
+}
+
+/// Settings of the preparation protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PreparationSettings {
+    /// Time step during preparation (the Hertz contacts at small overlaps are much
+    /// softer than `t_col` suggests; default 5e-5).
+    pub time_step: f64,
+    /// Steps over which the box shrinks along x to its final length (geometric
+    /// progression of the length, so the compression rate is constant).
+    pub shrink_steps: u64,
+    /// Viscous damping rate `ζ` applied to every grain during the shrink (velocities
+    /// and spins scaled by `exp(−ζ δt)` each step, the same relative damping for every
+    /// mass). FIRE is not used while the box moves: with a driven box its global power
+    /// rarely turns negative and kinetic energy would pile up.
+    pub shrink_damping_rate: f64,
+    /// Largest number of relaxation steps after the shrink.
+    pub max_relax_steps: u64,
+    /// Equilibrium: largest net force over mean normal contact force.
+    pub max_force_ratio: f64,
+    /// Equilibrium: kinetic energy per grain (units `m d² / t²`).
+    pub max_kinetic_energy_per_grain: f64,
+    /// Steps between checks of the criterion (and progress reports).
+    pub check_interval: u64,
+    /// The minimizer.
+    pub fire: FireSettings,
+}
+
+impl Default for PreparationSettings {
+    fn default() -> Self {
+        Self {
+            time_step: 5e-5,
+            shrink_steps: 20_000,
+            shrink_damping_rate: 50.0,
+            max_relax_steps: 200_000,
+            max_force_ratio: 1e-3,
+            max_kinetic_energy_per_grain: 1e-10,
+            check_interval: 200,
+            fire: FireSettings::default(),
+        }
+    }
+}
+
+impl PreparationSettings {
+    /// Checks every setting.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let positive = |key: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(CoreError::InvalidSetting {
+                    key,
+                    value: v,
+                    allowed: "a finite value > 0",
+                })
+            }
+        };
+        positive("preparation.time_step", self.time_step)?;
+        if !(self.shrink_damping_rate.is_finite() && self.shrink_damping_rate >= 0.0) {
+            return Err(CoreError::InvalidSetting {
+                key: "preparation.shrink_damping_rate",
+                value: self.shrink_damping_rate,
+                allowed: "a finite value >= 0",
+            });
+        }
+        positive("preparation.max_force_ratio", self.max_force_ratio)?;
+        positive(
+            "preparation.max_kinetic_energy_per_grain",
+            self.max_kinetic_energy_per_grain,
+        )?;
+        positive(
+            "preparation.fire.max_time_step_factor",
+            self.fire.max_time_step_factor,
+        )?;
+        if self.check_interval == 0 {
+            return Err(CoreError::InvalidSetting {
+                key: "preparation.check_interval",
+                value: 0.0,
+                allowed: "at least 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Which stage the protocol is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PreparationStage {
+    /// Shrinking the box along x.
+    Shrink,
+    /// Relaxing to equilibrium.
+    Relax,
+}
+
+/// Where the protocol stands (passed to the progress callback).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PreparationProgress {
+    /// Stage.
+    pub stage: PreparationStage,
+    /// Steps done in this stage.
+    pub step: u64,
+    /// Steps planned for this stage (the maximum, for relaxation).
+    pub planned: u64,
+    /// Current box length along x.
+    pub length_x: f64,
+    /// Largest net force over mean normal contact force.
+    pub force_ratio: f64,
+    /// Kinetic energy per grain.
+    pub kinetic_energy_per_grain: f64,
+    /// Touching pairs.
+    pub contacts: usize,
+}
+
+/// How the protocol ended.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PreparationOutcome {
+    /// Steps of the shrink.
+    pub shrink_steps: u64,
+    /// Steps of the relaxation.
+    pub relax_steps: u64,
+    /// Whether the equilibrium criterion was met.
+    pub converged: bool,
+    /// Largest net force over mean normal contact force at the end.
+    pub force_ratio: f64,
+    /// Kinetic energy per grain at the end.
+    pub kinetic_energy_per_grain: f64,
+    /// The thresholds used.
+    pub max_force_ratio: f64,
+    /// The threshold used for the kinetic energy.
+    pub max_kinetic_energy_per_grain: f64,
+}
+
+/// Largest net force over mean normal contact force, kinetic energy per grain, and
+/// the number of touching pairs.
+pub fn equilibrium_measures<P: PairLaw, W: WallLaw, N: NeighborFinder>(
+    sim: &Simulation<P, W, N>,
+) -> (f64, f64, usize) {
+    let g = sim.grains();
+    let (mut sum, mut contacts) = (0.0, 0usize);
+    for f in sim.pair_forces() {
+        let n = f.normal.norm();
+        if n > 0.0 {
+            sum += n;
+            contacts += 1;
+        }
+    }
+    let max_force = g.force.iter().map(|f| f.norm()).fold(0.0, f64::max);
+    let ratio = if contacts > 0 {
+        max_force / (sum / contacts as f64)
+    } else {
+        0.0
+    };
+    let n = g.len().max(1) as f64;
+    let kinetic = (g.translational_kinetic_energy() + g.rotational_kinetic_energy()) / n;
+    (ratio, kinetic, contacts)
+}
+
+struct Fire {
+    settings: FireSettings,
+    alpha: f64,
+    time_step: f64,
+    max_time_step: f64,
+    positive_steps: u32,
+}
+
+impl Fire {
+    fn new(settings: FireSettings, time_step: f64) -> Self {
+        Self {
+            settings,
+            alpha: settings.alpha_start,
+            time_step,
+            max_time_step: time_step * settings.max_time_step_factor,
+            positive_steps: 0,
+        }
+    }
+
+    /// One FIRE velocity update after a step; returns the time step for the next one.
+    fn update(
+        &mut self,
+        force: &[Vec3],
+        torque: &[Vec3],
+        velocity: &mut [Vec3],
+        spin: &mut [Vec3],
+    ) -> f64 {
+        let power: f64 = force
+            .iter()
+            .zip(velocity.iter())
+            .map(|(f, v)| f.dot(v))
+            .sum::<f64>()
+            + torque
+                .iter()
+                .zip(spin.iter())
+                .map(|(t, w)| t.dot(w))
+                .sum::<f64>();
+        if power > 0.0 {
+            let a = self.alpha;
+            let mix = |v: &mut Vec3, f: &Vec3| {
+                let fn_ = f.norm();
+                if fn_ > 0.0 {
+                    *v = *v * (1.0 - a) + f * (a * v.norm() / fn_);
+                }
+            };
+            for (v, f) in velocity.iter_mut().zip(force) {
+                mix(v, f);
+            }
+            for (w, t) in spin.iter_mut().zip(torque) {
+                mix(w, t);
+            }
+            self.positive_steps += 1;
+            if self.positive_steps > self.settings.min_steps_before_increase {
+                self.time_step =
+                    (self.time_step * self.settings.time_step_increase).min(self.max_time_step);
+                self.alpha *= self.settings.alpha_decay;
+            }
+        } else {
+            velocity.iter_mut().for_each(|v| *v = Vec3::zeros());
+            spin.iter_mut().for_each(|w| *w = Vec3::zeros());
+            self.time_step *= self.settings.time_step_decrease;
+            self.alpha = self.settings.alpha_start;
+            self.positive_steps = 0;
+        }
+        self.time_step
+    }
+}
+
+/// Runs the protocol on a simulation holding the placed grains in the elongated box:
+/// shrinks x to `final_length_x`, then relaxes with FIRE until the criterion is met
+/// or `max_relax_steps` have passed. The engine's time step is restored at the end.
+/// `progress` is called every `check_interval` steps.
+pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder>(
+    sim: &mut Simulation<P, W, N>,
+    final_length_x: f64,
+    settings: &PreparationSettings,
+    progress: &mut dyn FnMut(&PreparationProgress),
+) -> Result<PreparationOutcome, CoreError> {
+    settings.validate()?;
+    let start_length = sim.domain().lengths().x;
+    if !(final_length_x.is_finite() && final_length_x > 0.0 && final_length_x <= start_length) {
+        return Err(CoreError::InvalidSetting {
+            key: "final box length along x",
+            value: final_length_x,
+            allowed: "a finite value > 0, not larger than the placed box",
+        });
+    }
+    let engine = *sim.settings();
+    let mut fire = Fire::new(settings.fire, settings.time_step);
+    let set_dt = |sim: &mut Simulation<P, W, N>, dt: f64| {
+        let mut s = *sim.settings();
+        s.time_step = dt;
+        sim.set_settings(s)
+    };
+    set_dt(sim, settings.time_step)?;
+    let fire_step = |sim: &mut Simulation<P, W, N>, fire: &mut Fire| -> Result<(), CoreError> {
+        sim.step()?;
+        let force = sim.grains().force.clone();
+        let torque = sim.grains().torque.clone();
+        let (v, w) = sim.kinematics_mut();
+        let dt = fire.update(&force, &torque, v, w);
+        set_dt(sim, dt)
+    };
+    let steps = settings.shrink_steps.max(1);
+    let factor = (final_length_x / start_length).powf(1.0 / steps as f64);
+    for step in 1..=steps {
+        let target = if step == steps {
+            final_length_x / sim.domain().lengths().x
+        } else {
+            factor
+        };
+        sim.deform(Vec3::new(target, 1.0, 1.0))?;
+        sim.step()?;
+        let keep = (-settings.shrink_damping_rate * settings.time_step).exp();
+        let (v, w) = sim.kinematics_mut();
+        v.iter_mut().for_each(|x| *x *= keep);
+        w.iter_mut().for_each(|x| *x *= keep);
+        if step % settings.check_interval == 0 || step == steps {
+            let (force_ratio, kinetic, contacts) = equilibrium_measures(sim);
+            progress(&PreparationProgress {
+                stage: PreparationStage::Shrink,
+                step,
+                planned: steps,
+                length_x: sim.domain().lengths().x,
+                force_ratio,
+                kinetic_energy_per_grain: kinetic,
+                contacts,
+            });
+        }
+    }
+    let mut relax_steps = 0;
+    let mut converged = false;
+    let (mut force_ratio, mut kinetic, _) = equilibrium_measures(sim);
+    while relax_steps < settings.max_relax_steps {
+        fire_step(sim, &mut fire)?;
+        relax_steps += 1;
+        if relax_steps % settings.check_interval == 0 {
+            let (ratio, ke, contacts) = equilibrium_measures(sim);
+            force_ratio = ratio;
+            kinetic = ke;
+            progress(&PreparationProgress {
+                stage: PreparationStage::Relax,
+                step: relax_steps,
+                planned: settings.max_relax_steps,
+                length_x: sim.domain().lengths().x,
+                force_ratio,
+                kinetic_energy_per_grain: kinetic,
+                contacts,
+            });
+            if force_ratio < settings.max_force_ratio
+                && kinetic < settings.max_kinetic_energy_per_grain
+            {
+                converged = true;
+                break;
+            }
+        }
+    }
+    sim.set_settings(engine)?;
+    Ok(PreparationOutcome {
+        shrink_steps: steps,
+        relax_steps,
+        converged,
+        force_ratio,
+        kinetic_energy_per_grain: kinetic,
+        max_force_ratio: settings.max_force_ratio,
+        max_kinetic_energy_per_grain: settings.max_kinetic_energy_per_grain,
+    })
+}
