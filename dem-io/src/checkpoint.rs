@@ -28,7 +28,9 @@
 
 use crate::atomic::write_atomically;
 use crate::state::State;
-use dem_core::{Domain, EngineSettings, Grains, Vec3};
+use dem_core::{
+    CoreError, Domain, EngineSettings, Grains, NeighborFinder, PairLaw, Simulation, Vec3, WallLaw,
+};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -189,6 +191,56 @@ pub struct Checkpoint<H, W> {
     pub pair_histories: Vec<(u64, u64, H)>,
     /// Per-(grain, wall) histories (index `i * n_walls + w`).
     pub wall_histories: Vec<W>,
+}
+
+impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> {
+    /// Captures a simulation: grains (forces and torques included), box, settings,
+    /// clock and contact histories, plus what the engine does not hold.
+    pub fn capture<P, L, N>(
+        sim: &Simulation<P, L, N>,
+        strain: f64,
+        rng_state: Vec<u8>,
+        config_toml: String,
+        stage: &str,
+    ) -> Self
+    where
+        P: PairLaw<History = H>,
+        L: WallLaw<History = W>,
+        N: NeighborFinder,
+    {
+        Self {
+            state: SavedState {
+                grains: sim.grains().clone(),
+                domain: sim.domain().clone(),
+                settings: *sim.settings(),
+                step: sim.step_count(),
+                time: sim.time(),
+                strain,
+                rng_state,
+                config_toml,
+                stage: stage.to_string(),
+            },
+            pair_histories: sim.pair_histories(),
+            wall_histories: sim.wall_histories().to_vec(),
+        }
+    }
+
+    /// Restores clock and contact histories into a simulation built from
+    /// `self.state` (its grains, domain and settings, as `Simulation::new` takes
+    /// them), so that stepping continues as if never interrupted.
+    pub fn restore_into<P, L, N>(&self, sim: &mut Simulation<P, L, N>) -> Result<(), CoreError>
+    where
+        P: PairLaw<History = H>,
+        L: WallLaw<History = W>,
+        N: NeighborFinder,
+    {
+        sim.restore(
+            self.state.step,
+            self.state.time,
+            self.pair_histories.clone(),
+            self.wall_histories.clone(),
+        )
+    }
 }
 
 /// Encodes a checkpoint into the file layout of the module docs.
@@ -619,6 +671,120 @@ mod tests {
             CheckpointStore::step_of("ckpt-000000123456.dem"),
             Some(123456)
         );
+    }
+
+    /// A spring law with a tangential history, to test that a restored run continues
+    /// bitwise as the uninterrupted one.
+    struct Sticky;
+    impl PairLaw for Sticky {
+        type History = [f64; 3];
+        fn force(
+            &self,
+            g: &dem_core::PairGeometry,
+            h: &mut [f64; 3],
+            s: &dem_core::StepInfo,
+        ) -> dem_core::PairForce {
+            let vt = g.relative_velocity - g.normal * g.relative_velocity.dot(&g.normal);
+            if s.advance_history {
+                for k in 0..3 {
+                    h[k] += vt[k] * s.dt;
+                }
+            }
+            let xi = Vec3::new(h[0], h[1], h[2]);
+            dem_core::PairForce {
+                normal: g.normal * (1e4 * g.overlap),
+                tangential: -xi * 1e3,
+                ..dem_core::PairForce::ZERO
+            }
+        }
+    }
+    struct Floor;
+    impl WallLaw for Floor {
+        type History = f64;
+        fn force(
+            &self,
+            g: &dem_core::WallGeometry,
+            h: &mut f64,
+            s: &dem_core::StepInfo,
+        ) -> dem_core::WallForce {
+            if s.advance_history {
+                *h += s.dt;
+            }
+            dem_core::WallForce {
+                normal: g.normal * (1e4 * g.overlap),
+                ..dem_core::WallForce::ZERO
+            }
+        }
+    }
+    struct All;
+    impl NeighborFinder for All {
+        fn rebuild(
+            &mut self,
+            x: &[Vec3],
+            _: &[f64],
+            _: &Domain,
+            _: f64,
+            pairs: &mut dem_core::PairList,
+        ) -> Result<(), dem_core::NeighborError> {
+            pairs.clear();
+            for i in 0..x.len() as u32 {
+                for j in i + 1..x.len() as u32 {
+                    pairs.pairs.push([i, j]);
+                }
+            }
+            Ok(())
+        }
+        fn name(&self) -> &'static str {
+            "all"
+        }
+    }
+
+    #[test]
+    fn restored_run_continues_bitwise() {
+        let mut grains = Grains::new();
+        for k in 0..6u64 {
+            let mut g = Grain::at_rest(
+                k + 1,
+                1,
+                0.5,
+                1.0,
+                Vec3::new(0.95 * k as f64 + 0.5, 0.5 + 0.1 * k as f64, 0.47),
+            );
+            g.velocity = Vec3::new(if k % 2 == 0 { 0.3 } else { -0.3 }, 0.05, -0.1);
+            grains.push(g);
+        }
+        let domain = Boundary::shear_cell().domain(Vec3::zeros(), Vec3::new(6.0, 6.0, 3.0));
+        let settings = EngineSettings {
+            time_step: 1e-3,
+            global_damping: 0.0,
+            skin: 0.2,
+            reorder_every: 0,
+        };
+        let mut a = Simulation::new(grains, domain, Sticky, Floor, All, settings).unwrap();
+        a.run(8).unwrap();
+        let ckpt = Checkpoint::capture(&a, 0.0, vec![], String::new(), "test");
+        assert!(
+            !ckpt.pair_histories.is_empty(),
+            "the test needs live histories"
+        );
+        let bytes = encode(&ckpt).unwrap();
+        a.run(300).unwrap();
+        let c: Checkpoint<[f64; 3], f64> = decode(&bytes).unwrap();
+        let s = &c.state;
+        let mut b = Simulation::new(
+            s.grains.clone(),
+            s.domain.clone(),
+            Sticky,
+            Floor,
+            All,
+            s.settings,
+        )
+        .unwrap();
+        c.restore_into(&mut b).unwrap();
+        b.run(300).unwrap();
+        assert_eq!(b.step_count(), a.step_count());
+        assert_eq!(b.grains(), a.grains());
+        assert_eq!(b.pair_histories(), a.pair_histories());
     }
 
     #[test]
