@@ -105,13 +105,6 @@ impl Default for MaterialConfig {
     }
 }
 
-/// The paper's polynomial for the Tsuji coefficient (SPEC):
-/// `α(e) = 1.2728 − 4.2783e + 11.087e² − 22.348e³ + 27.467e⁴ − 18.022e⁵ + 4.8218e⁶`.
-pub fn paper_tsuji_alpha(e: f64) -> f64 {
-    let c = [1.2728, -4.2783, 11.087, -22.348, 27.467, -18.022, 4.8218];
-    c.iter().rev().fold(0.0, |acc, &k| acc * e + k)
-}
-
 /// One grain type of the powder table (SPEC Table I); the type number is the position
 /// in the list, starting at 1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -1678,7 +1671,6 @@ mod tests {
         assert_eq!(c.powder.types[6].mass, 13157.0);
         assert_eq!(c.grain_counts().iter().sum::<u64>(), 13147);
         approx::assert_relative_eq!(c.t_col(), 2.4254e-4, max_relative = 1e-4);
-        approx::assert_relative_eq!(paper_tsuji_alpha(0.5), 0.34074, max_relative = 1e-4);
         assert!(c.validate().is_ok());
         assert!(c.check_stability().is_ok());
         assert_eq!(c.engine_settings(), EngineSettings::default());
