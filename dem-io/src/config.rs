@@ -282,6 +282,18 @@ pub struct PreparationConfig {
     pub max_steps: u64,
     /// Check the equilibrium criteria every this many steps.
     pub check_every: u64,
+    /// Time step of the preparation (softer than the shear's: contacts are barely
+    /// loaded while packing). dem-core's default: 5e-5.
+    pub time_step: f64,
+    /// Damping rate `ζ` of the shrink: velocities and spins scaled by `exp(−ζ δt)` each
+    /// step (1/time). dem-core's default: 50.
+    pub shrink_damping_rate: f64,
+    /// Largest FIRE time step, as a multiple of `preparation.time_step`. Default 2.
+    pub fire_max_time_step_factor: f64,
+    /// Start from a prepared state instead of preparing: a checkpoint (`.dem`) or a
+    /// LAMMPS data file (`.data`, `.lmp`), relative to the study file's folder. Empty:
+    /// prepare.
+    pub from: String,
 }
 
 impl Default for PreparationConfig {
@@ -290,13 +302,17 @@ impl Default for PreparationConfig {
             start: StartState::Unmixed,
             type_order: (1..=7).collect(),
             elongation: 2.0,
-            shrink_steps: 200_000,
+            shrink_steps: 20_000,
             seed: 1,
             method: RelaxationMethod::Damped,
             max_force_ratio: 1e-3,
             kinetic_energy_per_grain: 1e-8,
             max_steps: 5_000_000,
             check_every: 1000,
+            time_step: 5e-5,
+            shrink_damping_rate: 50.0,
+            fire_max_time_step_factor: 2.0,
+            from: String::new(),
         }
     }
 }
@@ -946,6 +962,24 @@ impl Config {
             "must be > 0",
         );
         c.check(
+            "preparation.time_step",
+            pos(pr.time_step),
+            pr.time_step,
+            POS,
+        );
+        c.check(
+            "preparation.shrink_damping_rate",
+            nonneg(pr.shrink_damping_rate),
+            pr.shrink_damping_rate,
+            NONNEG,
+        );
+        c.check(
+            "preparation.fire_max_time_step_factor",
+            pos(pr.fire_max_time_step_factor),
+            pr.fire_max_time_step_factor,
+            POS,
+        );
+        c.check(
             "preparation.check_every",
             pr.check_every > 0 && pr.check_every <= pr.max_steps.max(1),
             pr.check_every,
@@ -1459,6 +1493,26 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "check the equilibrium criteria every this many steps",
     ),
     (
+        "preparation",
+        "time_step",
+        "time step of the preparation (time unit; softer than the shear's)",
+    ),
+    (
+        "preparation",
+        "shrink_damping_rate",
+        "damping rate zeta of the shrink (1/time): v and omega scaled by exp(-zeta dt) each step",
+    ),
+    (
+        "preparation",
+        "fire_max_time_step_factor",
+        "largest FIRE time step as a multiple of preparation.time_step",
+    ),
+    (
+        "preparation",
+        "from",
+        "start from a prepared state instead: a checkpoint (.dem) or LAMMPS data file (.data), relative to the study file (\"\": prepare)",
+    ),
+    (
         "shear",
         "strain_rate_tcol",
         "dimensionless strain rate gamma_dot t_col; the top wall moves at v_aff = gamma_dot L along +x (the paper's size study: 2.4e-5)",
@@ -1838,6 +1892,15 @@ mod tests {
             ),
             ("[preparation]\nmax_steps = 0", "preparation.max_steps"),
             ("[preparation]\ncheck_every = 0", "preparation.check_every"),
+            ("[preparation]\ntime_step = 0.0", "preparation.time_step"),
+            (
+                "[preparation]\nshrink_damping_rate = -1.0",
+                "preparation.shrink_damping_rate",
+            ),
+            (
+                "[preparation]\nfire_max_time_step_factor = 0.0",
+                "preparation.fire_max_time_step_factor",
+            ),
             ("[shear]\nstrain_rate_tcol = 0.0", "shear.strain_rate_tcol"),
             ("[shear]\nstrain = -1.0", "shear.strain"),
             (
