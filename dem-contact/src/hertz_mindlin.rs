@@ -17,7 +17,9 @@ pub struct TangentialDisplacement(pub Vec3);
 /// - `F_ne = k_n a δ n̂`, `a = sqrt(R* δ)`;
 /// - `F_nd = −η_n (v_ij·n̂) n̂`, `η_n = α sqrt(m* k_n a)`;
 /// - `v_t = v_ij − (v_ij·n̂)n̂ − (R_i ω_i + R_j ω_j) × n̂`;
-/// - `ξ`: rotated into the tangent plane keeping its length, then `ξ += v_t δt`;
+/// - `ξ`: rotated into the tangent plane keeping its length (when its normal part is
+///   significant, see [`frame_update_tolerance`](Self::frame_update_tolerance)), then
+///   `ξ += v_t δt`;
 /// - `F_t = −k_t a ξ − η_t v_t`, `η_t = (η_t/η_n) η_n`, capped at `μ|F_n|` with
 ///   `ξ = −(F_t + η_t v_t)/(k_t a)` on sliding;
 /// - torques `τ_i = (R_i − δ/2) F_t × n̂`, `τ_j = (R_j − δ/2) F_t × n̂`.
@@ -33,6 +35,11 @@ pub struct HertzMindlin {
     pub tangential_damping_ratio: f64,
     /// Friction coefficient `μ` (paper 0.5).
     pub friction: f64,
+    /// `ξ` is rotated into the tangent plane only when its normal part is significant:
+    /// `|ξ·n̂| k_t a > tol · μ|F_n|` (LAMMPS `pair granular`'s frame-update test,
+    /// tol = 1e-10). Below it the rotation would change `ξ` by less than round-off of
+    /// the force; following LAMMPS keeps both codes within 1e-11 of each other.
+    pub frame_update_tolerance: f64,
 }
 
 impl Default for HertzMindlin {
@@ -51,6 +58,7 @@ impl HertzMindlin {
             damping_alpha: crate::tsuji::tsuji_polynomial_alpha(0.5),
             tangential_damping_ratio: 0.9,
             friction: 0.5,
+            frame_update_tolerance: 1e-10,
         }
     }
 
@@ -88,7 +96,13 @@ impl HertzMindlin {
             self.tangential_damping_ratio >= 0.0,
             ">= 0",
         )?;
-        check("friction", self.friction, self.friction >= 0.0, ">= 0")
+        check("friction", self.friction, self.friction >= 0.0, ">= 0")?;
+        check(
+            "frame_update_tolerance",
+            self.frame_update_tolerance,
+            self.frame_update_tolerance >= 0.0,
+            ">= 0",
+        )
     }
 
     /// Hertz contact time of an undamped head-on collision of reduced radius `R*` and
@@ -132,7 +146,8 @@ impl PairLaw for HertzMindlin {
         let xi = &mut history.0;
         if step.advance_history {
             let xi_normal = xi.dot(&n);
-            if xi_normal != 0.0 {
+            if xi_normal.abs() * tangential_stiffness > self.frame_update_tolerance * coulomb_limit
+            {
                 let length = xi.norm();
                 *xi -= n * xi_normal;
                 let projected = xi.norm();

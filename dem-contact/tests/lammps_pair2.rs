@@ -50,6 +50,7 @@ fn replay(file: &str, global_damping: f64) {
         settings,
     )
     .unwrap();
+    sim.set_record_details(true);
     sim.setup().unwrap();
     let mut worst = 0.0_f64;
     let mut sliding_steps = 0;

@@ -39,6 +39,7 @@ fn collide(law: HertzMindlin, a: u32, b: u32, speed: f64) -> f64 {
         undamped_settings(0.4),
     )
     .unwrap();
+    sim.set_record_details(true);
     let mut touched = false;
     for _ in 0..2_000_000 {
         sim.step().unwrap();

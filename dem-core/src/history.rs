@@ -1,19 +1,26 @@
 //! The contact-history store: one history per candidate pair, carried across neighbor
-//! rebuilds and grain re-orderings by the pair's stable ids.
+//! rebuilds and grain re-orderings by the pairs' grains.
 //!
 //! The engine orients every pair so that `id_i < id_j`; a history therefore always
 //! refers to the same (i, j) orientation (for Mindlin, `ξ` is the displacement of `i`
-//! relative to `j`), whatever order a finder or a re-ordering produces.
+//! relative to `j`), whatever order a finder or a re-ordering produces. Across a
+//! rebuild, each live history is kept under (index of its lower-id grain, id of the
+//! other grain); a re-ordering remaps the index. Attaching to the new pair list is a
+//! bucket lookup per pair, O(pairs), with no hashing and no sort.
 
 use crate::law::ContactHistory;
 use crate::neighbor::PairList;
 
-/// Histories aligned with a [`PairList`], plus the keyed copy used across rebuilds.
+/// Histories aligned with a [`PairList`], plus the detached copy used across rebuilds.
 #[derive(Debug, Clone, Default)]
 pub struct PairHistoryStore<H> {
     /// `values[k]` is the history of pair `k` of the current list.
     pub values: Vec<H>,
-    detached: Vec<(u64, u64, H)>,
+    /// Live histories while detached: (index of the lower-id grain, id of the other, h).
+    detached: Vec<(u32, u64, H)>,
+    /// Buckets of `detached` by grain index (compressed rows), rebuilt by `attach`.
+    bucket_offsets: Vec<u32>,
+    bucket_entries: Vec<(u64, H)>,
     lost_last_attach: usize,
 }
 
@@ -23,44 +30,82 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         Self {
             values: Vec::new(),
             detached: Vec::new(),
+            bucket_offsets: Vec::new(),
+            bucket_entries: Vec::new(),
             lost_last_attach: 0,
         }
     }
 
-    /// Moves every non-default history out of the index-aligned array into a list keyed
-    /// by the pair's ids, so that grains may be re-ordered and the pair list rebuilt.
+    /// Moves every non-default history out of the index-aligned array, keyed by its
+    /// grains, so that grains may be re-ordered and the pair list rebuilt. `pairs` must
+    /// be oriented (`ids[p[0]] < ids[p[1]]`), as the engine keeps them.
     pub fn detach(&mut self, pairs: &PairList, ids: &[u64]) {
         self.detached.clear();
         let empty = H::default();
         for (pair, value) in pairs.pairs.iter().zip(&self.values) {
             if *value != empty {
-                let (a, b) = (ids[pair[0] as usize], ids[pair[1] as usize]);
-                self.detached.push((a.min(b), a.max(b), *value));
+                self.detached.push((pair[0], ids[pair[1] as usize], *value));
             }
         }
-        self.detached.sort_unstable_by_key(|&(a, b, _)| (a, b));
         self.values.clear();
     }
 
-    /// Rebuilds the index-aligned array for a new pair list: each pair gets the history
-    /// detached under its ids, or `Default` for a new pair. Returns how many detached
-    /// histories found no pair (these are dropped; a contact that was touching is always
-    /// a candidate, so this counts only contacts that had separated beyond the skin).
+    /// After the grains were re-ordered: `inverse[old index] = new index`.
+    pub fn remap(&mut self, inverse: &[u32]) {
+        for entry in self.detached.iter_mut() {
+            entry.0 = inverse[entry.0 as usize];
+        }
+    }
+
+    /// Rebuilds the index-aligned array for a new (oriented) pair list: each pair gets
+    /// the history detached under its grains, or `Default` for a new pair. Returns how
+    /// many detached histories found no pair (these are dropped; a contact that was
+    /// touching is always a candidate, so this counts only contacts that had
+    /// separated beyond the skin).
     pub fn attach(&mut self, pairs: &PairList, ids: &[u64]) -> usize {
         self.values.clear();
         self.values.resize(pairs.len(), H::default());
+        let n = ids.len();
+        if self.detached.is_empty() {
+            self.lost_last_attach = 0;
+            return 0;
+        }
+        self.bucket_offsets.clear();
+        self.bucket_offsets.resize(n + 1, 0);
+        for &(a, _, _) in &self.detached {
+            self.bucket_offsets[a as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.bucket_offsets[i + 1] += self.bucket_offsets[i];
+        }
+        self.bucket_entries.clear();
+        self.bucket_entries
+            .resize(self.detached.len(), (u64::MAX, H::default()));
+        // fill each bucket in detached order (a cursor per bucket, reusing offsets)
+        for &(a, partner, h) in &self.detached {
+            let slot = &mut self.bucket_offsets[a as usize];
+            self.bucket_entries[*slot as usize] = (partner, h);
+            *slot += 1;
+        }
+        // offsets now hold bucket ends; shift back to starts
+        for i in (1..=n).rev() {
+            self.bucket_offsets[i] = self.bucket_offsets[i - 1];
+        }
+        self.bucket_offsets[0] = 0;
         let mut found = 0;
-        if !self.detached.is_empty() {
-            for (pair, value) in pairs.pairs.iter().zip(self.values.iter_mut()) {
-                let (a, b) = (ids[pair[0] as usize], ids[pair[1] as usize]);
-                let key = (a.min(b), a.max(b));
-                if let Ok(pos) = self
-                    .detached
-                    .binary_search_by_key(&key, |&(x, y, _)| (x, y))
-                {
-                    *value = self.detached[pos].2;
-                    found += 1;
-                }
+        for (pair, value) in pairs.pairs.iter().zip(self.values.iter_mut()) {
+            let a = pair[0] as usize;
+            let partner = ids[pair[1] as usize];
+            let (start, end) = (
+                self.bucket_offsets[a] as usize,
+                self.bucket_offsets[a + 1] as usize,
+            );
+            if let Some(entry) = self.bucket_entries[start..end]
+                .iter()
+                .find(|(p, _)| *p == partner)
+            {
+                *value = entry.1;
+                found += 1;
             }
         }
         self.lost_last_attach = self.detached.len() - found;
@@ -73,8 +118,8 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         self.lost_last_attach
     }
 
-    /// The non-default histories keyed by ordered ids `(id_i, id_j)`, sorted by key (for
-    /// checkpoints and comparisons).
+    /// The non-default histories keyed by ordered ids `(id_i, id_j)`, `id_i < id_j`,
+    /// sorted by key (for checkpoints and comparisons).
     pub fn keyed(&self, pairs: &PairList, ids: &[u64]) -> Vec<(u64, u64, H)> {
         let empty = H::default();
         let mut v: Vec<(u64, u64, H)> = pairs
@@ -88,22 +133,41 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         v
     }
 
-    /// Replaces the detached list (for restoring a checkpoint before the first rebuild).
-    pub fn set_detached(&mut self, mut keyed: Vec<(u64, u64, H)>) {
-        for entry in keyed.iter_mut() {
-            if entry.0 > entry.1 {
-                std::mem::swap(&mut entry.0, &mut entry.1);
+    /// Replaces the detached list with histories keyed by ids (for restoring a
+    /// checkpoint before the first rebuild). Entries naming an unknown id are dropped
+    /// and counted in the return value.
+    pub fn set_detached_keyed(&mut self, keyed: &[(u64, u64, H)], ids: &[u64]) -> usize {
+        let mut index: Vec<(u64, u32)> = ids
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| (id, k as u32))
+            .collect();
+        index.sort_unstable();
+        let find = |id: u64| {
+            index
+                .binary_search_by_key(&id, |&(x, _)| x)
+                .ok()
+                .map(|pos| index[pos].1)
+        };
+        self.detached.clear();
+        let mut unknown = 0;
+        for &(a, b, h) in keyed {
+            let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+            match (find(lo), find(hi)) {
+                (Some(i), Some(_)) => self.detached.push((i, hi, h)),
+                _ => unknown += 1,
             }
         }
-        keyed.sort_unstable_by_key(|&(a, b, _)| (a, b));
-        self.detached = keyed;
         self.values.clear();
+        unknown
     }
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
         self.values.capacity() * std::mem::size_of::<H>()
-            + self.detached.capacity() * std::mem::size_of::<(u64, u64, H)>()
+            + self.detached.capacity() * std::mem::size_of::<(u32, u64, H)>()
+            + self.bucket_offsets.capacity() * std::mem::size_of::<u32>()
+            + self.bucket_entries.capacity() * std::mem::size_of::<(u64, H)>()
     }
 }
 
@@ -122,10 +186,12 @@ mod tests {
         store.values[0] = 1.5;
         store.values[1] = 0.0;
         store.detach(&pairs, &ids);
-        // grains re-ordered: 30, 10, 20; new list holds (20,10) and (30,10)
+        // grains re-ordered: new order is old [2, 0, 1] (ids 30, 10, 20)
+        store.remap(&[1, 2, 0]);
         let ids2 = [30u64, 10, 20];
+        // oriented new list: (10,20) and (10,30)
         let pairs2 = PairList {
-            pairs: vec![[0, 1], [1, 2]],
+            pairs: vec![[1, 0], [1, 2]],
         };
         let lost = store.attach(&pairs2, &ids2);
         assert_eq!(lost, 0);
@@ -143,5 +209,20 @@ mod tests {
         store.values[0] = 2.0;
         store.detach(&pairs, &ids);
         assert_eq!(store.attach(&PairList::new(), &ids), 1);
+    }
+
+    #[test]
+    fn keyed_restore_finds_pairs() {
+        let ids = [5u64, 9, 7];
+        let mut store = PairHistoryStore::<f64>::new();
+        assert_eq!(
+            store.set_detached_keyed(&[(9, 5, 3.0), (1, 2, 4.0)], &ids),
+            1
+        );
+        let pairs = PairList {
+            pairs: vec![[0, 2], [0, 1]],
+        };
+        assert_eq!(store.attach(&pairs, &ids), 0);
+        assert_eq!(store.values, vec![0.0, 3.0]);
     }
 }

@@ -91,6 +91,6 @@ pub use prepare::{
     prepare,
 };
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
-pub use sim::{EngineCounters, EngineSettings, Simulation};
+pub use sim::{EngineCounters, EngineSettings, PhaseTimes, Simulation};
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

@@ -181,14 +181,9 @@ pub fn equilibrium_measures<P: PairLaw, W: WallLaw, N: NeighborFinder>(
     sim: &Simulation<P, W, N>,
 ) -> (f64, f64, usize) {
     let g = sim.grains();
-    let (mut sum, mut contacts) = (0.0, 0usize);
-    for f in sim.pair_forces() {
-        let n = f.normal.norm();
-        if n > 0.0 {
-            sum += n;
-            contacts += 1;
-        }
-    }
+    let list = sim.contacts();
+    let contacts = list.pairs.len();
+    let sum: f64 = list.pairs.iter().map(|c| c.normal_force.norm()).sum();
     let max_force = g.force.iter().map(|f| f.norm()).fold(0.0, f64::max);
     let ratio = if contacts > 0 {
         max_force / (sum / contacts as f64)

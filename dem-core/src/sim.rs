@@ -11,9 +11,9 @@
 //!
 //! The very first force evaluation (before step 1) does not advance contact histories.
 
-use crate::domain::{Domain, Wall};
+use crate::domain::{Domain, Wall, WallSide};
 use crate::error::CoreError;
-use crate::grains::Grains;
+use crate::grains::{Grains, check_permutation};
 use crate::history::PairHistoryStore;
 use crate::law::{PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallGeometry, WallLaw};
 use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
@@ -21,6 +21,7 @@ use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
 use crate::vector::{Vec3, ZERO};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 /// Smallest number of items a parallel task takes (keeps small systems serial-ish).
 const MIN_PARALLEL_LEN: usize = 512;
@@ -78,6 +79,29 @@ impl EngineSettings {
     }
 }
 
+/// Wall-clock seconds spent in each phase of the step, accumulated since the
+/// simulation was built (for profiles: `dem bench` prints them).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTimes {
+    /// Half kicks and drift.
+    pub integration: f64,
+    /// Skin checks, neighbor rebuilds, re-ordering, history carry-over.
+    pub neighbor: f64,
+    /// Pair forces into the per-pair buffer.
+    pub pair: f64,
+    /// Wall forces.
+    pub wall: f64,
+    /// Gathering forces per grain (and global damping).
+    pub gather: f64,
+}
+
+impl PhaseTimes {
+    /// Sum of all phases.
+    pub fn total(&self) -> f64 {
+        self.integration + self.neighbor + self.pair + self.wall + self.gather
+    }
+}
+
 /// Counters of what the engine did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EngineCounters {
@@ -95,6 +119,7 @@ struct Incidence {
     offsets: Vec<u32>,
     /// `pair_index << 1 | (1 if the grain is j)`.
     entries: Vec<u32>,
+    cursor: Vec<u32>,
 }
 
 impl Incidence {
@@ -110,25 +135,58 @@ impl Incidence {
         }
         self.entries.clear();
         self.entries.resize(2 * pairs.len(), 0);
-        let mut cursor: Vec<u32> = self.offsets[..n].to_vec();
+        self.cursor.clear();
+        self.cursor.extend_from_slice(&self.offsets[..n]);
         for (k, p) in pairs.pairs.iter().enumerate() {
             let k = k as u32;
             let a = p[0] as usize;
             let b = p[1] as usize;
-            self.entries[cursor[a] as usize] = k << 1;
-            cursor[a] += 1;
-            self.entries[cursor[b] as usize] = (k << 1) | 1;
-            cursor[b] += 1;
+            self.entries[self.cursor[a] as usize] = k << 1;
+            self.cursor[a] += 1;
+            self.entries[self.cursor[b] as usize] = (k << 1) | 1;
+            self.cursor[b] += 1;
         }
     }
 
     fn heap_bytes(&self) -> usize {
-        (self.offsets.capacity() + self.entries.capacity()) * std::mem::size_of::<u32>()
+        (self.offsets.capacity() + self.entries.capacity() + self.cursor.capacity())
+            * std::mem::size_of::<u32>()
     }
+}
+
+/// What the gather needs of one pair: the force on `i` and the two torques.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct PairSlot {
+    force: Vec3,
+    torque_i: Vec3,
+    torque_j: Vec3,
+}
+
+impl PairSlot {
+    const ZERO: Self = Self {
+        force: ZERO,
+        torque_i: ZERO,
+        torque_j: ZERO,
+    };
+}
+
+/// A grain close enough to a wall to touch it before the next neighbor rebuild.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WallCandidate {
+    /// Grain index.
+    pub grain: u32,
+    /// Index of the wall in [`Domain::walls`].
+    pub wall: u8,
 }
 
 /// A grain system stepped in time with a pair law `P`, a wall law `W` and a neighbor
 /// finder `N`.
+///
+/// Memory is proportional to the grains and to the candidate pairs: per pair, the
+/// indices, the history, the force slot (force and two torques) and two incidence
+/// entries; per grain near a wall, one wall slot. Full per-pair force details
+/// ([`PairForce`], normal and tangential apart) are kept only when asked for with
+/// [`set_record_details`](Self::set_record_details).
 pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     grains: Grains,
     domain: Domain,
@@ -141,11 +199,16 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     time: f64,
     pairs: PairList,
     pair_history: PairHistoryStore<P::History>,
-    pair_forces: Vec<PairForce>,
-    pair_overlap: Vec<f64>,
+    slots: Vec<PairSlot>,
+    record_details: bool,
+    details: Vec<PairForce>,
     incidence: Incidence,
+    wall_candidates: Vec<WallCandidate>,
     wall_history: Vec<W::History>,
     wall_forces: Vec<WallForce>,
+    /// `wall_offsets[i]..wall_offsets[i+1]` are grain `i`'s wall candidates.
+    wall_offsets: Vec<u32>,
+    wall_detached: Vec<(u32, u8, W::History)>,
     reference_positions: Vec<Vec3>,
     needs_rebuild: bool,
     forces_current: bool,
@@ -156,6 +219,7 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     affine_strain: f64,
     /// Largest pair search distance `2 R_max + skin` at the last rebuild.
     max_search_distance: f64,
+    times: PhaseTimes,
 }
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
@@ -172,12 +236,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         grains.validate()?;
         domain.validate()?;
         settings.validate()?;
+        if domain.walls.len() > usize::from(u8::MAX) {
+            return Err(CoreError::InvalidDomain("more than 255 walls".into()));
+        }
         for p in grains.position.iter_mut() {
             domain.wrap(p);
         }
         domain.check_inside(&grains.id, &grains.position)?;
-        let n = grains.len();
-        let nw = domain.walls.len();
         Ok(Self {
             grains,
             domain,
@@ -190,17 +255,22 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             time: 0.0,
             pairs: PairList::new(),
             pair_history: PairHistoryStore::new(),
-            pair_forces: Vec::new(),
-            pair_overlap: Vec::new(),
+            slots: Vec::new(),
+            record_details: false,
+            details: Vec::new(),
             incidence: Incidence::default(),
-            wall_history: vec![W::History::default(); n * nw],
-            wall_forces: vec![WallForce::ZERO; n * nw],
+            wall_candidates: Vec::new(),
+            wall_history: Vec::new(),
+            wall_forces: Vec::new(),
+            wall_offsets: Vec::new(),
+            wall_detached: Vec::new(),
             reference_positions: Vec::new(),
             needs_rebuild: true,
             forces_current: false,
             counters: EngineCounters::default(),
             affine_strain: 0.0,
             max_search_distance: 0.0,
+            times: PhaseTimes::default(),
         })
     }
 
@@ -222,27 +292,32 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         &self.domain
     }
 
-    /// Replaces the box (for example while compressing), after validation. Marks the
-    /// neighbor list and forces stale. Wall histories are kept.
+    /// Replaces the box (for example to change walls), after validation. Marks the
+    /// neighbor list and forces stale. Wall histories are kept for walls on the same
+    /// side.
     pub fn set_domain(&mut self, domain: Domain) -> Result<(), CoreError> {
         domain.validate()?;
-        if domain.walls.len() != self.domain.walls.len() {
-            let n = self.grains.len() * domain.walls.len();
-            self.wall_history = vec![W::History::default(); n];
-            self.wall_forces = vec![WallForce::ZERO; n];
-        }
+        self.detach_all();
+        // keep wall histories by side
+        let old_sides: Vec<WallSide> = self.domain.walls.iter().map(|w| w.side).collect();
+        let new_index = |side: WallSide| domain.walls.iter().position(|w| w.side == side);
+        self.wall_detached = self
+            .wall_detached
+            .iter()
+            .filter_map(|&(g, w, h)| new_index(old_sides[w as usize]).map(|k| (g, k as u8, h)))
+            .collect();
+        self.wall_detached.sort_unstable_by_key(|&(g, w, _)| (g, w));
         self.domain = domain;
         for p in self.grains.position.iter_mut() {
             self.domain.wrap(p);
         }
-        self.needs_rebuild = true;
+        self.rebuild_lists()?;
         self.forces_current = false;
         Ok(())
     }
 
-    /// Sets the velocity of the wall on one side (no effect on geometry); forces are
-    /// re-evaluated before the next step only if they depend on it, which they do.
-    pub fn set_wall_velocity(&mut self, side: crate::domain::WallSide, velocity: Vec3) {
+    /// Sets the velocity of the wall on one side (no effect on geometry).
+    pub fn set_wall_velocity(&mut self, side: WallSide, velocity: Vec3) {
         for w in self.domain.walls.iter_mut().filter(|w| w.side == side) {
             w.velocity = velocity;
         }
@@ -284,6 +359,18 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.spatial_order = order;
     }
 
+    /// Keeps (or stops keeping) the full [`PairForce`] of every candidate pair at each
+    /// force evaluation, for [`pair_forces`](Self::pair_forces). Off by default: it
+    /// costs memory and bandwidth.
+    pub fn set_record_details(&mut self, on: bool) {
+        self.record_details = on;
+        if !on {
+            self.details = Vec::new();
+        } else {
+            self.details.resize(self.pairs.len(), PairForce::ZERO);
+        }
+    }
+
     /// Steps taken so far.
     pub fn step_count(&self) -> u64 {
         self.step
@@ -305,9 +392,24 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.counters
     }
 
-    /// The current candidate pair list.
+    /// Seconds spent per phase so far.
+    pub fn phase_times(&self) -> PhaseTimes {
+        self.times
+    }
+
+    /// Resets the phase timers.
+    pub fn reset_phase_times(&mut self) {
+        self.times = PhaseTimes::default();
+    }
+
+    /// The current candidate pair list (oriented: `id[p[0]] < id[p[1]]`).
     pub fn pair_list(&self) -> &PairList {
         &self.pairs
+    }
+
+    /// The current wall candidates (grains within `R + skin` of a wall).
+    pub fn wall_candidates(&self) -> &[WallCandidate] {
+        &self.wall_candidates
     }
 
     /// Whether forces and torques in the grains are those of the current state.
@@ -327,7 +429,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         if self.needs_rebuild {
             self.rebuild()?;
         }
-        self.compute_forces(false);
+        self.compute_forces(false, false);
         self.forces_current = true;
         Ok(())
     }
@@ -337,27 +439,19 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         if !self.forces_current {
             self.setup()?;
         }
-        let dt = self.settings.time_step;
-        self.half_kick();
-        {
-            let domain = &self.domain;
-            self.grains
-                .position
-                .par_iter_mut()
-                .zip(self.grains.velocity.par_iter())
-                .with_min_len(MIN_PARALLEL_LEN)
-                .for_each(|(x, v)| {
-                    *x += v * dt;
-                    domain.wrap(x);
-                });
-        }
-        if self.needs_rebuild || self.moved_beyond_half_skin() {
+        let t0 = Instant::now();
+        let moved_sq = self.kick_and_drift();
+        let t1 = Instant::now();
+        self.times.integration += (t1 - t0).as_secs_f64();
+        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
+        let limit = 0.5 * skin_left;
+        if self.needs_rebuild || skin_left <= 0.0 || moved_sq > limit * limit {
             self.rebuild()?;
         }
-        self.compute_forces(true);
-        self.half_kick();
+        self.times.neighbor += t1.elapsed().as_secs_f64();
+        self.compute_forces(true, true);
         self.step += 1;
-        self.time += dt;
+        self.time += self.settings.time_step;
         Ok(())
     }
 
@@ -369,21 +463,43 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         Ok(())
     }
 
-    fn half_kick(&mut self) {
-        let half_dt = 0.5 * self.settings.time_step;
-        let g = &mut self.grains;
-        g.velocity
+    /// First half kick and drift, fused with the skin check: returns the largest
+    /// squared displacement since the last rebuild.
+    fn kick_and_drift(&mut self) -> f64 {
+        let dt = self.settings.time_step;
+        let half_dt = 0.5 * dt;
+        let domain = &self.domain;
+        let Grains {
+            position,
+            velocity,
+            spin,
+            force,
+            torque,
+            mass,
+            inverse_inertia,
+            ..
+        } = &mut self.grains;
+        let (force, torque, mass, inverse_inertia) = (&*force, &*torque, &*mass, &*inverse_inertia);
+        let reference = &self.reference_positions;
+        let has_reference = reference.len() == position.len();
+        position
             .par_iter_mut()
-            .zip(g.spin.par_iter_mut())
-            .zip(g.force.par_iter())
-            .zip(g.torque.par_iter())
-            .zip(g.mass.par_iter())
-            .zip(g.inverse_inertia.par_iter())
+            .zip(velocity.par_iter_mut())
+            .zip(spin.par_iter_mut())
+            .enumerate()
             .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(((((v, w), f), t), &m), &inv_i)| {
-                *v += f * (half_dt / m);
-                *w += t * (half_dt * inv_i);
-            });
+            .map(|(i, ((x, v), w))| {
+                *v += force[i] * (half_dt / mass[i]);
+                *w += torque[i] * (half_dt * inverse_inertia[i]);
+                *x += *v * dt;
+                domain.wrap(x);
+                if has_reference {
+                    domain.minimum_image(*x - reference[i]).norm_squared()
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .reduce(|| 0.0, f64::max)
     }
 
     /// Velocities and spins, for thermostats and minimizers that act between steps.
@@ -396,7 +512,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// Scales the box about its lower corner by `scale` per axis and remaps every
     /// position affinely (as LAMMPS `fix deform … remap x`); walls move with the z
     /// bounds. Velocities are not changed. The neighbor list is kept while the affine
-    /// change of pair distances stays within the skin.
+    /// change of pair distances stays within the skin (a change along z rebuilds).
     pub fn deform(&mut self, scale: Vec3) -> Result<(), CoreError> {
         if scale.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
             return Err(CoreError::InvalidSetting {
@@ -430,29 +546,29 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.domain = domain;
         let strain = scale.iter().map(|s| (s - 1.0).abs()).fold(0.0, f64::max);
         self.affine_strain += strain;
+        if scale.z != 1.0 {
+            self.needs_rebuild = true;
+        }
         Ok(())
     }
 
-    fn moved_beyond_half_skin(&self) -> bool {
-        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
-        if skin_left <= 0.0 {
-            return true;
+    /// Moves every live history out of the index-aligned arrays (before a re-ordering
+    /// or a new list).
+    fn detach_all(&mut self) {
+        self.pair_history.detach(&self.pairs, &self.grains.id);
+        self.wall_detached.clear();
+        let empty = W::History::default();
+        for (c, h) in self.wall_candidates.iter().zip(&self.wall_history) {
+            if *h != empty {
+                self.wall_detached.push((c.grain, c.wall, *h));
+            }
         }
-        let limit = 0.5 * skin_left;
-        let limit_sq = limit * limit;
-        let domain = &self.domain;
-        self.grains
-            .position
-            .par_iter()
-            .zip(self.reference_positions.par_iter())
-            .with_min_len(MIN_PARALLEL_LEN)
-            .any(|(x, x0)| domain.minimum_image(x - x0).norm_squared() > limit_sq)
     }
 
     /// Rebuilds the candidate pair list (re-ordering grains first when due), carrying
-    /// contact histories by ids.
+    /// contact histories.
     pub fn rebuild(&mut self) -> Result<(), CoreError> {
-        self.pair_history.detach(&self.pairs, &self.grains.id);
+        self.detach_all();
         let reorder_due = self.settings.reorder_every > 0
             && self.counters.rebuilds % u64::from(self.settings.reorder_every) == 0;
         if reorder_due {
@@ -462,253 +578,41 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 self.counters.reorders += 1;
             }
         }
-        self.rebuild_from_detached()
-    }
-
-    fn apply_permutation(&mut self, perm: &[usize]) -> Result<(), CoreError> {
-        self.grains.permute(perm)?;
-        let nw = self.domain.walls.len();
-        if nw > 0 {
-            let old_h = std::mem::take(&mut self.wall_history);
-            let old_f = std::mem::take(&mut self.wall_forces);
-            self.wall_history = perm
-                .iter()
-                .flat_map(|&k| old_h[k * nw..(k + 1) * nw].iter().copied())
-                .collect();
-            self.wall_forces = perm
-                .iter()
-                .flat_map(|&k| old_f[k * nw..(k + 1) * nw].iter().copied())
-                .collect();
-        }
-        Ok(())
+        self.rebuild_lists()
     }
 
     /// Re-orders the grains now (`order[k]` is the old index of new grain `k`), carrying
     /// ids and every history; the neighbor list is rebuilt.
     pub fn reorder(&mut self, order: &[usize]) -> Result<(), CoreError> {
-        crate::grains::check_permutation(order, self.grains.len())?;
-        self.pair_history.detach(&self.pairs, &self.grains.id);
+        check_permutation(order, self.grains.len())?;
+        self.detach_all();
         self.apply_permutation(order)?;
         self.counters.reorders += 1;
-        self.rebuild_from_detached()
+        self.rebuild_lists()
     }
 
-    fn compute_forces(&mut self, advance_history: bool) {
-        let info = StepInfo {
-            dt: self.settings.time_step,
-            advance_history,
-        };
-        let g = &self.grains;
-        let domain = &self.domain;
-        let pair_law = &self.pair_law;
-        // 1. every candidate pair once, into the per-pair buffer
-        self.pairs
-            .pairs
-            .par_iter()
-            .zip(self.pair_history.values.par_iter_mut())
-            .zip(self.pair_forces.par_iter_mut())
-            .zip(self.pair_overlap.par_iter_mut())
-            .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(((pair, history), out), overlap_out)| {
-                let (i, j) = (pair[0] as usize, pair[1] as usize);
-                let d = domain.minimum_image(g.position[i] - g.position[j]);
-                let radius_sum = g.radius[i] + g.radius[j];
-                let r_sq = d.norm_squared();
-                if r_sq >= radius_sum * radius_sum {
-                    *history = P::History::default();
-                    *out = PairForce::ZERO;
-                    *overlap_out = 0.0;
-                    return;
-                }
-                let distance = r_sq.sqrt();
-                let geometry = PairGeometry {
-                    normal: d / distance,
-                    distance,
-                    overlap: radius_sum - distance,
-                    radius_i: g.radius[i],
-                    radius_j: g.radius[j],
-                    mass_i: g.mass[i],
-                    mass_j: g.mass[j],
-                    relative_velocity: g.velocity[i] - g.velocity[j],
-                    spin_i: g.spin[i],
-                    spin_j: g.spin[j],
-                };
-                *out = pair_law.force(&geometry, history, &info);
-                *overlap_out = geometry.overlap;
-            });
-        // 2. every (grain, wall) contact, into the per-grain wall buffer
-        let walls: &[Wall] = &domain.walls;
-        let nw = walls.len();
-        if nw > 0 {
-            let wall_law = &self.wall_law;
-            self.wall_history
-                .par_chunks_mut(nw)
-                .zip(self.wall_forces.par_chunks_mut(nw))
-                .enumerate()
-                .with_min_len(MIN_PARALLEL_LEN)
-                .for_each(|(i, (w_hist, w_force))| {
-                    for ((wall, h), wf) in
-                        walls.iter().zip(w_hist.iter_mut()).zip(w_force.iter_mut())
-                    {
-                        let distance = wall.signed_distance(g.position[i].z).abs();
-                        let overlap = g.radius[i] - distance;
-                        if overlap <= 0.0 {
-                            *h = W::History::default();
-                            *wf = WallForce::ZERO;
-                            continue;
-                        }
-                        let geometry = WallGeometry {
-                            normal: wall.normal(),
-                            distance,
-                            overlap,
-                            radius: g.radius[i],
-                            mass: g.mass[i],
-                            relative_velocity: g.velocity[i] - wall.velocity,
-                            spin: g.spin[i],
-                        };
-                        *wf = wall_law.force(&geometry, h, &info);
-                    }
-                });
+    /// Permutes the grains and remaps the detached histories (call after `detach_all`).
+    fn apply_permutation(&mut self, perm: &[usize]) -> Result<(), CoreError> {
+        self.grains.permute(perm)?;
+        let mut inverse = vec![0u32; perm.len()];
+        for (new, &old) in perm.iter().enumerate() {
+            inverse[old] = new as u32;
         }
-        // 3. every grain gathers its pairs in a fixed order, adds walls and damping
-        let pair_forces = &self.pair_forces;
-        let wall_forces = &self.wall_forces;
-        let incidence = &self.incidence;
-        let damping = self.settings.global_damping;
-        let velocities = &self.grains.velocity;
-        self.grains
-            .force
-            .par_iter_mut()
-            .zip(self.grains.torque.par_iter_mut())
-            .enumerate()
-            .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(i, (force, torque))| {
-                let mut f = ZERO;
-                let mut t = ZERO;
-                let start = incidence.offsets[i] as usize;
-                let end = incidence.offsets[i + 1] as usize;
-                for &entry in &incidence.entries[start..end] {
-                    let pf = &pair_forces[(entry >> 1) as usize];
-                    if entry & 1 == 0 {
-                        f += pf.on_i();
-                        t += pf.torque_i;
-                    } else {
-                        f -= pf.on_i();
-                        t += pf.torque_j;
-                    }
-                }
-                for wf in &wall_forces[i * nw..(i + 1) * nw] {
-                    f += wf.total();
-                    t += wf.torque;
-                }
-                if damping != 0.0 {
-                    f -= velocities[i] * damping;
-                }
-                *force = f;
-                *torque = t;
-            });
-    }
-
-    /// The contacts of the last force evaluation, with branch vectors and forces.
-    pub fn contacts(&self) -> ContactList {
-        let g = &self.grains;
-        let mut list = ContactList::default();
-        for (k, pair) in self.pairs.pairs.iter().enumerate() {
-            if self.pair_overlap.get(k).copied().unwrap_or(0.0) > 0.0 {
-                let (i, j) = (pair[0] as usize, pair[1] as usize);
-                let f = &self.pair_forces[k];
-                list.pairs.push(PairContact {
-                    i: pair[0],
-                    j: pair[1],
-                    branch: self.domain.minimum_image(g.position[i] - g.position[j]),
-                    overlap: self.pair_overlap[k],
-                    normal_force: f.normal,
-                    tangential_force: f.tangential,
-                });
-            }
+        self.pair_history.remap(&inverse);
+        for entry in self.wall_detached.iter_mut() {
+            entry.0 = inverse[entry.0 as usize];
         }
-        let nw = self.domain.walls.len();
-        for i in 0..g.len() {
-            for (w, wall) in self.domain.walls.iter().enumerate() {
-                let distance = wall.signed_distance(g.position[i].z).abs();
-                let overlap = g.radius[i] - distance;
-                if overlap > 0.0 {
-                    let wf = &self.wall_forces[i * nw + w];
-                    list.walls.push(WallContact {
-                        grain: i as u32,
-                        side: wall.side,
-                        branch: Vec3::new(0.0, 0.0, g.position[i].z - wall.z),
-                        overlap,
-                        normal_force: wf.normal,
-                        tangential_force: wf.tangential,
-                    });
-                }
-            }
+        self.wall_detached.sort_unstable_by_key(|&(g, w, _)| (g, w));
+        if self.reference_positions.len() == perm.len() {
+            let old = std::mem::take(&mut self.reference_positions);
+            self.reference_positions = perm.iter().map(|&k| old[k]).collect();
         }
-        list
-    }
-
-    /// Calls `f` with a snapshot of the current state (contacts of the last force
-    /// evaluation).
-    pub fn with_snapshot<T>(&self, f: impl FnOnce(&Snapshot<'_>) -> T) -> T {
-        let contacts = self.contacts();
-        let snapshot = Snapshot::new(self.step, self.time, &self.grains, &self.domain, &contacts);
-        f(&snapshot)
-    }
-
-    /// The per-pair forces of the last evaluation, aligned with [`pair_list`](Self::pair_list).
-    pub fn pair_forces(&self) -> &[PairForce] {
-        &self.pair_forces
-    }
-
-    /// The per-(grain, wall) forces of the last evaluation: index `i * n_walls + w`.
-    pub fn wall_forces(&self) -> &[WallForce] {
-        &self.wall_forces
-    }
-
-    /// Non-default pair histories keyed by ordered ids, sorted (for checkpoints and
-    /// comparisons).
-    pub fn pair_histories(&self) -> Vec<(u64, u64, P::History)> {
-        self.pair_history.keyed(&self.pairs, &self.grains.id)
-    }
-
-    /// Per-(grain, wall) histories: index `i * n_walls + w`.
-    pub fn wall_histories(&self) -> &[W::History] {
-        &self.wall_history
-    }
-
-    /// Restores contact histories, forces and the clock from a saved state (a
-    /// checkpoint), so that stepping continues exactly as if never interrupted. The
-    /// grains' forces and torques must be those saved with the state.
-    pub fn restore(
-        &mut self,
-        step: u64,
-        time: f64,
-        pair_histories: Vec<(u64, u64, P::History)>,
-        wall_histories: Vec<W::History>,
-    ) -> Result<(), CoreError> {
-        let expected = self.grains.len() * self.domain.walls.len();
-        if wall_histories.len() != expected {
-            return Err(CoreError::InconsistentLengths(format!(
-                "{} wall histories for {} grains and {} walls",
-                wall_histories.len(),
-                self.grains.len(),
-                self.domain.walls.len()
-            )));
-        }
-        self.pairs.clear();
-        self.pair_history.set_detached(pair_histories);
-        // rebuild without detaching the restored list
-        self.rebuild_from_detached()?;
-        self.wall_history = wall_histories;
-        self.step = step;
-        self.time = time;
-        self.recompute_contact_buffers();
-        self.forces_current = true;
         Ok(())
     }
 
-    fn rebuild_from_detached(&mut self) -> Result<(), CoreError> {
+    /// Builds the pair list, wall candidates, incidence and buffers from the current
+    /// positions, attaching the detached histories.
+    fn rebuild_lists(&mut self) -> Result<(), CoreError> {
         self.finder.rebuild(
             &self.grains.position,
             &self.grains.radius,
@@ -724,11 +628,59 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
         let lost = self.pair_history.attach(&self.pairs, &self.grains.id);
         self.counters.histories_dropped += lost as u64;
-        self.incidence.build(&self.pairs, self.grains.len());
-        self.pair_forces.clear();
-        self.pair_forces.resize(self.pairs.len(), PairForce::ZERO);
-        self.pair_overlap.clear();
-        self.pair_overlap.resize(self.pairs.len(), 0.0);
+        let n = self.grains.len();
+        self.incidence.build(&self.pairs, n);
+        self.slots.clear();
+        self.slots.resize(self.pairs.len(), PairSlot::ZERO);
+        if self.record_details {
+            self.details.clear();
+            self.details.resize(self.pairs.len(), PairForce::ZERO);
+        }
+        // walls: candidates in grain order, histories merged by (grain, wall)
+        let reach = self.settings.skin;
+        self.wall_candidates.clear();
+        self.wall_offsets.clear();
+        self.wall_offsets.reserve(n + 1);
+        self.wall_offsets.push(0);
+        for i in 0..n {
+            let z = self.grains.position[i].z;
+            let r = self.grains.radius[i];
+            for (w, wall) in self.domain.walls.iter().enumerate() {
+                if wall.signed_distance(z) < r + reach {
+                    self.wall_candidates.push(WallCandidate {
+                        grain: i as u32,
+                        wall: w as u8,
+                    });
+                }
+            }
+            self.wall_offsets.push(self.wall_candidates.len() as u32);
+        }
+        self.wall_history.clear();
+        self.wall_history
+            .resize(self.wall_candidates.len(), W::History::default());
+        let mut cursor = 0;
+        for &(g, w, h) in &self.wall_detached {
+            while cursor < self.wall_candidates.len()
+                && (
+                    self.wall_candidates[cursor].grain,
+                    self.wall_candidates[cursor].wall,
+                ) < (g, w)
+            {
+                cursor += 1;
+            }
+            if cursor < self.wall_candidates.len()
+                && self.wall_candidates[cursor].grain == g
+                && self.wall_candidates[cursor].wall == w
+            {
+                self.wall_history[cursor] = h;
+            } else {
+                self.counters.histories_dropped += 1;
+            }
+        }
+        self.wall_detached.clear();
+        self.wall_forces.clear();
+        self.wall_forces
+            .resize(self.wall_candidates.len(), WallForce::ZERO);
         self.reference_positions.clone_from(&self.grains.position);
         self.needs_rebuild = false;
         self.counters.rebuilds += 1;
@@ -737,33 +689,339 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         Ok(())
     }
 
-    fn recompute_contact_buffers(&mut self) {
-        // Re-evaluate the per-contact buffers (for snapshots) from the restored state
-        // without touching histories or the grains' forces.
+    /// Pair forces into the slots, wall forces into the wall slots, then every grain
+    /// gathers its own in a fixed order (plus global damping) and, when `kick`, takes
+    /// the second half kick.
+    fn compute_forces(&mut self, advance_history: bool, kick: bool) {
+        let info = StepInfo {
+            dt: self.settings.time_step,
+            advance_history,
+        };
+        let t0 = Instant::now();
+        let g = &self.grains;
+        let domain = &self.domain;
+        let pair_law = &self.pair_law;
+        let evaluate = |pair: &[u32; 2], history: &mut P::History| -> PairForce {
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let d = domain.minimum_image(g.position[i] - g.position[j]);
+            let radius_sum = g.radius[i] + g.radius[j];
+            let r_sq = d.norm_squared();
+            if r_sq >= radius_sum * radius_sum {
+                *history = P::History::default();
+                return PairForce::ZERO;
+            }
+            let distance = r_sq.sqrt();
+            let geometry = PairGeometry {
+                normal: d / distance,
+                distance,
+                overlap: radius_sum - distance,
+                radius_i: g.radius[i],
+                radius_j: g.radius[j],
+                mass_i: g.mass[i],
+                mass_j: g.mass[j],
+                relative_velocity: g.velocity[i] - g.velocity[j],
+                spin_i: g.spin[i],
+                spin_j: g.spin[j],
+            };
+            pair_law.force(&geometry, history, &info)
+        };
+        let to_slot = |f: &PairForce| PairSlot {
+            force: f.normal + f.tangential,
+            torque_i: f.torque_i,
+            torque_j: f.torque_j,
+        };
+        // 1. every candidate pair once, into its slot
+        if self.record_details {
+            self.pairs
+                .pairs
+                .par_iter()
+                .zip(self.pair_history.values.par_iter_mut())
+                .zip(self.slots.par_iter_mut())
+                .zip(self.details.par_iter_mut())
+                .with_min_len(MIN_PARALLEL_LEN)
+                .for_each(|(((pair, history), slot), detail)| {
+                    *detail = evaluate(pair, history);
+                    *slot = to_slot(detail);
+                });
+        } else {
+            self.pairs
+                .pairs
+                .par_iter()
+                .zip(self.pair_history.values.par_iter_mut())
+                .zip(self.slots.par_iter_mut())
+                .with_min_len(MIN_PARALLEL_LEN)
+                .for_each(|((pair, history), slot)| {
+                    *slot = to_slot(&evaluate(pair, history));
+                });
+        }
+        let t1 = Instant::now();
+        // 2. every wall candidate, into its wall slot
+        let walls: &[Wall] = &domain.walls;
+        let wall_law = &self.wall_law;
+        self.wall_candidates
+            .par_iter()
+            .zip(self.wall_history.par_iter_mut())
+            .zip(self.wall_forces.par_iter_mut())
+            .with_min_len(MIN_PARALLEL_LEN)
+            .for_each(|((candidate, h), wf)| {
+                let i = candidate.grain as usize;
+                let wall = &walls[candidate.wall as usize];
+                let distance = wall.signed_distance(g.position[i].z).abs();
+                let overlap = g.radius[i] - distance;
+                if overlap <= 0.0 {
+                    *h = W::History::default();
+                    *wf = WallForce::ZERO;
+                    return;
+                }
+                let geometry = WallGeometry {
+                    normal: wall.normal(),
+                    distance,
+                    overlap,
+                    radius: g.radius[i],
+                    mass: g.mass[i],
+                    relative_velocity: g.velocity[i] - wall.velocity,
+                    spin: g.spin[i],
+                };
+                *wf = wall_law.force(&geometry, h, &info);
+            });
+        let t2 = Instant::now();
+        // 3. every grain gathers its pairs and walls in a fixed order, adds damping,
+        //    and takes the second half kick
+        let slots = &self.slots;
+        let wall_forces = &self.wall_forces;
+        let wall_offsets = &self.wall_offsets;
+        let incidence = &self.incidence;
+        let damping = self.settings.global_damping;
+        let half_dt = 0.5 * self.settings.time_step;
+        let Grains {
+            velocity,
+            spin,
+            force,
+            torque,
+            mass,
+            inverse_inertia,
+            ..
+        } = &mut self.grains;
+        let (mass, inverse_inertia) = (&*mass, &*inverse_inertia);
+        force
+            .par_iter_mut()
+            .zip(torque.par_iter_mut())
+            .zip(velocity.par_iter_mut())
+            .zip(spin.par_iter_mut())
+            .enumerate()
+            .with_min_len(MIN_PARALLEL_LEN)
+            .for_each(|(i, (((force, torque), v), w))| {
+                let mut f = ZERO;
+                let mut t = ZERO;
+                let start = incidence.offsets[i] as usize;
+                let end = incidence.offsets[i + 1] as usize;
+                for &entry in &incidence.entries[start..end] {
+                    let slot = &slots[(entry >> 1) as usize];
+                    if entry & 1 == 0 {
+                        f += slot.force;
+                        t += slot.torque_i;
+                    } else {
+                        f -= slot.force;
+                        t += slot.torque_j;
+                    }
+                }
+                let (ws, we) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
+                for wf in &wall_forces[ws..we] {
+                    f += wf.total();
+                    t += wf.torque;
+                }
+                if damping != 0.0 {
+                    f -= *v * damping;
+                }
+                *force = f;
+                *torque = t;
+                if kick {
+                    *v += f * (half_dt / mass[i]);
+                    *w += t * (half_dt * inverse_inertia[i]);
+                }
+            });
+        let t3 = Instant::now();
+        self.times.pair += (t1 - t0).as_secs_f64();
+        self.times.wall += (t2 - t1).as_secs_f64();
+        self.times.gather += (t3 - t2).as_secs_f64();
+    }
+
+    /// The contacts of the last force evaluation, with branch vectors and forces. The
+    /// force of each pair is split into its normal and tangential parts along the
+    /// branch (exact when details are recorded, to round-off otherwise).
+    pub fn contacts(&self) -> ContactList {
+        let g = &self.grains;
+        let mut list = ContactList::default();
+        for (k, pair) in self.pairs.pairs.iter().enumerate() {
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let branch = self.domain.minimum_image(g.position[i] - g.position[j]);
+            let distance = branch.norm();
+            let overlap = g.radius[i] + g.radius[j] - distance;
+            if overlap <= 0.0 {
+                continue;
+            }
+            let (normal_force, tangential_force) = if self.record_details {
+                (self.details[k].normal, self.details[k].tangential)
+            } else {
+                let f = self.slots[k].force;
+                let n = branch / distance;
+                let normal = n * f.dot(&n);
+                (normal, f - normal)
+            };
+            list.pairs.push(PairContact {
+                i: pair[0],
+                j: pair[1],
+                branch,
+                overlap,
+                normal_force,
+                tangential_force,
+            });
+        }
+        for (c, wf) in self.wall_candidates.iter().zip(&self.wall_forces) {
+            let i = c.grain as usize;
+            let wall = &self.domain.walls[c.wall as usize];
+            let distance = wall.signed_distance(g.position[i].z).abs();
+            let overlap = g.radius[i] - distance;
+            if overlap > 0.0 {
+                list.walls.push(WallContact {
+                    grain: c.grain,
+                    side: wall.side,
+                    branch: Vec3::new(0.0, 0.0, g.position[i].z - wall.z),
+                    overlap,
+                    normal_force: wf.normal,
+                    tangential_force: wf.tangential,
+                });
+            }
+        }
+        list
+    }
+
+    /// Calls `f` with a snapshot of the current state (contacts of the last force
+    /// evaluation).
+    pub fn with_snapshot<T>(&self, f: impl FnOnce(&Snapshot<'_>) -> T) -> T {
+        let contacts = self.contacts();
+        let snapshot = Snapshot::new(self.step, self.time, &self.grains, &self.domain, &contacts);
+        f(&snapshot)
+    }
+
+    /// The full force of every candidate pair at the last evaluation, aligned with
+    /// [`pair_list`](Self::pair_list); empty unless
+    /// [`set_record_details`](Self::set_record_details) is on.
+    pub fn pair_forces(&self) -> &[PairForce] {
+        &self.details
+    }
+
+    /// The force of every wall candidate at the last evaluation, aligned with
+    /// [`wall_candidates`](Self::wall_candidates).
+    pub fn wall_forces(&self) -> &[WallForce] {
+        &self.wall_forces
+    }
+
+    /// Non-default pair histories keyed by ordered ids `(id_i, id_j)`, sorted (for
+    /// checkpoints and comparisons).
+    pub fn pair_histories(&self) -> Vec<(u64, u64, P::History)> {
+        self.pair_history.keyed(&self.pairs, &self.grains.id)
+    }
+
+    /// Non-default wall histories keyed by grain id and wall side, sorted.
+    pub fn wall_histories(&self) -> Vec<(u64, WallSide, W::History)> {
+        let empty = W::History::default();
+        let mut v: Vec<(u64, WallSide, W::History)> = self
+            .wall_candidates
+            .iter()
+            .zip(&self.wall_history)
+            .filter(|(_, h)| **h != empty)
+            .map(|(c, h)| {
+                (
+                    self.grains.id[c.grain as usize],
+                    self.domain.walls[c.wall as usize].side,
+                    *h,
+                )
+            })
+            .collect();
+        v.sort_unstable_by_key(|&(id, side, _)| (id, side == WallSide::Top));
+        v
+    }
+
+    /// Restores contact histories and the clock from a saved state (a checkpoint), so
+    /// that stepping continues exactly as if never interrupted. The grains' forces and
+    /// torques must be those saved with the state. The contact forces seen by
+    /// [`contacts`](Self::contacts) right after a restore are re-evaluated without
+    /// advancing histories (they match the saved step to round-off in the tangential
+    /// damping; the next step is exact).
+    pub fn restore(
+        &mut self,
+        step: u64,
+        time: f64,
+        pair_histories: Vec<(u64, u64, P::History)>,
+        wall_histories: Vec<(u64, WallSide, W::History)>,
+    ) -> Result<(), CoreError> {
+        self.pairs.clear();
+        self.wall_candidates.clear();
+        self.wall_history.clear();
+        let unknown = self
+            .pair_history
+            .set_detached_keyed(&pair_histories, &self.grains.id);
+        let mut index: Vec<(u64, u32)> = self
+            .grains
+            .id
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| (id, k as u32))
+            .collect();
+        index.sort_unstable();
+        self.wall_detached.clear();
+        let mut unknown_walls = 0;
+        for (id, side, h) in wall_histories {
+            let grain = index
+                .binary_search_by_key(&id, |&(x, _)| x)
+                .ok()
+                .map(|pos| index[pos].1);
+            let wall = self.domain.walls.iter().position(|w| w.side == side);
+            match (grain, wall) {
+                (Some(g), Some(w)) => self.wall_detached.push((g, w as u8, h)),
+                _ => unknown_walls += 1,
+            }
+        }
+        if unknown + unknown_walls > 0 {
+            return Err(CoreError::InconsistentLengths(format!(
+                "{unknown} pair and {unknown_walls} wall histories name grains or walls not in the state"
+            )));
+        }
+        self.wall_detached.sort_unstable_by_key(|&(g, w, _)| (g, w));
+        self.rebuild_lists()?;
+        self.step = step;
+        self.time = time;
+        // re-evaluate the contact slots for snapshots, keeping forces and histories
         let saved_force = self.grains.force.clone();
         let saved_torque = self.grains.torque.clone();
         let saved_pair = self.pair_history.values.clone();
         let saved_wall = self.wall_history.clone();
-        self.compute_forces(false);
+        self.compute_forces(false, false);
         self.grains.force = saved_force;
         self.grains.torque = saved_torque;
         self.pair_history.values = saved_pair;
         self.wall_history = saved_wall;
+        self.forces_current = true;
+        Ok(())
     }
 
-    /// Bytes held by the engine per grain: grains, neighbor structure, pair list,
-    /// histories, force buffers and incidence.
+    /// Heap bytes held by the engine: grains, neighbor structure, pair list,
+    /// histories, force slots, incidence, wall candidates and reference positions.
     pub fn heap_bytes(&self) -> usize {
         use std::mem::size_of;
         self.grains.heap_bytes()
             + self.finder.heap_bytes()
             + self.pairs.pairs.capacity() * size_of::<[u32; 2]>()
             + self.pair_history.heap_bytes()
-            + self.pair_forces.capacity() * size_of::<PairForce>()
-            + self.pair_overlap.capacity() * size_of::<f64>()
+            + self.slots.capacity() * size_of::<PairSlot>()
+            + self.details.capacity() * size_of::<PairForce>()
             + self.incidence.heap_bytes()
+            + self.wall_candidates.capacity() * size_of::<WallCandidate>()
             + self.wall_history.capacity() * size_of::<W::History>()
             + self.wall_forces.capacity() * size_of::<WallForce>()
+            + self.wall_offsets.capacity() * size_of::<u32>()
+            + self.wall_detached.capacity() * size_of::<(u32, u8, W::History)>()
             + self.reference_positions.capacity() * size_of::<Vec3>()
     }
 }

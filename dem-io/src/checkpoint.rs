@@ -39,7 +39,7 @@ use thiserror::Error;
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes of the header before the payload.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 /// File extension of checkpoints.
@@ -189,8 +189,8 @@ pub struct Checkpoint<H, W> {
     pub state: SavedState,
     /// Non-default pair histories keyed by ordered ids `(id_i, id_j)`.
     pub pair_histories: Vec<(u64, u64, H)>,
-    /// Per-(grain, wall) histories (index `i * n_walls + w`).
-    pub wall_histories: Vec<W>,
+    /// Non-default wall histories keyed by grain id and wall side.
+    pub wall_histories: Vec<(u64, dem_core::WallSide, W)>,
 }
 
 impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> {
@@ -221,7 +221,7 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
                 stage: stage.to_string(),
             },
             pair_histories: sim.pair_histories(),
-            wall_histories: sim.wall_histories().to_vec(),
+            wall_histories: sim.wall_histories(),
         }
     }
 
@@ -315,7 +315,7 @@ fn decode_error(e: postcard::Error) -> CheckpointError {
 }
 
 /// Pair and wall histories as stored after the state.
-type Histories<H, W> = (Vec<(u64, u64, H)>, Vec<W>);
+type Histories<H, W> = (Vec<(u64, u64, H)>, Vec<(u64, dem_core::WallSide, W)>);
 
 /// Decodes a checkpoint, checking magic, version, length and checksum first.
 pub fn decode<H: DeserializeOwned, W: DeserializeOwned>(
@@ -534,7 +534,15 @@ mod tests {
                 (1, 2, [1e-3, -0.0, 1.0 / 3.0]),
                 (3, 9, [0.0, 2.0, f64::NAN]),
             ],
-            wall_histories: (0..40).map(|k| [k as f64, 0.0, -1.0]).collect(),
+            wall_histories: (0..40)
+                .map(|k| {
+                    (
+                        k as u64 + 1,
+                        dem_core::WallSide::Bottom,
+                        [k as f64, 0.0, -1.0],
+                    )
+                })
+                .collect(),
         }
     }
 
@@ -569,7 +577,7 @@ mod tests {
                 &encode(&Checkpoint::<u8, ()> {
                     state: c.state.clone(),
                     pair_histories: vec![(1, 2, 7)],
-                    wall_histories: vec![(); 3],
+                    wall_histories: vec![(1, dem_core::WallSide::Top, ()); 3],
                 })
                 .unwrap()
             )
@@ -608,12 +616,12 @@ mod tests {
             Err(CheckpointError::TrailingBytes(1))
         );
         let mut v2 = bytes.clone();
-        v2[8] = 2;
+        v2[8] = (FORMAT_VERSION + 1) as u8;
         assert_eq!(
             decode::<[f64; 3], [f64; 3]>(&v2),
             Err(CheckpointError::UnsupportedVersion {
-                found: 2,
-                supported: 1
+                found: FORMAT_VERSION + 1,
+                supported: FORMAT_VERSION
             })
         );
         let mut magic = bytes.clone();

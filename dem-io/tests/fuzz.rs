@@ -55,7 +55,7 @@ fn samples() -> &'static Samples {
         let ckpt = checkpoint::encode(&Checkpoint::<[f64; 3], [f64; 3]> {
             state: SavedState::from_state(&s, "fuzz"),
             pair_histories: vec![(1, 2, [0.1, 0.2, 0.3])],
-            wall_histories: vec![[0.0; 3]; 8],
+            wall_histories: vec![(1, dem_core::WallSide::Bottom, [0.0; 3]); 8],
         })
         .unwrap();
         let mut vtu = Vec::new();

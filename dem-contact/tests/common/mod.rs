@@ -190,8 +190,10 @@ pub fn undamped_settings(skin: f64) -> EngineSettings {
     }
 }
 
+/// The engine with the paper's laws, recording full pair-force details (the tests
+/// inspect normal and tangential parts and the sliding flag).
 pub fn paper_sim(grains: Grains, domain: Domain, settings: EngineSettings) -> PaperSim {
-    Simulation::new(
+    let mut sim = Simulation::new(
         grains,
         domain,
         HertzMindlin::paper(),
@@ -199,7 +201,9 @@ pub fn paper_sim(grains: Grains, domain: Domain, settings: EngineSettings) -> Pa
         AllPairs,
         settings,
     )
-    .expect("valid test system")
+    .expect("valid test system");
+    sim.set_record_details(true);
+    sim
 }
 
 /// Largest relative deviation between two grain states matched by id, per 3-vector,
