@@ -1,1 +1,246 @@
-fn main() {}
+//! # dem — the command line of the `dem` workspace
+//!
+//! A TOML study file in, a folder of results out: the Discrete Element Method
+//! simulation of a polydisperse powder sheared between two frictional walls (the top
+//! one moving), as in the paper SPEC.md reproduces. The binary is thin: it parses
+//! arguments, assembles the concrete engine (`dem-core` + `dem-contact` +
+//! `dem-neighbor`), runs the stages with progress and checkpoints, and hands the
+//! states to `dem-analysis` and `dem-io`.
+//!
+//! Units everywhere: mass m = mass of the smallest grain, length d = its diameter,
+//! time in the units where m = 1 and d = 1 (`t_col = sqrt(m/(d k_n)) ≈ 2.4254e-4`);
+//! pressures and stresses as `P/k_n`; strain rates as `γ̇ t_col`.
+//!
+//! `dem run` with no argument runs the embedded default study (`default_study.toml`):
+//! the paper's 13147 grains, unmixed, at `γ̇ t_col = 2.4e-3`, for a strain sized to
+//! take about ten minutes on 2 cores.
+
+mod assemble;
+mod commands;
+mod plot;
+mod post;
+mod prep;
+mod progress;
+mod run;
+mod signal;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The embedded default study.
+pub const DEFAULT_STUDY: &str = include_str!("default_study.toml");
+
+const UNITS: &str = "Units: lengths in d (diameter of the smallest grain), masses in m (its mass), \
+time in units where m = 1 and d = 1 (t_col = sqrt(m/(d k_n)) ~ 2.4254e-4), \
+pressures and stresses as P/k_n, strain rates as gamma_dot t_col.";
+
+/// Discrete Element Method simulations of a polydisperse powder sheared between two
+/// frictional walls: prepare, shear, relax, analyse and plot.
+#[derive(Parser, Debug)]
+#[command(name = "dem", version, about, after_help = UNITS)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Density weighting of the mixing index δΘ.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum WeightingArg {
+    /// Densities by mass (the powder is specified by weight; the default).
+    Mass,
+    /// Densities by number of grains.
+    Number,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a whole study: prepare (or load the state in preparation.from), shear at
+    /// shear.strain_rate_tcol up to shear.strain, optionally relax, analyse, plot.
+    ///
+    /// Without STUDY it runs the embedded default: the paper's 13147-grain powder,
+    /// unmixed start, gamma_dot t_col = 2.4e-3, for a strain that finishes in about ten
+    /// minutes on 2 cores. A study with a [sweep] table runs each point into its own
+    /// subfolder and gathers steady.csv and the rate-dependence figure. Running again
+    /// into the same folder continues (finished runs are skipped). Ctrl-C writes a
+    /// checkpoint (at the next sync step, within 1000 steps); `dem resume DIR`
+    /// continues bitwise as if never stopped.
+    #[command(after_help = UNITS)]
+    Run {
+        /// The study file (TOML; `dem config default` prints every key). Default: the
+        /// embedded default study.
+        study: Option<PathBuf>,
+        /// Output folder. Default: output.dir if the study sets it, else runs/<study
+        /// name> (runs/default for the embedded study).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: engine.threads; 0 = all cores).
+        #[arg(long)]
+        threads: Option<u32>,
+        /// Stop with a checkpoint after this many steps of this process (as Ctrl-C
+        /// does), e.g. to fit a batch-queue time limit. Stops happen at the next sync
+        /// step (a multiple of min(1000, output.checkpoint_interval_steps)).
+        #[arg(long, value_name = "STEPS")]
+        stop_after: Option<u64>,
+    },
+    /// Continue a stopped run: reads DIR/study.toml and the newest good checkpoint in
+    /// DIR/checkpoints (falling back to older ones, saying so).
+    #[command(after_help = UNITS)]
+    Resume {
+        /// The run folder.
+        dir: PathBuf,
+        /// Worker threads (default: engine.threads; 0 = all cores).
+        #[arg(long)]
+        threads: Option<u32>,
+        /// Stop again with a checkpoint after this many steps.
+        #[arg(long, value_name = "STEPS")]
+        stop_after: Option<u64>,
+    },
+    /// Prepare a packing: place the powder (unmixed slabs or mixed), shrink the box
+    /// along x to L with damped dynamics, relax with FIRE to mechanical equilibrium.
+    /// Writes DIR/prepared.dem (checkpoint), DIR/prepared.data (LAMMPS data file) and a
+    /// report (volume fraction, P/k_n, contacts per grain, largest overlap over R*, the
+    /// criterion reached, wall time) to prepare.txt and prepare.json.
+    #[command(after_help = UNITS)]
+    Prepare {
+        /// The study file whose [powder], [box], [material], [engine] and
+        /// [preparation] are used (default: the embedded default study).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: engine.threads; 0 = all cores).
+        #[arg(long)]
+        threads: Option<u32>,
+    },
+    /// Shear a given state (checkpoint .dem or LAMMPS data .data) at the study's rate
+    /// and strain, with sampling, dumps, checkpoints, analysis and plots (no
+    /// relaxation). The box comes from the state, walls at its z bounds.
+    #[command(after_help = UNITS)]
+    Shear {
+        /// The state to shear.
+        #[arg(long)]
+        state: PathBuf,
+        /// The study file (default: the embedded default study).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Strain rate gamma_dot t_col (overrides shear.strain_rate_tcol).
+        #[arg(long)]
+        rate: Option<f64>,
+        /// Shear strain gamma to run (overrides shear.strain).
+        #[arg(long)]
+        strain: Option<f64>,
+        /// Worker threads (default: engine.threads; 0 = all cores).
+        #[arg(long)]
+        threads: Option<u32>,
+        /// Stop with a checkpoint after this many steps.
+        #[arg(long, value_name = "STEPS")]
+        stop_after: Option<u64>,
+    },
+    /// Relax a given state (typically a shear checkpoint): the top wall stops, P(t) is
+    /// recorded in relax.csv and fitted as exp(-t/tau_r); summary.json holds t_col/tau_r.
+    #[command(after_help = UNITS)]
+    Relax {
+        /// The state to relax (checkpoint .dem, contact histories kept; or .data).
+        #[arg(long)]
+        state: PathBuf,
+        /// The study file (default: the embedded default study).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Steps of relaxation (overrides shear.relax_steps).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Worker threads (default: engine.threads; 0 = all cores).
+        #[arg(long)]
+        threads: Option<u32>,
+    },
+    /// Mixing analysis of a LAMMPS dump (any `dump custom` column order; its last
+    /// frame): per z-plane of whole cubes of side a, the mixing index <delta_theta>,
+    /// the local strain rate <gamma_dot_loc> (1/time) and the coordination (null: a
+    /// dump holds no contacts).
+    #[command(after_help = UNITS)]
+    Analyze {
+        /// The dump file.
+        #[arg(long)]
+        dump: PathBuf,
+        /// Mixing cube side a in d.
+        #[arg(long, default_value_t = 27.0)]
+        cube: f64,
+        /// Density weighting of delta_theta.
+        #[arg(long, value_enum, default_value = "mass")]
+        weighting: WeightingArg,
+        /// Print JSON: {"weighting", "cube", "planes": [{"plane_z", "cubes",
+        /// "delta_theta", "local_strain_rate", "coordination"}]}.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Re-draw the figures of a run folder (or a sweep folder) from its CSV files.
+    Plot {
+        /// The run folder.
+        dir: PathBuf,
+    },
+    /// Measure the engine: K steps of shear from a state after a short warm-up. Prints
+    /// as its last lines `steps/s: X`, `grain-steps/s: X`, `bytes/grain: X`.
+    #[command(after_help = UNITS)]
+    Bench {
+        /// The state (checkpoint .dem or LAMMPS data .data; box from the file, walls at
+        /// its z bounds). Default: prepare the study's system first.
+        #[arg(long)]
+        state: Option<PathBuf>,
+        /// The study file for the model and the rate (default: the embedded default
+        /// study, gamma_dot t_col = 2.4e-3).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Steps to time.
+        #[arg(long, default_value_t = 1000)]
+        steps: u64,
+        /// Warm-up steps before timing.
+        #[arg(long, default_value_t = 200)]
+        warmup: u64,
+        /// Worker threads (default: engine.threads; 0 = all cores).
+        #[arg(long)]
+        threads: Option<u32>,
+    },
+    /// Convert a state between formats, chosen by extension: .data/.lmp (LAMMPS data),
+    /// .dump/.lammpstrj (LAMMPS dump, last frame), .vtu (VTK; no box), .dem (checkpoint).
+    Convert {
+        /// Input file.
+        input: PathBuf,
+        /// Output file.
+        output: PathBuf,
+    },
+    /// The study configuration: print the commented default, or check a file.
+    Config {
+        #[command(subcommand)]
+        action: ConfigAction,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ConfigAction {
+    /// Print the default study file with a comment (unit, SPEC symbol) on every key.
+    Default,
+    /// Check a study file: every error names the key, line and what is allowed.
+    Check {
+        /// The study file.
+        file: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match commands::dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,434 @@
+//! One function per subcommand.
+
+use crate::assemble;
+use crate::prep;
+use crate::run::{self, Outcome, Reorderer, RunOptions};
+use crate::{Cli, Command, ConfigAction, DEFAULT_STUDY, WeightingArg};
+use anyhow::{Context, Result, bail};
+use dem_analysis::{CubeSettings, Weighting, plane_averages};
+use dem_core::{ContactList, Snapshot, Vec3, WallSide};
+use dem_io::config::Config;
+use dem_io::dump::read_last_frame;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Runs the parsed command line.
+pub fn dispatch(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Run {
+            study,
+            out,
+            threads,
+            stop_after,
+        } => {
+            let (text, base, name) = read_study(study.as_deref())?;
+            let config = run::parse(&text, &name)?;
+            let dir = match out {
+                Some(d) => d,
+                None if config.output.dir != Config::default().output.dir => {
+                    PathBuf::from(&config.output.dir)
+                }
+                None => Path::new("runs").join(&name),
+            };
+            start_threads(threads, &config)?;
+            if study.is_none() {
+                println!(
+                    "dem run: no study file given, running the embedded default study (`dem config default` shows every key) into {}",
+                    dir.display()
+                );
+            }
+            crate::signal::install();
+            finish(
+                run::run_study(
+                    &text,
+                    &base,
+                    &dir,
+                    &RunOptions {
+                        stop_after,
+                        ..Default::default()
+                    },
+                )?,
+                &dir,
+            )
+        }
+        Command::Resume {
+            dir,
+            threads,
+            stop_after,
+        } => {
+            let study = dir.join("study.toml");
+            let text = std::fs::read_to_string(&study).with_context(|| {
+                format!("{} is not a run folder (no study.toml)", dir.display())
+            })?;
+            let config = run::parse(&text, &study.display().to_string())?;
+            start_threads(threads, &config)?;
+            crate::signal::install();
+            finish(
+                run::run_study(
+                    &text,
+                    &dir,
+                    &dir,
+                    &RunOptions {
+                        stop_after,
+                        ..Default::default()
+                    },
+                )?,
+                &dir,
+            )
+        }
+        Command::Prepare {
+            config,
+            out,
+            threads,
+        } => {
+            let (text, _, name) = read_study(config.as_deref())?;
+            let config = run::parse(&text, &name)?;
+            start_threads(threads, &config)?;
+            crate::signal::install();
+            run::prepare_into(&config, &text, &out)?;
+            println!(
+                "prepared state: {} and {}",
+                out.join("prepared.dem").display(),
+                out.join("prepared.data").display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Shear {
+            state,
+            config,
+            out,
+            rate,
+            strain,
+            threads,
+            stop_after,
+        } => {
+            let (text, _, name) = read_study(config.as_deref())?;
+            let mut config = run::parse(&text, &name)?;
+            config.preparation.from = std::path::absolute(&state)?.display().to_string();
+            config.shear.relax = false;
+            if let Some(r) = rate {
+                config.shear.strain_rate_tcol = r;
+            }
+            if let Some(s) = strain {
+                config.shear.strain = s;
+                config.sampling.steady_window_strain = config.sampling.steady_window_strain.min(s);
+                config.sampling.interval_strain = config.sampling.interval_strain.min(s);
+            }
+            config.sweep = Default::default();
+            let text = checked_text(&config)?;
+            start_threads(threads, &config)?;
+            crate::signal::install();
+            finish(
+                run::run_study(
+                    &text,
+                    Path::new("."),
+                    &out,
+                    &RunOptions {
+                        stop_after,
+                        ..Default::default()
+                    },
+                )?,
+                &out,
+            )
+        }
+        Command::Relax {
+            state,
+            config,
+            out,
+            steps,
+            threads,
+        } => {
+            let (text, _, name) = read_study(config.as_deref())?;
+            let mut config = run::parse(&text, &name)?;
+            config.preparation.from = std::path::absolute(&state)?.display().to_string();
+            config.shear.relax = true;
+            if let Some(n) = steps {
+                config.shear.relax_steps = n;
+            }
+            config.sweep = Default::default();
+            let text = checked_text(&config)?;
+            start_threads(threads, &config)?;
+            crate::signal::install();
+            finish(
+                run::run_study(
+                    &text,
+                    Path::new("."),
+                    &out,
+                    &RunOptions {
+                        relax_only: true,
+                        ..Default::default()
+                    },
+                )?,
+                &out,
+            )
+        }
+        Command::Analyze {
+            dump,
+            cube,
+            weighting,
+            json,
+        } => analyze(&dump, cube, weighting, json),
+        Command::Plot { dir } => plot(&dir),
+        Command::Bench {
+            state,
+            config,
+            steps,
+            warmup,
+            threads,
+        } => bench(state.as_deref(), config.as_deref(), steps, warmup, threads),
+        Command::Convert { input, output } => {
+            let state = dem_io::convert(&input, &output, &dem_io::ConvertOptions::default())
+                .with_context(|| {
+                    format!("cannot convert {} to {}", input.display(), output.display())
+                })?;
+            println!(
+                "converted {} grains (step {}) from {} to {}",
+                state.grains.len(),
+                state.step,
+                input.display(),
+                output.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Config { action } => match action {
+            ConfigAction::Default => {
+                print!("{}", dem_io::default_toml());
+                Ok(ExitCode::SUCCESS)
+            }
+            ConfigAction::Check { file } => {
+                let parsed = Config::from_file_with(&file, dem_io::StabilityPolicy::Enforce)
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+                    .with_context(|| format!("{} is not a valid study", file.display()))?;
+                let c = parsed.config;
+                println!(
+                    "{}: valid; {} grains in L = {}, gamma_dot t_col = {:e}, strain {} ({} steps of dt = {:e}), v_aff = {:.4e}",
+                    file.display(),
+                    c.grain_counts().iter().sum::<u64>(),
+                    c.cell.length,
+                    c.shear.strain_rate_tcol,
+                    c.shear.strain,
+                    c.steps_for_strain(c.shear.strain),
+                    c.engine.time_step,
+                    c.wall_speed()
+                );
+                Ok(ExitCode::SUCCESS)
+            }
+        },
+    }
+}
+
+fn finish(outcome: Outcome, dir: &Path) -> Result<ExitCode> {
+    Ok(match outcome {
+        Outcome::Finished => {
+            println!("done: results in {}", dir.display());
+            ExitCode::SUCCESS
+        }
+        Outcome::Stopped if crate::signal::interrupted() => ExitCode::from(130),
+        Outcome::Stopped => ExitCode::SUCCESS,
+    })
+}
+
+/// The study text, the folder relative paths are taken from, and the study's name.
+fn read_study(path: Option<&Path>) -> Result<(String, PathBuf, String)> {
+    match path {
+        None => Ok((
+            DEFAULT_STUDY.to_string(),
+            PathBuf::from("."),
+            "default".into(),
+        )),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read the study file {}", p.display()))?;
+            let base = p
+                .parent()
+                .map(Path::to_path_buf)
+                .filter(|b| !b.as_os_str().is_empty())
+                .unwrap_or_else(|| PathBuf::from("."));
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "study".into());
+            Ok((text, base, name))
+        }
+    }
+}
+
+/// A modified configuration as study text, validated again.
+fn checked_text(config: &Config) -> Result<String> {
+    config.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(config.to_toml_string()?)
+}
+
+fn start_threads(threads: Option<u32>, config: &Config) -> Result<usize> {
+    assemble::thread_pool(threads.unwrap_or(config.engine.threads))
+}
+
+#[derive(Serialize)]
+struct PlaneJson {
+    plane_z: f64,
+    cubes: usize,
+    delta_theta: Option<f64>,
+    local_strain_rate: Option<f64>,
+    coordination: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct AnalyzeJson {
+    weighting: &'static str,
+    cube: f64,
+    step: u64,
+    grains: usize,
+    planes: Vec<PlaneJson>,
+}
+
+fn analyze(dump: &Path, cube: f64, weighting: WeightingArg, json: bool) -> Result<ExitCode> {
+    if !(cube.is_finite() && cube > 0.0) {
+        bail!("--cube {cube}: the cube side must be a finite number > 0 (in d)");
+    }
+    let frame = read_last_frame(dump)
+        .with_context(|| format!("cannot read the dump {}", dump.display()))?;
+    let state = frame.to_state(true);
+    let weighting = match weighting {
+        WeightingArg::Mass => Weighting::Mass,
+        WeightingArg::Number => Weighting::Number,
+    };
+    let contacts = ContactList::default();
+    let snapshot = Snapshot::new(
+        state.step,
+        state.time,
+        &state.grains,
+        &state.domain,
+        &contacts,
+    );
+    let planes = plane_averages(&snapshot, &CubeSettings::for_dump(cube, weighting))
+        .with_context(|| format!("cannot analyse {}", dump.display()))?;
+    let out = AnalyzeJson {
+        weighting: weighting.name(),
+        cube,
+        step: state.step,
+        grains: state.grains.len(),
+        planes: planes
+            .iter()
+            .map(|p| PlaneJson {
+                plane_z: p.plane_z,
+                cubes: p.cubes,
+                delta_theta: p.delta_theta,
+                local_strain_rate: p.local_strain_rate,
+                coordination: p.coordination,
+            })
+            .collect(),
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "{}: step {}, {} grains, cubes of side {cube}, {} weighting (coordination: none in a dump)",
+            dump.display(),
+            out.step,
+            out.grains,
+            out.weighting
+        );
+        println!(
+            "{:>10} {:>6} {:>14} {:>18}",
+            "plane_z", "cubes", "<delta_theta>", "<gamma_dot_loc>"
+        );
+        let f = |v: Option<f64>| v.map(|x| format!("{x:.6e}")).unwrap_or_else(|| "-".into());
+        for p in &out.planes {
+            println!(
+                "{:>10} {:>6} {:>14} {:>18}",
+                p.plane_z,
+                p.cubes,
+                f(p.delta_theta),
+                f(p.local_strain_rate)
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn plot(dir: &Path) -> Result<ExitCode> {
+    let study = dir.join("study.toml");
+    let text = std::fs::read_to_string(&study)
+        .with_context(|| format!("{} is not a run folder (no study.toml)", dir.display()))?;
+    let config = run::parse(&text, &study.display().to_string())?;
+    if dir.join("steady.csv").exists() {
+        let rows: Vec<crate::post::SteadyRow> = crate::post::read_csv(&dir.join("steady.csv"))?;
+        let fits: crate::post::SweepSummary = serde_json::from_str(
+            &std::fs::read_to_string(dir.join("summary.json"))
+                .context("cannot read the sweep's summary.json")?,
+        )?;
+        crate::plot::rate_figure(&dir.join("plots").join("rate_dependence.png"), &rows, &fits)?;
+    } else {
+        let _ = std::fs::remove_file(dir.join("plots").join("snapshot.png"));
+        crate::post::finish(&config, dir)?;
+    }
+    println!("figures re-drawn in {}", dir.join("plots").display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench(
+    state: Option<&Path>,
+    config: Option<&Path>,
+    steps: u64,
+    warmup: u64,
+    threads: Option<u32>,
+) -> Result<ExitCode> {
+    let (text, _, name) = read_study(config)?;
+    let config = run::parse(&text, &name)?;
+    let threads = start_threads(threads, &config)?;
+    let mut sim = match state {
+        Some(path) => {
+            let ckpt = prep::load_state(path)?;
+            prep::engine_for(&config, &ckpt)?
+        }
+        None => {
+            println!("bench: no --state given; preparing the study's system first");
+            let (sim, _, _) = prep::run_protocol(&config)?;
+            let ckpt = assemble::EngineCheckpoint::capture(
+                &sim,
+                0.0,
+                Vec::new(),
+                text.clone(),
+                prep::STAGE,
+            );
+            assemble::engine_from_checkpoint(&config, &ckpt)?
+        }
+    };
+    let height = sim.domain().lengths().z;
+    let v_aff = config.strain_rate() * height;
+    sim.set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
+    let n = sim.grains().len();
+    println!(
+        "bench: {n} grains, box {:?}, neighbor {}, {threads} threads, gamma_dot t_col = {:e} (v_aff = {v_aff:.4e}), {warmup} warm-up + {steps} timed steps",
+        sim.domain().lengths().as_slice(),
+        sim.finder().name(),
+        config.shear.strain_rate_tcol
+    );
+    let mut reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+    for _ in 0..warmup {
+        sim.step()?;
+        reorderer.after_step(&mut sim)?;
+    }
+    let rebuilds = sim.counters().rebuilds;
+    let start = Instant::now();
+    for _ in 0..steps {
+        sim.step()?;
+        reorderer.after_step(&mut sim)?;
+    }
+    let t = start.elapsed().as_secs_f64();
+    let rate = steps as f64 / t.max(1e-12);
+    println!(
+        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} contacts",
+        sim.counters().rebuilds - rebuilds,
+        sim.contacts().pairs.len()
+    );
+    println!("steps/s: {rate:.2}");
+    println!("grain-steps/s: {:.4e}", rate * n as f64);
+    println!(
+        "bytes/grain: {:.1}",
+        sim.heap_bytes() as f64 / n.max(1) as f64
+    );
+    Ok(ExitCode::SUCCESS)
+}

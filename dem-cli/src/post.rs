@@ -1,0 +1,418 @@
+//! After a run: the steady-state summary, the steady velocity profile, the relaxation
+//! fit, the figures and the folder's README, all from the folder's CSV files (so
+//! `dem plot DIR` can redo them); and the table and Bagnold fit of a sweep.
+
+use crate::prep::write_json;
+use crate::run::{RunInfo, weighting};
+use anyhow::{Context, Result};
+use dem_analysis::{
+    MixingRow, PowerLawFit, ProfileRow, RelaxationFit, RelaxationSettings, SteadyStateSummary,
+    Summary, ThermoRow, bagnold_fit, power_law_prefactor_fit, relaxation_fit,
+};
+use dem_io::SeriesWriter;
+use dem_io::config::Config;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// One layer of one sampled velocity profile (a row of `profiles.csv`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProfileSample {
+    /// Step of the sample.
+    pub step: u64,
+    /// Shear strain `γ` of the sample.
+    pub strain: f64,
+    /// Layer centre over the box height.
+    #[serde(rename = "z_over_L")]
+    pub z_over_l: f64,
+    /// Mean `v_x / v_aff` of the layer in this sample (empty: no grain).
+    pub vx_over_vaff: Option<f64>,
+    /// Grains in the layer in this sample.
+    pub samples: u64,
+}
+
+/// `summary.json` of a run.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Steady state, fits and the weighting (dem-analysis's summary).
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// Which shear stress the values hold.
+    pub shear_stress_definition: String,
+    /// Number of grains.
+    pub grains: usize,
+    /// Box height `L`.
+    pub box_length: f64,
+    /// Strain window of the steady profile `profile.csv`.
+    pub profile_window: Option<[f64; 2]>,
+    /// What could not be computed, and why.
+    pub notes: Vec<String>,
+}
+
+/// Reads a CSV file with `#` comment lines into rows.
+pub fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    let mut reader = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    reader
+        .deserialize()
+        .collect::<Result<Vec<T>, _>>()
+        .with_context(|| format!("cannot parse {}", path.display()))
+}
+
+fn read_optional<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    if path.exists() {
+        read_csv(path)
+    } else {
+        Ok(Vec::new())
+    }
+}
+
+/// The steady-state window: the last `window` strain units, no more than the strain
+/// reached.
+fn steady_window(config: &Config, max_strain: f64) -> f64 {
+    config
+        .sampling
+        .steady_window_strain
+        .min(max_strain)
+        .max(f64::MIN_POSITIVE)
+}
+
+/// Analyses a run folder: `summary.json`, `profile.csv`, `plots/*.png`, `README.txt`.
+pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
+    let thermo: Vec<ThermoRow> = read_optional(&dir.join("thermo.csv"))?;
+    let mixing: Vec<MixingRow> = read_optional(&dir.join("mixing.csv"))?;
+    let samples: Vec<ProfileSample> = read_optional(&dir.join("profiles.csv"))?;
+    let relax: Vec<ThermoRow> = read_optional(&dir.join("relax.csv"))?;
+    let info: Option<RunInfo> = std::fs::read_to_string(dir.join("run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let mut notes = Vec::new();
+    let max_strain = thermo.iter().map(|r| r.strain).fold(0.0, f64::max);
+    let window = steady_window(config, max_strain);
+    let steady = match SteadyStateSummary::from_thermo(&thermo, window) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            notes.push(format!("no steady-state average: {e}"));
+            None
+        }
+    };
+    // the steady profile: the samples in the window, weighted by grain samples
+    let from = max_strain - window;
+    let layers: Vec<f64> = {
+        let mut z: Vec<f64> = samples.iter().map(|s| s.z_over_l).collect();
+        z.sort_by(f64::total_cmp);
+        z.dedup();
+        z
+    };
+    let profile: Vec<ProfileRow> = layers
+        .iter()
+        .map(|&z| {
+            let (sum, count) = samples
+                .iter()
+                .filter(|s| s.z_over_l == z && s.strain >= from)
+                .fold((0.0, 0u64), |(sum, n), s| {
+                    (
+                        sum + s.vx_over_vaff.unwrap_or(0.0) * s.samples as f64,
+                        n + s.samples,
+                    )
+                });
+            ProfileRow {
+                z_over_l: z,
+                vx_over_vaff: (count > 0).then(|| sum / count as f64),
+                samples: count,
+            }
+        })
+        .collect();
+    if !profile.is_empty() {
+        let path = dir.join("profile.csv");
+        let mut w = SeriesWriter::create(
+            &path,
+            &[&format!(
+                "steady velocity profile v_x / v_aff against z / L, averaged over the strain window [{from:.4}, {max_strain:.4}] (samples = grain samples)"
+            )],
+        )?;
+        for row in &profile {
+            w.write(row)?;
+        }
+    }
+    let t_col = config.t_col();
+    let relaxation: Option<RelaxationFit> = if relax.len() >= 4 {
+        let times: Vec<f64> = relax.iter().map(|r| r.time).collect();
+        let p: Vec<f64> = relax.iter().map(|r| r.P_kn).collect();
+        match relaxation_fit(
+            &times,
+            &p,
+            None,
+            &RelaxationSettings {
+                collision_time: t_col,
+                ..RelaxationSettings::default()
+            },
+        ) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                notes.push(format!("no relaxation fit: {e}"));
+                None
+            }
+        }
+    } else {
+        if config.shear.relax {
+            notes.push("no relaxation fit: fewer than 4 relaxation samples".into());
+        }
+        None
+    };
+    let summary = RunSummary {
+        summary: Summary {
+            weighting: weighting(config),
+            strain_rate_tcol: Some(config.shear.strain_rate_tcol),
+            steady_state: steady,
+            relaxation: relaxation.clone(),
+            ..Summary::default()
+        },
+        shear_stress_definition: "shear_stress_kn is tau/k_n with tau = -sigma_xz (positive when the top wall drags the material along +x); thermo.csv's sxz_kn holds sigma_xz/k_n".into(),
+        grains: info.as_ref().map(|i| i.grains).unwrap_or(0),
+        box_length: info.as_ref().map(|i| i.box_length).unwrap_or(config.cell.length),
+        profile_window: (!profile.is_empty()).then_some([from, max_strain]),
+        notes,
+    };
+    write_json(&dir.join("summary.json"), &summary)?;
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots)?;
+    crate::plot::run_figures(
+        &plots,
+        &thermo,
+        &mixing,
+        &profile,
+        &relax,
+        relaxation.as_ref(),
+        t_col,
+        weighting(config).name(),
+    )?;
+    if !plots.join("snapshot.png").exists()
+        && let Some(state) = newest_state(dir)
+    {
+        crate::plot::snapshot_figure(
+            &state.grains,
+            &state.domain,
+            &plots.join("snapshot.png"),
+            &format!("step {}", state.step),
+        )?;
+    }
+    write_readme(dir, info.as_ref(), &summary)?;
+    Ok(summary)
+}
+
+/// The newest state of a run folder: its newest checkpoint, else the prepared state.
+pub fn newest_state(dir: &Path) -> Option<dem_io::State> {
+    let store = dem_io::CheckpointStore {
+        dir: dir.join("checkpoints"),
+        keep: 1,
+    };
+    let mut candidates: Vec<PathBuf> = store
+        .list()
+        .map(|l| l.into_iter().map(|(_, p)| p).collect())
+        .unwrap_or_default();
+    candidates.push(dir.join("prepared.dem"));
+    candidates
+        .iter()
+        .find_map(|p| dem_io::checkpoint::read_state(p).ok())
+        .map(|s| s.to_state())
+}
+
+fn write_readme(dir: &Path, info: Option<&RunInfo>, summary: &RunSummary) -> Result<()> {
+    let mut text = String::from("dem run folder\n==============\n\n");
+    if let Some(i) = info {
+        text.push_str(&format!(
+            "Scale of this run\n-----------------\n{}\n\n",
+            i.scale
+        ));
+        if let (Some(s), Some(g)) = (i.steps_per_second, i.grain_steps_per_second) {
+            text.push_str(&format!(
+                "Measured speed: {s:.1} steps/s, {g:.3e} grain-steps/s on {} threads.\n\n",
+                i.threads
+            ));
+        }
+    }
+    if let Some(s) = &summary.summary.steady_state {
+        text.push_str(&format!(
+            "Steady state over the last {:.3} strain units (gamma in [{:.3}, {:.3}]):\n  P/k_n = {:.4e} +- {:.1e}\n  P_kin/k_n = {:.4e} +- {:.1e}\n  tau/k_n = -sigma_xz/k_n = {:.4e} +- {:.1e}\n\n",
+            s.window,
+            s.pressure_kn.strain_start,
+            s.pressure_kn.strain_end,
+            s.pressure_kn.mean,
+            s.pressure_kn.error,
+            s.kinetic_pressure_kn.mean,
+            s.kinetic_pressure_kn.error,
+            s.shear_stress_kn.mean,
+            s.shear_stress_kn.error,
+        ));
+    }
+    if let Some(r) = &summary.summary.relaxation {
+        text.push_str(&format!(
+            "Relaxation: t_col/tau_r = {:.3e} +- {:.1e}\n\n",
+            r.rate_tcol, r.rate_tcol_error
+        ));
+    }
+    text.push_str(
+        "Files\n-----\n\
+         study.toml        the study as run (dem resume reads it)\n\
+         run.json          status, plan, measured speed, scale statement\n\
+         prepared.dem/.data the prepared packing (checkpoint / LAMMPS data), prepare.json/.txt its report\n\
+         thermo.csv        step, time, strain, P/k_n, kinetic P/k_n, sigma/k_n (sxz_kn = sigma_xz/k_n; tau = -sigma_xz), contacts, energies\n\
+         mixing.csv        per z-plane: <delta_theta>, <gamma_dot_loc>, <n_c> against strain (weighting in its header)\n\
+         profiles.csv      velocity profile of every sample; profile.csv: averaged over the steady window\n\
+         relax.csv         P(t) after the shear is switched off (when shear.relax = true)\n\
+         summary.json      steady values with errors, fits, weighting\n\
+         plots/*.png       figures (dem plot DIR re-draws them)\n\
+         dumps/            LAMMPS dump frames (OVITO: dump.*.lammpstrj), VTU frames (ParaView: grains.pvd)\n\
+         checkpoints/      rotated checkpoints (dem resume DIR continues from the newest good one)\n",
+    );
+    std::fs::write(dir.join("README.txt"), text).context("cannot write README.txt")
+}
+
+/// One row of a sweep's `steady.csv`.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SteadyRow {
+    /// Box side `L`.
+    pub box_length: f64,
+    /// Number of grains.
+    pub grains: usize,
+    /// `γ̇ t_col`.
+    pub strain_rate_tcol: f64,
+    /// Steady `P/k_n`.
+    pub P_kn: f64,
+    /// Its error.
+    pub P_kn_error: f64,
+    /// Steady kinetic `P/k_n`.
+    pub Pkin_kn: f64,
+    /// Its error.
+    pub Pkin_kn_error: f64,
+    /// Steady `τ/k_n = −σ_xz/k_n`.
+    pub tau_kn: f64,
+    /// Its error.
+    pub tau_kn_error: f64,
+    /// The run folder.
+    pub run: String,
+}
+
+/// `summary.json` of a sweep.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct SweepSummary {
+    /// Weighting of the mixing index.
+    pub weighting: String,
+    /// Bagnold fit `P/k_n = A (γ̇ t_col)^b` per box size, over its rates.
+    pub bagnold_pressure: Vec<(f64, PowerLawFit)>,
+    /// Bagnold fit of `τ/k_n = −σ_xz/k_n` per box size.
+    pub bagnold_shear_stress: Vec<(f64, PowerLawFit)>,
+    /// Prefactor of `P/k_n` at `b = 2`, per box size.
+    pub bagnold_pressure_fixed_exponent: Vec<(f64, dem_analysis::PrefactorFit)>,
+    /// Prefactor of `τ/k_n` at `b = 2`, per box size.
+    pub bagnold_shear_stress_fixed_exponent: Vec<(f64, dem_analysis::PrefactorFit)>,
+    /// What could not be computed.
+    pub notes: Vec<String>,
+}
+
+/// Gathers the steady table `steady.csv`, the Bagnold fits (`summary.json`) and the
+/// rate figure of a sweep.
+pub fn gather_sweep(config: &Config, dir: &Path, runs: &[(f64, f64, PathBuf)]) -> Result<()> {
+    let mut rows = Vec::new();
+    let mut out = SweepSummary {
+        weighting: weighting(config).name().into(),
+        ..Default::default()
+    };
+    for (l, rate, sub) in runs {
+        let path = sub.join("summary.json");
+        let s: RunSummary = serde_json::from_str(
+            &std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?,
+        )
+        .with_context(|| format!("cannot parse {}", path.display()))?;
+        match &s.summary.steady_state {
+            Some(st) => rows.push(SteadyRow {
+                box_length: *l,
+                grains: s.grains,
+                strain_rate_tcol: *rate,
+                P_kn: st.pressure_kn.mean,
+                P_kn_error: st.pressure_kn.error,
+                Pkin_kn: st.kinetic_pressure_kn.mean,
+                Pkin_kn_error: st.kinetic_pressure_kn.error,
+                tau_kn: st.shear_stress_kn.mean,
+                tau_kn_error: st.shear_stress_kn.error,
+                run: sub.display().to_string(),
+            }),
+            None => out
+                .notes
+                .push(format!("{}: no steady state, left out", sub.display())),
+        }
+    }
+    let mut w = SeriesWriter::create(
+        dir.join("steady.csv"),
+        &[
+            "steady-state values of each sweep run over its last steady window; tau = -sigma_xz; values over k_n",
+        ],
+    )?;
+    for r in &rows {
+        w.write(r)?;
+    }
+    let mut lengths: Vec<f64> = rows.iter().map(|r| r.box_length).collect();
+    lengths.sort_by(f64::total_cmp);
+    lengths.dedup();
+    for &l in &lengths {
+        let pts: Vec<&SteadyRow> = rows.iter().filter(|r| r.box_length == l).collect();
+        let x: Vec<f64> = pts.iter().map(|r| r.strain_rate_tcol).collect();
+        for (name, y, e) in [
+            (
+                "P",
+                pts.iter().map(|r| r.P_kn).collect::<Vec<_>>(),
+                pts.iter().map(|r| r.P_kn_error).collect::<Vec<_>>(),
+            ),
+            (
+                "tau",
+                pts.iter().map(|r| r.tau_kn).collect(),
+                pts.iter().map(|r| r.tau_kn_error).collect(),
+            ),
+        ] {
+            let errors = e
+                .iter()
+                .all(|v| *v > 0.0 && v.is_finite())
+                .then_some(e.as_slice());
+            match bagnold_fit(&x, &y, errors) {
+                Ok(f) => {
+                    if name == "P" {
+                        out.bagnold_pressure.push((l, f));
+                    } else {
+                        out.bagnold_shear_stress.push((l, f));
+                    }
+                }
+                Err(err) => out
+                    .notes
+                    .push(format!("L = {l}: no Bagnold fit of {name}: {err}")),
+            }
+            match power_law_prefactor_fit(&x, &y, errors, 2.0) {
+                Ok(f) => {
+                    if name == "P" {
+                        out.bagnold_pressure_fixed_exponent.push((l, f));
+                    } else {
+                        out.bagnold_shear_stress_fixed_exponent.push((l, f));
+                    }
+                }
+                Err(err) => out
+                    .notes
+                    .push(format!("L = {l}: no b = 2 prefactor fit of {name}: {err}")),
+            }
+        }
+    }
+    write_json(&dir.join("summary.json"), &out)?;
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots)?;
+    crate::plot::rate_figure(&plots.join("rate_dependence.png"), &rows, &out)?;
+    println!(
+        "sweep: {} runs gathered into {} and {}",
+        rows.len(),
+        dir.join("steady.csv").display(),
+        dir.join("plots/rate_dependence.png").display()
+    );
+    Ok(())
+}

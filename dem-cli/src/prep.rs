@@ -1,0 +1,321 @@
+//! The preparation stage: placement (unmixed slabs or mixed), dem-core's protocol
+//! (damped shrink of x, FIRE relaxation), and the report of the prepared packing; and
+//! loading a prepared state from a file instead.
+
+use crate::assemble::{self, Engine, EngineCheckpoint};
+use crate::progress::Progress;
+use anyhow::{Context, Result, bail};
+use dem_analysis::{ThermoRow, ThermoSettings};
+use dem_core::{
+    FireSettings, MixedPlacement, PreparationOutcome, PreparationSettings, PreparationStage,
+    SlabPlacement, prepare,
+};
+use dem_io::config::{Config, StartState};
+use dem_io::convert::{ConvertOptions, Format, read_state};
+use dem_io::{Checkpoint, LammpsData, State, checkpoint};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// Stage name of a prepared state in its checkpoint.
+pub const STAGE: &str = "preparation";
+
+/// What `dem prepare` reports about the prepared packing.
+#[derive(Debug, Clone, Serialize)]
+pub struct PreparationReport {
+    /// Number of grains.
+    pub grains: usize,
+    /// Box lengths (x, y, z) in d.
+    pub box_lengths: [f64; 3],
+    /// Start state (`unmixed` or `mixed`).
+    pub start: String,
+    /// Solid volume fraction φ.
+    pub volume_fraction: f64,
+    /// Pressure `P/k_n` of the packing.
+    pub pressure_kn: f64,
+    /// Pair contacts per grain (the coordination number is twice this).
+    pub contacts_per_grain: f64,
+    /// Mean coordination number `2 N_contacts / N`.
+    pub coordination: f64,
+    /// Grain–wall contacts.
+    pub wall_contacts: usize,
+    /// Largest pair overlap relative to the pair's reduced radius, `max δ/R*`.
+    pub max_overlap_over_reduced_radius: f64,
+    /// Whether the equilibrium criterion was met.
+    pub converged: bool,
+    /// The criterion, in words, with the values reached.
+    pub criterion: String,
+    /// Steps of the shrink.
+    pub shrink_steps: u64,
+    /// Steps of the relaxation.
+    pub relax_steps: u64,
+    /// Wall-clock seconds of the preparation.
+    pub wall_time_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// dem-core's preparation settings from the `[preparation]` table.
+pub fn settings(config: &Config) -> PreparationSettings {
+    let p = &config.preparation;
+    PreparationSettings {
+        time_step: p.time_step,
+        shrink_steps: p.shrink_steps,
+        shrink_damping_rate: p.shrink_damping_rate,
+        max_relax_steps: p.max_steps,
+        max_force_ratio: p.max_force_ratio,
+        max_kinetic_energy_per_grain: p.kinetic_energy_per_grain,
+        check_interval: p.check_every,
+        fire: FireSettings {
+            max_time_step_factor: p.fire_max_time_step_factor,
+            ..FireSettings::default()
+        },
+    }
+}
+
+/// Places the configured powder and runs the protocol. Returns the engine holding
+/// the prepared packing (walls at rest), the outcome and the wall time in seconds.
+/// Ctrl-C during the preparation ends the process (a preparation has no checkpoint of
+/// its own; it starts over).
+pub fn run_protocol(config: &Config) -> Result<(Engine, PreparationOutcome, f64)> {
+    let powder = config.powder();
+    let counts = config.grain_counts();
+    let l = config.cell.length;
+    let p = &config.preparation;
+    let placed = match p.start {
+        StartState::Unmixed => SlabPlacement {
+            type_order: p.type_order.clone(),
+            seed: p.seed,
+            ..SlabPlacement::default()
+        }
+        .place(&powder, &counts, l),
+        StartState::Mixed => MixedPlacement {
+            elongation: p.elongation,
+            seed: p.seed,
+            ..MixedPlacement::default()
+        }
+        .place(&powder, &counts, l),
+    }
+    .context("cannot place the grains (see [powder], [box] and [preparation])")?;
+    let n = placed.grains.len();
+    println!(
+        "preparation: placed {n} grains ({:?}) in {:.3} x {l} x {l} (phi {:.3}); shrinking x to {l}",
+        p.start,
+        placed.domain.lengths().x,
+        placed.volume_fraction()
+    );
+    let mut sim = assemble::engine(config, placed.grains, placed.domain)?;
+    let settings = settings(config);
+    let start = Instant::now();
+    let mut shrink = Some(Progress::new("shrink", 0, settings.shrink_steps, n));
+    let mut relax: Option<Progress> = None;
+    let outcome = prepare(&mut sim, l, &settings, &mut |pr| {
+        if crate::signal::interrupted() {
+            eprintln!(
+                "preparation interrupted: nothing saved; run the command again to start it over"
+            );
+            std::process::exit(130);
+        }
+        let detail = format!(
+            "Lx {:.3}, max|F|/<F> {:.2e}, KE/grain {:.2e}",
+            pr.length_x, pr.force_ratio, pr.kinetic_energy_per_grain
+        );
+        match pr.stage {
+            PreparationStage::Shrink => {
+                if let Some(s) = shrink.as_mut() {
+                    s.update(pr.step, &detail);
+                }
+            }
+            PreparationStage::Relax => {
+                if let Some(s) = shrink.take() {
+                    s.finish(settings.shrink_steps, "box at its final length");
+                }
+                relax
+                    .get_or_insert_with(|| Progress::new("relax (FIRE)", 0, pr.planned, n))
+                    .update(pr.step, &detail);
+            }
+        }
+    })
+    .context("preparation failed")?;
+    if let Some(s) = relax.as_ref() {
+        s.finish(outcome.relax_steps, "relaxed");
+    }
+    Ok((sim, outcome, start.elapsed().as_secs_f64()))
+}
+
+/// Measures the report of a prepared packing.
+pub fn report(
+    config: &Config,
+    sim: &Engine,
+    outcome: &PreparationOutcome,
+    wall_time_s: f64,
+) -> Result<PreparationReport> {
+    let thermo = sim
+        .with_snapshot(|s| {
+            ThermoRow::measure(
+                s,
+                &ThermoSettings {
+                    normal_stiffness: config.material.kn,
+                    layers: config.sampling.temperature_layers as usize,
+                },
+                0.0,
+            )
+        })
+        .context("cannot measure the prepared packing")?;
+    let g = sim.grains();
+    let n = g.len().max(1) as f64;
+    let contacts = sim.contacts();
+    let max_overlap = contacts
+        .pairs
+        .iter()
+        .map(|c| {
+            let (ri, rj) = (g.radius[c.i as usize], g.radius[c.j as usize]);
+            c.overlap / (ri * rj / (ri + rj))
+        })
+        .fold(0.0, f64::max);
+    let solid: f64 = g
+        .radius
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
+    let lengths = sim.domain().lengths();
+    Ok(PreparationReport {
+        grains: g.len(),
+        box_lengths: [lengths.x, lengths.y, lengths.z],
+        start: format!("{:?}", config.preparation.start).to_lowercase(),
+        volume_fraction: solid / sim.domain().volume(),
+        pressure_kn: thermo.P_kn,
+        contacts_per_grain: contacts.pairs.len() as f64 / n,
+        coordination: 2.0 * contacts.pairs.len() as f64 / n,
+        wall_contacts: contacts.walls.len(),
+        max_overlap_over_reduced_radius: max_overlap,
+        converged: outcome.converged,
+        criterion: format!(
+            "max|F_i|/<|F_contact|> = {:.3e} (limit {:.1e}) and kinetic energy per grain = {:.3e} (limit {:.1e}): {}",
+            outcome.force_ratio,
+            outcome.max_force_ratio,
+            outcome.kinetic_energy_per_grain,
+            outcome.max_kinetic_energy_per_grain,
+            if outcome.converged {
+                "met"
+            } else {
+                "NOT met within preparation.max_steps"
+            }
+        ),
+        shrink_steps: outcome.shrink_steps,
+        relax_steps: outcome.relax_steps,
+        wall_time_s,
+        threads: rayon::current_num_threads(),
+    })
+}
+
+impl PreparationReport {
+    /// The report as lines of text.
+    pub fn text(&self) -> String {
+        format!(
+            "prepared packing: {} grains ({}), box {:.3} x {:.3} x {:.3}\n\
+             volume fraction phi = {:.4}\n\
+             pressure P/k_n = {:.4e}\n\
+             contacts per grain = {:.3} (coordination {:.3}), wall contacts = {}\n\
+             largest overlap max(delta/R*) = {:.3e}\n\
+             equilibrium: {}\n\
+             steps: shrink {}, relax {}; wall time {:.1} s on {} threads\n",
+            self.grains,
+            self.start,
+            self.box_lengths[0],
+            self.box_lengths[1],
+            self.box_lengths[2],
+            self.volume_fraction,
+            self.pressure_kn,
+            self.contacts_per_grain,
+            self.coordination,
+            self.wall_contacts,
+            self.max_overlap_over_reduced_radius,
+            self.criterion,
+            self.shrink_steps,
+            self.relax_steps,
+            self.wall_time_s,
+            self.threads
+        )
+    }
+}
+
+/// Writes a prepared engine into `dir`: `prepared.dem` (checkpoint, stage
+/// `preparation`), `prepared.data` (LAMMPS data file) and, with a report,
+/// `prepare.json` and `prepare.txt`.
+pub fn save(
+    dir: &Path,
+    config_text: &str,
+    sim: &Engine,
+    report: Option<&PreparationReport>,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let ckpt = EngineCheckpoint::capture(sim, 0.0, Vec::new(), config_text.to_string(), STAGE);
+    let path = dir.join("prepared.dem");
+    checkpoint::write_file(&path, &ckpt)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let data = LammpsData::from_state(&State {
+        grains: sim.grains().clone(),
+        domain: sim.domain().clone(),
+        step: sim.step_count(),
+        time: sim.time(),
+    })
+    .context("cannot write the prepared state as a LAMMPS data file")?;
+    let path = dir.join("prepared.data");
+    data.write_file(&path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    if let Some(r) = report {
+        write_json(&dir.join("prepare.json"), r)?;
+        let path = dir.join("prepare.txt");
+        std::fs::write(&path, r.text())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Writes a value as pretty JSON.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Loads a prepared state: a checkpoint (contact histories included) or any state file
+/// dem-io reads (LAMMPS data file: walls at the z bounds; dump: its last frame).
+pub fn load_state(path: &Path) -> Result<EngineCheckpoint> {
+    let format = Format::from_path(path)?;
+    if format == Format::Checkpoint {
+        return checkpoint::read_file(path)
+            .with_context(|| format!("cannot read the checkpoint {}", path.display()));
+    }
+    if format == Format::Vtu {
+        bail!(
+            "{}: a VTU file holds no box; give a checkpoint (.dem) or a LAMMPS data file (.data)",
+            path.display()
+        );
+    }
+    let state = read_state(path, &ConvertOptions::default())
+        .with_context(|| format!("cannot read the state {}", path.display()))?;
+    Ok(Checkpoint {
+        state: dem_io::SavedState::from_state(&state, "imported"),
+        pair_histories: Vec::new(),
+        wall_histories: Vec::new(),
+    })
+}
+
+/// An engine for a state loaded by [`load_state`]: a checkpoint continues exactly; a
+/// state without histories gets fresh forces (first evaluation without history
+/// advance).
+pub fn engine_for(config: &Config, ckpt: &EngineCheckpoint) -> Result<Engine> {
+    if ckpt.state.stage == "imported" {
+        let mut sim = assemble::engine_loop_reordered(
+            config,
+            ckpt.state.grains.clone(),
+            ckpt.state.domain.clone(),
+        )?;
+        sim.setup()
+            .context("cannot evaluate the forces of the imported state")?;
+        Ok(sim)
+    } else {
+        assemble::engine_from_checkpoint(config, ckpt)
+    }
+}
