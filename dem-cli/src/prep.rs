@@ -62,6 +62,10 @@ pub fn settings(config: &Config) -> PreparationSettings {
         time_step: p.time_step,
         shrink_steps: p.shrink_steps,
         shrink_damping_rate: p.shrink_damping_rate,
+        relaxation: match p.method {
+            dem_io::config::RelaxationMethod::Fire => dem_core::RelaxationMethod::Fire,
+            dem_io::config::RelaxationMethod::Damped => dem_core::RelaxationMethod::Damped,
+        },
         max_relax_steps: p.max_steps,
         max_force_ratio: p.max_force_ratio,
         max_kinetic_energy_per_grain: p.kinetic_energy_per_grain,

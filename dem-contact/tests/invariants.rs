@@ -162,23 +162,36 @@ fn history_erased_when_contact_breaks() {
 }
 
 /// 1 and 2 rayon threads give bitwise identical states after 500 steps, on a system
-/// large enough (about 1500 grains) that the force pass really splits.
+/// large enough (about 4500 grains: three blocks of the force pass, with cross-block
+/// pairs) that the work really splits.
 #[test]
 fn thread_count_does_not_change_results() {
-    let grains = dense_cluster(7, 1500, 6, 0.01, 0.5, 2.0, Vec3::zeros());
-    assert!(grains.len() > 1200);
+    use dem_contact::{HertzMindlin, HertzWall};
+    use dem_core::Simulation;
+    use dem_neighbor::CellList;
+    let grains = dense_cluster(7, 4500, 6, 0.01, 0.5, 2.0, Vec3::zeros());
+    assert!(grains.len() > 4200, "{} grains", grains.len());
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap();
         pool.install(|| {
-            let mut sim = paper_sim(grains.clone(), open_box(), undamped_settings(0.4));
+            let mut sim = Simulation::new(
+                grains.clone(),
+                open_box(),
+                HertzMindlin::paper(),
+                HertzWall::paper(),
+                CellList::new(),
+                undamped_settings(0.4),
+            )
+            .unwrap();
             sim.run(500).unwrap();
-            sim.grains().clone()
+            (sim.grains().clone(), sim.pair_histories())
         })
     };
     let one = run(1);
     let two = run(2);
-    assert!(one == two, "states differ between 1 and 2 threads");
+    assert!(one.0 == two.0, "states differ between 1 and 2 threads");
+    assert!(one.1 == two.1, "histories differ between 1 and 2 threads");
 }

@@ -88,7 +88,7 @@ pub use neighbor::{NeighborFinder, PairList, SpatialOrder};
 pub use powder::{GrainType, Powder};
 pub use prepare::{
     FireSettings, PreparationOutcome, PreparationProgress, PreparationSettings, PreparationStage,
-    prepare,
+    RelaxationMethod, prepare,
 };
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
 pub use sim::{EngineCounters, EngineSettings, PhaseTimes, Simulation};

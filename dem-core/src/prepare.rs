@@ -1,6 +1,7 @@
 //! The preparation protocol (SPEC steps 2–3): shrink the elongated box along x to its
 //! final length with the walls in place (damped dynamics with an affine remap of x),
-//! then bring the packing to mechanical equilibrium with FIRE (Bitzek et al. 2006: velocity Verlet plus velocity mixing
+//! then bring the packing to mechanical equilibrium with FIRE (default) or damped
+//! dynamics (Bitzek et al. 2006: velocity Verlet plus velocity mixing
 //! toward the force and a quench whenever the power `Σ F·v + τ·ω` turns negative).
 //!
 //! Equilibrium criterion, checked every `check_interval` steps: the largest net force
@@ -45,6 +46,17 @@ impl Default for FireSettings {
     }
 }
 
+/// How the packing is brought to mechanical equilibrium after the shrink.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum RelaxationMethod {
+    /// The FIRE minimizer (velocity mixing toward the force, quench on negative power).
+    #[default]
+    Fire,
+    /// Damped dynamics: velocities and spins scaled by `exp(−ζ δt)` each step, with
+    /// `ζ = shrink_damping_rate`.
+    Damped,
+}
+
 /// Settings of the preparation protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PreparationSettings {
@@ -59,6 +71,8 @@ pub struct PreparationSettings {
     /// mass). FIRE is not used while the box moves: with a driven box its global power
     /// rarely turns negative and kinetic energy would pile up.
     pub shrink_damping_rate: f64,
+    /// How equilibrium is reached after the shrink.
+    pub relaxation: RelaxationMethod,
     /// Largest number of relaxation steps after the shrink.
     pub max_relax_steps: u64,
     /// Equilibrium: largest net force over mean normal contact force.
@@ -77,6 +91,7 @@ impl Default for PreparationSettings {
             time_step: 5e-5,
             shrink_steps: 20_000,
             shrink_damping_rate: 50.0,
+            relaxation: RelaxationMethod::Fire,
             max_relax_steps: 200_000,
             max_force_ratio: 1e-3,
             max_kinetic_energy_per_grain: 1e-10,
@@ -298,6 +313,14 @@ pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder>(
         let dt = fire.update(&force, &torque, v, w);
         set_dt(sim, dt)
     };
+    let keep = (-settings.shrink_damping_rate * settings.time_step).exp();
+    let damped_step = |sim: &mut Simulation<P, W, N>| -> Result<(), CoreError> {
+        sim.step()?;
+        let (v, w) = sim.kinematics_mut();
+        v.iter_mut().for_each(|x| *x *= keep);
+        w.iter_mut().for_each(|x| *x *= keep);
+        Ok(())
+    };
     let steps = settings.shrink_steps.max(1);
     let factor = (final_length_x / start_length).powf(1.0 / steps as f64);
     for step in 1..=steps {
@@ -307,11 +330,7 @@ pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder>(
             factor
         };
         sim.deform(Vec3::new(target, 1.0, 1.0))?;
-        sim.step()?;
-        let keep = (-settings.shrink_damping_rate * settings.time_step).exp();
-        let (v, w) = sim.kinematics_mut();
-        v.iter_mut().for_each(|x| *x *= keep);
-        w.iter_mut().for_each(|x| *x *= keep);
+        damped_step(sim)?;
         if step % settings.check_interval == 0 || step == steps {
             let (force_ratio, kinetic, contacts) = equilibrium_measures(sim);
             progress(&PreparationProgress {
@@ -328,8 +347,14 @@ pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder>(
     let mut relax_steps = 0;
     let mut converged = false;
     let (mut force_ratio, mut kinetic, _) = equilibrium_measures(sim);
+    if settings.relaxation == RelaxationMethod::Damped {
+        set_dt(sim, settings.time_step)?;
+    }
     while relax_steps < settings.max_relax_steps {
-        fire_step(sim, &mut fire)?;
+        match settings.relaxation {
+            RelaxationMethod::Fire => fire_step(sim, &mut fire)?,
+            RelaxationMethod::Damped => damped_step(sim)?,
+        }
         relax_steps += 1;
         if relax_steps % settings.check_interval == 0 {
             let (ratio, ke, contacts) = equilibrium_measures(sim);

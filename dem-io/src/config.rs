@@ -251,10 +251,11 @@ pub enum StartState {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum RelaxationMethod {
-    /// Damped dynamics (the engine with its global damping, walls at rest).
-    #[default]
+    /// Damped dynamics: velocities scaled by `exp(−ζ δt)` each step,
+    /// `ζ = preparation.shrink_damping_rate`.
     Damped,
-    /// The FIRE minimizer.
+    /// The FIRE minimizer (the default).
+    #[default]
     Fire,
 }
 
@@ -266,7 +267,8 @@ pub struct PreparationConfig {
     pub start: StartState,
     /// Order of the type slabs along x (a permutation of 1..=number of types).
     pub type_order: Vec<u32>,
-    /// Initial box length along x as a multiple of `L` (≥ 1; y and z stay `L`).
+    /// Initial box length along x as a multiple of `L` (≥ 1; y and z stay `L`), for the
+    /// mixed start; the unmixed slabs set their own length (one lattice per type).
     pub elongation: f64,
     /// Steps over which x is shrunk from `elongation·L` to `L`.
     pub shrink_steps: u64,
@@ -304,7 +306,7 @@ impl Default for PreparationConfig {
             elongation: 2.0,
             shrink_steps: 20_000,
             seed: 1,
-            method: RelaxationMethod::Damped,
+            method: RelaxationMethod::Fire,
             max_force_ratio: 1e-3,
             kinetic_energy_per_grain: 1e-8,
             max_steps: 5_000_000,
@@ -1459,7 +1461,7 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     (
         "preparation",
         "elongation",
-        "initial x length as a multiple of L (>= 1); y and z stay L",
+        "initial x length as a multiple of L (>= 1) for the mixed start; y and z stay L (unmixed slabs set their own length)",
     ),
     (
         "preparation",
@@ -1470,7 +1472,7 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     (
         "preparation",
         "method",
-        "relaxation to equilibrium: \"damped\" (damped dynamics) or \"fire\" (FIRE minimizer)",
+        "relaxation to equilibrium: \"fire\" (FIRE minimizer) or \"damped\" (velocities scaled by exp(-shrink_damping_rate dt) each step)",
     ),
     (
         "preparation",
