@@ -40,6 +40,7 @@ fn replay(file: &str, global_damping: f64) {
         global_damping,
         skin: 0.4,
         reorder_every: 0,
+        ..Default::default()
     };
     let mut sim = Simulation::new(
         grains,

@@ -85,6 +85,7 @@ fn replays_lammps_shear_cell() {
         global_damping: 0.01,
         skin: 0.4,
         reorder_every: 0,
+        ..Default::default()
     };
     let mut sim = Simulation::new(
         grains,

@@ -64,6 +64,18 @@ pub enum CoreError {
     /// The neighbor finder could not build the pair list.
     #[error("neighbor search failed: {0}")]
     Neighbor(#[from] NeighborError),
+    /// The simulation blew up: a non-finite value or an overlap beyond the guard.
+    #[error("the run blew up at step {step}: {what}. Hint: {hint}")]
+    BlowUp {
+        /// The step that failed.
+        step: u64,
+        /// What was found, with the values involved.
+        what: String,
+        /// Ids of the grains involved.
+        grains: Vec<u64>,
+        /// What to check.
+        hint: String,
+    },
     /// A permutation given to reorder grains is not a permutation of `0..n`.
     #[error("invalid permutation: {0}")]
     InvalidPermutation(String),

@@ -38,6 +38,16 @@ pub struct EngineSettings {
     /// Re-order grains along the spatial order every this many neighbor rebuilds
     /// (0: never). Needs a [`SpatialOrder`] set with [`Simulation::set_spatial_order`].
     pub reorder_every: u32,
+    /// Blow-up guard: a step fails with [`CoreError::BlowUp`] when a pair overlap
+    /// exceeds this fraction of its reduced radius `R*` (a sound packing at the paper's
+    /// pressures stays below ~0.3), or when any force, velocity or position is not
+    /// finite.
+    #[serde(default = "default_max_overlap_ratio")]
+    pub max_overlap_ratio: f64,
+}
+
+fn default_max_overlap_ratio() -> f64 {
+    0.8
 }
 
 impl Default for EngineSettings {
@@ -47,6 +57,7 @@ impl Default for EngineSettings {
             global_damping: 0.01,
             skin: 0.4,
             reorder_every: 20,
+            max_overlap_ratio: default_max_overlap_ratio(),
         }
     }
 }
@@ -66,6 +77,13 @@ impl EngineSettings {
                 key: "global_damping",
                 value: self.global_damping,
                 allowed: "a finite value >= 0",
+            });
+        }
+        if self.max_overlap_ratio.is_nan() || self.max_overlap_ratio <= 0.0 {
+            return Err(CoreError::InvalidSetting {
+                key: "max_overlap_ratio",
+                value: self.max_overlap_ratio,
+                allowed: "a value > 0 (infinity disables the overlap guard)",
             });
         }
         if !(self.skin.is_finite() && self.skin >= 0.0) {
@@ -220,6 +238,11 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     /// Largest pair search distance `2 R_max + skin` at the last rebuild.
     max_search_distance: f64,
     times: PhaseTimes,
+    /// Largest overlap over R* at the last evaluation, with its pair index.
+    worst_overlap: (f64, usize),
+    /// Lowest index of a grain with a non-finite force, torque, velocity or spin at the
+    /// last evaluation (`usize::MAX`: none).
+    first_non_finite: usize,
 }
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
@@ -271,6 +294,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             affine_strain: 0.0,
             max_search_distance: 0.0,
             times: PhaseTimes::default(),
+            worst_overlap: (f64::NEG_INFINITY, usize::MAX),
+            first_non_finite: usize::MAX,
         })
     }
 
@@ -431,10 +456,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
         self.compute_forces(false, false);
         self.forces_current = true;
-        Ok(())
+        self.check_blow_up()
     }
 
-    /// One velocity-Verlet step.
+    /// One velocity-Verlet step. Fails with [`CoreError::BlowUp`] (the state is then
+    /// not usable) when a value turns non-finite or an overlap exceeds the guard.
     pub fn step(&mut self) -> Result<(), CoreError> {
         if !self.forces_current {
             self.setup()?;
@@ -452,6 +478,84 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.compute_forces(true, true);
         self.step += 1;
         self.time += self.settings.time_step;
+        self.check_blow_up()
+    }
+
+    /// The largest overlap relative to the reduced radius at the last evaluation, with
+    /// the ids of its grains (`None` when nothing touches).
+    pub fn worst_overlap(&self) -> Option<(f64, u64, u64)> {
+        let (ratio, k) = self.worst_overlap;
+        let pair = self.pairs.pairs.get(k)?;
+        ratio.is_finite().then(|| {
+            (
+                ratio,
+                self.grains.id[pair[0] as usize],
+                self.grains.id[pair[1] as usize],
+            )
+        })
+    }
+
+    /// Fails with [`CoreError::BlowUp`] if the last evaluation found a non-finite
+    /// value or an overlap beyond `max_overlap_ratio` R*.
+    fn check_blow_up(&self) -> Result<(), CoreError> {
+        let hint = "usual causes: a time step too large for the contact stiffness (see the stability bound of engine.time_step), a stiffness or strain rate out of range, or overlapping grains in the initial state";
+        if self.first_non_finite != usize::MAX {
+            // name first the grains whose own state went bad (position, velocity or
+            // spin), then those that only received a bad force
+            let g = &self.grains;
+            let finite = |x: &Vec3| x.iter().all(|c| c.is_finite());
+            let own: Vec<usize> = (0..g.len())
+                .filter(|&i| {
+                    !(finite(&g.position[i]) && finite(&g.velocity[i]) && finite(&g.spin[i]))
+                })
+                .collect();
+            let all: Vec<usize> = (0..g.len())
+                .filter(|&i| !(finite(&g.force[i]) && finite(&g.torque[i])))
+                .collect();
+            let i = own
+                .first()
+                .or(all.first())
+                .copied()
+                .unwrap_or(self.first_non_finite);
+            let mut ids: Vec<u64> = own.iter().chain(all.iter()).map(|&k| g.id[k]).collect();
+            ids.dedup();
+            let count = ids.len();
+            ids.truncate(16);
+            return Err(CoreError::BlowUp {
+                step: self.step,
+                what: format!(
+                    "{count} grains have non-finite values; grain {} has position {:?}, velocity {:?}, spin {:?}, force {:?}",
+                    g.id[i],
+                    g.position[i].as_slice(),
+                    g.velocity[i].as_slice(),
+                    g.spin[i].as_slice(),
+                    g.force[i].as_slice()
+                ),
+                grains: ids,
+                hint: hint.into(),
+            });
+        }
+        let (ratio, k) = self.worst_overlap;
+        if ratio > self.settings.max_overlap_ratio {
+            let pair = self.pairs.pairs[k];
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let g = &self.grains;
+            return Err(CoreError::BlowUp {
+                step: self.step,
+                what: format!(
+                    "grains {} and {} (radii {}, {}) overlap by {:.3} of their reduced radius, above the limit {} (engine.max_overlap_ratio); relative velocity {:?}",
+                    g.id[i],
+                    g.id[j],
+                    g.radius[i],
+                    g.radius[j],
+                    ratio,
+                    self.settings.max_overlap_ratio,
+                    (g.velocity[i] - g.velocity[j]).as_slice()
+                ),
+                grains: vec![g.id[i], g.id[j]],
+                hint: hint.into(),
+            });
+        }
         Ok(())
     }
 
@@ -701,14 +805,21 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let g = &self.grains;
         let domain = &self.domain;
         let pair_law = &self.pair_law;
-        let evaluate = |pair: &[u32; 2], history: &mut P::History| -> PairForce {
+        // the force of one candidate pair and its overlap over R* (−∞ when apart)
+        let evaluate = |pair: &[u32; 2], history: &mut P::History| -> (PairForce, f64) {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
             let d = domain.minimum_image(g.position[i] - g.position[j]);
             let radius_sum = g.radius[i] + g.radius[j];
             let r_sq = d.norm_squared();
-            if r_sq >= radius_sum * radius_sum {
+            if r_sq.is_nan() || r_sq >= radius_sum * radius_sum {
                 *history = P::History::default();
-                return PairForce::ZERO;
+                // a non-finite separation is reported as an infinite overlap
+                let ratio = if r_sq.is_nan() {
+                    f64::INFINITY
+                } else {
+                    f64::NEG_INFINITY
+                };
+                return (PairForce::ZERO, ratio);
             }
             let distance = r_sq.sqrt();
             let geometry = PairGeometry {
@@ -723,37 +834,49 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 spin_i: g.spin[i],
                 spin_j: g.spin[j],
             };
-            pair_law.force(&geometry, history, &info)
+            let ratio = geometry.overlap / geometry.reduced_radius();
+            (pair_law.force(&geometry, history, &info), ratio)
         };
         let to_slot = |f: &PairForce| PairSlot {
             force: f.normal + f.tangential,
             torque_i: f.torque_i,
             torque_j: f.torque_j,
         };
-        // 1. every candidate pair once, into its slot
-        if self.record_details {
+        // 1. every candidate pair once, into its slot; the largest overlap relative to
+        //    R* is reduced with its pair index (ties broken by the lower index, so the
+        //    result does not depend on the thread count)
+        let no_contact = (f64::NEG_INFINITY, usize::MAX);
+        self.worst_overlap = if self.record_details {
             self.pairs
                 .pairs
                 .par_iter()
                 .zip(self.pair_history.values.par_iter_mut())
                 .zip(self.slots.par_iter_mut())
                 .zip(self.details.par_iter_mut())
+                .enumerate()
                 .with_min_len(MIN_PARALLEL_LEN)
-                .for_each(|(((pair, history), slot), detail)| {
-                    *detail = evaluate(pair, history);
-                    *slot = to_slot(detail);
-                });
+                .map(|(k, (((pair, history), slot), detail))| {
+                    let (f, ratio) = evaluate(pair, history);
+                    *detail = f;
+                    *slot = to_slot(&f);
+                    (ratio, k)
+                })
+                .reduce(|| no_contact, max_ratio)
         } else {
             self.pairs
                 .pairs
                 .par_iter()
                 .zip(self.pair_history.values.par_iter_mut())
                 .zip(self.slots.par_iter_mut())
+                .enumerate()
                 .with_min_len(MIN_PARALLEL_LEN)
-                .for_each(|((pair, history), slot)| {
-                    *slot = to_slot(&evaluate(pair, history));
-                });
-        }
+                .map(|(k, ((pair, history), slot))| {
+                    let (f, ratio) = evaluate(pair, history);
+                    *slot = to_slot(&f);
+                    (ratio, k)
+                })
+                .reduce(|| no_contact, max_ratio)
+        };
         let t1 = Instant::now();
         // 2. every wall candidate, into its wall slot
         let walls: &[Wall] = &domain.walls;
@@ -803,14 +926,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             ..
         } = &mut self.grains;
         let (mass, inverse_inertia) = (&*mass, &*inverse_inertia);
-        force
+        let finite = |x: &Vec3| x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
+        self.first_non_finite = force
             .par_iter_mut()
             .zip(torque.par_iter_mut())
             .zip(velocity.par_iter_mut())
             .zip(spin.par_iter_mut())
             .enumerate()
             .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|(i, (((force, torque), v), w))| {
+            .map(|(i, (((force, torque), v), w))| {
                 let mut f = ZERO;
                 let mut t = ZERO;
                 let start = incidence.offsets[i] as usize;
@@ -839,7 +963,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                     *v += f * (half_dt / mass[i]);
                     *w += t * (half_dt * inverse_inertia[i]);
                 }
-            });
+                if finite(&f) && finite(&t) && finite(v) && finite(w) {
+                    usize::MAX
+                } else {
+                    i
+                }
+            })
+            .reduce(|| usize::MAX, usize::min);
         let t3 = Instant::now();
         self.times.pair += (t1 - t0).as_secs_f64();
         self.times.wall += (t2 - t1).as_secs_f64();
@@ -1023,5 +1153,14 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             + self.wall_offsets.capacity() * size_of::<u32>()
             + self.wall_detached.capacity() * size_of::<(u32, u8, W::History)>()
             + self.reference_positions.capacity() * size_of::<Vec3>()
+    }
+}
+
+/// Larger overlap ratio; ties go to the lower pair index (deterministic reduction).
+fn max_ratio(a: (f64, usize), b: (f64, usize)) -> (f64, usize) {
+    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+        b
+    } else {
+        a
     }
 }

@@ -767,6 +767,7 @@ mod tests {
             global_damping: 0.0,
             skin: 0.2,
             reorder_every: 0,
+            ..Default::default()
         };
         let mut a = Simulation::new(grains, domain, Sticky, Floor, All, settings).unwrap();
         a.run(8).unwrap();

@@ -219,6 +219,9 @@ pub struct EngineConfig {
     /// Stability bound: `δt` must not exceed this fraction of
     /// `min(t_col, t_Hertz)` (see [`Config::time_step_bound`]).
     pub max_step_fraction: f64,
+    /// Blow-up guard: a run stops when a pair overlap exceeds this fraction of its
+    /// reduced radius `R*` (or a value turns non-finite).
+    pub max_overlap_ratio: f64,
 }
 
 impl Default for EngineConfig {
@@ -232,6 +235,7 @@ impl Default for EngineConfig {
             reorder_every: core.reorder_every,
             threads: 0,
             max_step_fraction: 0.1,
+            max_overlap_ratio: core.max_overlap_ratio,
         }
     }
 }
@@ -690,6 +694,7 @@ impl Config {
             global_damping: self.engine.global_damping,
             skin: self.engine.skin,
             reorder_every: self.engine.reorder_every,
+            max_overlap_ratio: self.engine.max_overlap_ratio,
         }
     }
 
@@ -894,6 +899,12 @@ impl Config {
             "engine.max_step_fraction",
             pos(e.max_step_fraction),
             e.max_step_fraction,
+            POS,
+        );
+        c.check(
+            "engine.max_overlap_ratio",
+            e.max_overlap_ratio > 0.0,
+            e.max_overlap_ratio,
             POS,
         );
 
@@ -1447,6 +1458,11 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "engine",
         "max_step_fraction",
         "stability bound: delta_t <= this fraction of min(t_col, Hertz contact time of the smallest pair at v_aff)",
+    ),
+    (
+        "engine",
+        "max_overlap_ratio",
+        "blow-up guard: stop when an overlap exceeds this fraction of R* (or a value turns non-finite)",
     ),
     (
         "preparation",

@@ -187,6 +187,7 @@ pub fn undamped_settings(skin: f64) -> EngineSettings {
         global_damping: 0.0,
         skin,
         reorder_every: 0,
+        ..Default::default()
     }
 }
 

@@ -1,0 +1,96 @@
+//! The engine's blow-up guard: a time step 100× too large, or a non-finite value, stops
+//! the run within one step with a report naming the step, the grains and the values.
+
+mod common;
+
+use common::*;
+use dem_core::{CoreError, Domain, Vec3};
+
+fn open_box() -> Domain {
+    Domain::open(
+        Vec3::new(-100.0, -100.0, -100.0),
+        Vec3::new(100.0, 100.0, 100.0),
+    )
+}
+
+/// A jammed packing (the small prepared system of `prepare.rs`: ~400 grains of types
+/// 1–6, P/k_n ~ 2e-3) stepped with δt = 1e-3, 100× the paper's.
+#[test]
+fn time_step_100_times_too_large_is_caught() {
+    use dem_contact::{HertzMindlin, HertzWall};
+    use dem_core::{
+        EngineSettings, Powder, PreparationSettings, Simulation, SlabPlacement, prepare,
+    };
+    let mut powder = Powder::paper();
+    powder.types.truncate(6);
+    let l = 16.0;
+    let counts = powder.counts(l, 0.6);
+    let placement = SlabPlacement {
+        type_order: (1..=6).collect(),
+        ..Default::default()
+    };
+    let placed = placement.place(&powder, &counts, l).unwrap();
+    let mut sim = Simulation::new(
+        placed.grains,
+        placed.domain,
+        HertzMindlin::paper(),
+        HertzWall::paper(),
+        dem_neighbor::CellList::new(),
+        EngineSettings::default(),
+    )
+    .unwrap();
+    let settings = PreparationSettings {
+        shrink_steps: 10_000,
+        ..Default::default()
+    };
+    prepare(&mut sim, l, &settings, &mut |_| {}).unwrap();
+    let prepared = sim.grains().clone();
+    let domain = sim.domain().clone();
+    let mut engine = *sim.settings();
+    engine.time_step = 1e-3;
+    sim.set_settings(engine).unwrap();
+    let mut failure = None;
+    for _ in 0..10_000 {
+        if let Err(e) = sim.step() {
+            failure = Some(e);
+            break;
+        }
+    }
+    let failure = failure.expect("the guard must stop a run with a 100x time step");
+    match &failure {
+        CoreError::BlowUp {
+            step, grains, what, ..
+        } => {
+            assert!(*step >= 1);
+            assert!(!grains.is_empty());
+            assert!(
+                what.contains("overlap") || what.contains("non-finite"),
+                "{what}"
+            );
+        }
+        other => panic!("unexpected error {other}"),
+    }
+    let message = failure.to_string();
+    assert!(
+        message.contains("time step"),
+        "the hint names the time step: {message}"
+    );
+    // the paper's time step runs the same packing without complaint
+    let mut fine = paper_sim(prepared, domain, EngineSettings::default());
+    fine.run(2000).unwrap();
+    let (ratio, _, _) = fine.worst_overlap().unwrap();
+    assert!(ratio < fine.settings().max_overlap_ratio);
+}
+
+#[test]
+fn non_finite_velocity_is_caught_within_one_step() {
+    let grains = dense_cluster(5, 30, 6, 0.01, 0.5, 0.5, Vec3::zeros());
+    let mut sim = paper_sim(grains, open_box(), undamped_settings(0.4));
+    sim.run(10).unwrap();
+    let id = sim.grains().id[7];
+    sim.grains_mut().velocity[7].x = f64::NAN;
+    match sim.step() {
+        Err(CoreError::BlowUp { grains, .. }) => assert!(grains.contains(&id), "{grains:?}"),
+        other => panic!("expected a blow-up report, got {other:?}"),
+    }
+}
