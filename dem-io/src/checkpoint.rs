@@ -39,7 +39,7 @@ use thiserror::Error;
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Bytes of the header before the payload.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 /// File extension of checkpoints.

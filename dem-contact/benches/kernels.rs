@@ -1,0 +1,86 @@
+//! Criterion benches of the contact kernels: ns per pair contact (Hertz–Mindlin–Tsuji
+//! with history, sticking and sliding) and per wall contact.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
+use dem_core::{PairGeometry, PairLaw, StepInfo, Vec3, WallGeometry, WallLaw};
+use std::hint::black_box;
+
+/// A spread of contact geometries of the paper's type-4 grains: normals over the
+/// sphere, overlaps up to 1% of R*, relative velocities up to 1 (sticking and sliding).
+fn pair_geometries(n: usize) -> Vec<PairGeometry> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64;
+            let normal =
+                Vec3::new((t * 0.37).sin(), (t * 0.73).cos(), (t * 0.11).sin()).normalize();
+            let overlap = 1e-4 + 5e-3 * ((t * 0.91).sin().abs());
+            PairGeometry {
+                normal,
+                distance: 2.212 - overlap,
+                overlap,
+                radius_i: 1.106,
+                radius_j: 1.106 + 0.5 * ((t * 0.3).sin().abs()),
+                mass_i: 4.12,
+                mass_j: 4.12,
+                relative_velocity: Vec3::new((t * 1.3).sin(), (t * 1.7).cos(), (t * 0.5).sin()),
+                spin_i: Vec3::new(0.1 * (t * 0.2).cos(), 0.0, 0.3),
+                spin_j: Vec3::new(0.0, -0.2, 0.1 * (t * 0.4).sin()),
+            }
+        })
+        .collect()
+}
+
+fn bench_pair(c: &mut Criterion) {
+    let law = HertzMindlin::paper();
+    let geometries = pair_geometries(4096);
+    let mut histories = vec![TangentialDisplacement(Vec3::new(1e-5, -2e-5, 0.0)); geometries.len()];
+    let info = StepInfo {
+        dt: 1e-5,
+        advance_history: true,
+    };
+    c.bench_function("pair kernel: 4096 contacts (Hertz-Mindlin-Tsuji)", |b| {
+        b.iter(|| {
+            let mut sum = Vec3::zeros();
+            for (g, h) in geometries.iter().zip(histories.iter_mut()) {
+                let f = law.force(black_box(g), h, &info);
+                sum += f.normal + f.tangential;
+            }
+            black_box(sum)
+        })
+    });
+}
+
+fn bench_wall(c: &mut Criterion) {
+    let law = HertzWall::paper();
+    let geometries: Vec<WallGeometry> = pair_geometries(4096)
+        .iter()
+        .map(|g| WallGeometry {
+            normal: Vec3::z(),
+            distance: 1.106 - g.overlap,
+            overlap: g.overlap,
+            radius: 1.106,
+            mass: 4.12,
+            relative_velocity: g.relative_velocity,
+            spin: g.spin_i,
+        })
+        .collect();
+    let mut histories = vec![WallDisplacement::default(); geometries.len()];
+    let info = StepInfo {
+        dt: 1e-5,
+        advance_history: true,
+    };
+    c.bench_function("wall kernel: 4096 contacts (Hertz wall)", |b| {
+        b.iter(|| {
+            let mut sum = Vec3::zeros();
+            for (g, h) in geometries.iter().zip(histories.iter_mut()) {
+                let f = law.force(black_box(g), h, &info);
+                sum += f.normal + f.tangential;
+            }
+            black_box(sum)
+        })
+    });
+}
+
+criterion_group!(benches, bench_pair, bench_wall);
+criterion_main!(benches);
