@@ -65,10 +65,10 @@ fn parse(args: &[String]) -> Result<Options> {
 }
 
 /// A packed system to bench on.
-struct System {
-    name: String,
-    packing: Packing,
-    domain: Domain,
+pub(crate) struct System {
+    pub(crate) name: String,
+    pub(crate) packing: Packing,
+    pub(crate) domain: Domain,
 }
 
 /// Where packings are cached between runs (they take most of a first run's time).
@@ -138,7 +138,7 @@ fn load_packing(path: &std::path::Path) -> Option<Packing> {
     Some(packing)
 }
 
-fn system(
+pub(crate) fn system(
     name: &str,
     powder: &Powder,
     counts: &[u64],

@@ -4,6 +4,7 @@
 //! Tasks register themselves in [`TASKS`]; each gets the arguments after its name.
 
 mod bench_neighbors;
+mod step_scaling;
 
 use anyhow::{Result, bail};
 
@@ -15,11 +16,18 @@ struct Task {
 }
 
 /// Every task, in the order `cargo xtask help` lists them.
-const TASKS: &[Task] = &[Task {
-    name: "bench-neighbors",
-    summary: "neighbor schemes x systems table: build/query ns per grain, pairs, contacts, bytes (--quick, --reps N, --large)",
-    run: bench_neighbors::run,
-}];
+const TASKS: &[Task] = &[
+    Task {
+        name: "bench-neighbors",
+        summary: "neighbor schemes x systems table: build/query ns per grain, pairs, contacts, bytes (--quick, --reps N, --large)",
+        run: bench_neighbors::run,
+    },
+    Task {
+        name: "step-scaling",
+        summary: "engine cost per grain-step on relaxed packings of N = 13147, 131420 (and 1314942 with --large) under shear",
+        run: step_scaling::run,
+    },
+];
 
 fn usage() -> String {
     let mut s = String::from("usage: cargo xtask <task> [options]\n\ntasks:\n");

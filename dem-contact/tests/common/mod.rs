@@ -224,3 +224,38 @@ pub fn max_state_deviation(a: &Grains, b: &Grains) -> f64 {
     }
     worst
 }
+
+/// The small prepared packing used by several tests: the paper's types 1–6 (weights
+/// renormalised) in a shear cell of side 16 at φ = 0.6 (about 400 grains), unmixed
+/// slabs, shrunk and relaxed by the preparation protocol (jammed, P/k_n ~ 2e-3).
+pub fn prepared_small() -> (Grains, Domain) {
+    use dem_core::{PreparationSettings, SlabPlacement, prepare};
+    let mut powder = Powder::paper();
+    powder.types.truncate(6);
+    let total: f64 = powder.types.iter().map(|t| t.weight_fraction).sum();
+    for t in powder.types.iter_mut() {
+        t.weight_fraction /= total;
+    }
+    let l = 16.0;
+    let counts = powder.counts(l, 0.6);
+    let placement = SlabPlacement {
+        type_order: (1..=6).collect(),
+        ..Default::default()
+    };
+    let placed = placement.place(&powder, &counts, l).expect("placement");
+    let mut sim = Simulation::new(
+        placed.grains,
+        placed.domain,
+        HertzMindlin::paper(),
+        HertzWall::paper(),
+        dem_neighbor::CellList::new(),
+        EngineSettings::default(),
+    )
+    .expect("valid system");
+    let settings = PreparationSettings {
+        shrink_steps: 10_000,
+        ..Default::default()
+    };
+    prepare(&mut sim, l, &settings, &mut |_| {}).expect("preparation");
+    (sim.grains().clone(), sim.domain().clone())
+}

@@ -1,0 +1,111 @@
+//! `cargo xtask step-scaling [--large] [--threads T]`: the engine's cost per grain-step
+//! against system size, on the relaxed random packings of the paper's powder at
+//! φ = 0.6 (the same packings as `bench-neighbors`, cached), walls at z = 0 and L, the
+//! top wall moving at γ̇ t_col = 2.4e-3, the paper's laws, the hierarchical grid and
+//! Morton re-ordering. Every size gets the same protocol (a short warm-up from rest,
+//! then timed steps), so the per-grain costs compare; they are not the sheared
+//! benchmark state of `dem bench`.
+
+use crate::bench_neighbors::system;
+use anyhow::{Context, Result, bail};
+use dem_contact::{HertzMindlin, HertzWall};
+use dem_core::{EngineSettings, Grain, Grains, Powder, Simulation, Vec3, WallSide};
+use dem_neighbor::{HierarchicalGrid, MortonOrder};
+use std::time::Instant;
+
+/// Runs the task.
+pub fn run(args: &[String]) -> Result<()> {
+    let mut large = false;
+    let mut threads = 2usize;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--large" => large = true,
+            "--threads" => {
+                threads = it
+                    .next()
+                    .context("--threads needs a value")?
+                    .parse()
+                    .context("--threads takes a positive integer")?
+            }
+            other => bail!("step-scaling: unknown option {other:?}; allowed: --large, --threads T"),
+        }
+    }
+    let powder = Powder::paper();
+    let mut sizes = vec![(54.241, 200u64), (114.94, 60)];
+    if large {
+        sizes.push((247.26, 10));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    println!(
+        "engine cost vs size: paper powder, phi = 0.6, relaxed packing, shear at gamma_dot t_col = 2.4e-3, {threads} threads"
+    );
+    println!(
+        "{:>9} {:>8} {:>11} {:>10} {:>16} {:>22} {:>11} {:>10}",
+        "N",
+        "L",
+        "s/step",
+        "steps/s",
+        "grain-steps/s",
+        "grain-steps/s/core",
+        "bytes/grain",
+        "contacts"
+    );
+    for (l, steps) in sizes {
+        let counts = powder.counts(l, 0.6);
+        let name = format!("paper_N_{}", counts.iter().sum::<u64>());
+        let sys = system(&name, &powder, &counts, l, 1, true)?;
+        let mut grains = Grains::with_capacity(sys.packing.radii.len());
+        for (k, (&x, (&r, &t))) in sys
+            .packing
+            .positions
+            .iter()
+            .zip(sys.packing.radii.iter().zip(&sys.packing.grain_types))
+            .enumerate()
+        {
+            let mass = powder.by_id(t).context("grain type")?.mass;
+            grains.push(Grain::at_rest(k as u64 + 1, t, r, mass, x));
+        }
+        let n = grains.len();
+        let t_col = (1.0 / 17e6_f64).sqrt();
+        let mut domain = sys.domain.clone();
+        for w in domain.walls.iter_mut() {
+            if w.side == WallSide::Top {
+                w.velocity = Vec3::new(2.4e-3 / t_col * l, 0.0, 0.0);
+            }
+        }
+        let row = pool.install(|| -> Result<(f64, f64, f64)> {
+            let mut sim = Simulation::new(
+                grains,
+                domain,
+                HertzMindlin::paper(),
+                HertzWall::paper(),
+                HierarchicalGrid::new(),
+                EngineSettings::default(),
+            )?;
+            sim.set_spatial_order(Some(Box::new(MortonOrder)));
+            sim.run(20)?;
+            let start = Instant::now();
+            sim.run(steps)?;
+            let per_step = start.elapsed().as_secs_f64() / steps as f64;
+            let contacts = sim.contacts().pairs.len() as f64 / n as f64;
+            Ok((per_step, sim.heap_bytes() as f64 / n as f64, contacts))
+        })?;
+        let (per_step, bytes, contacts) = row;
+        let gs = n as f64 / per_step;
+        println!(
+            "{:>9} {:>8.3} {:>11.4e} {:>10.1} {:>16.4e} {:>22.4e} {:>11.1} {:>10.2}",
+            n,
+            l,
+            per_step,
+            1.0 / per_step,
+            gs,
+            gs / threads as f64,
+            bytes,
+            contacts
+        );
+    }
+    Ok(())
+}
