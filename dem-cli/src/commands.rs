@@ -22,9 +22,10 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             out,
             threads,
             stop_after,
+            allow_unstable,
         } => {
             let (text, base, name) = read_study(study.as_deref())?;
-            let config = run::parse(&text, &name)?;
+            let config = run::parse(&text, &name, allow_unstable)?;
             let dir = match out {
                 Some(d) => d,
                 None if config.output.dir != Config::default().output.dir => {
@@ -47,6 +48,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &dir,
                     &RunOptions {
                         stop_after,
+                        allow_unstable,
                         ..Default::default()
                     },
                 )?,
@@ -57,12 +59,15 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             dir,
             threads,
             stop_after,
+            allow_unstable,
         } => {
             let study = dir.join("study.toml");
-            let text = std::fs::read_to_string(&study).with_context(|| {
-                format!("{} is not a run folder (no study.toml)", dir.display())
-            })?;
-            let config = run::parse(&text, &study.display().to_string())?;
+            if !study.is_file() {
+                bail!("{} is not a run folder (no study.toml)", dir.display());
+            }
+            let text = std::fs::read_to_string(&study)
+                .with_context(|| format!("cannot read {}", study.display()))?;
+            let config = run::parse(&text, &study.display().to_string(), allow_unstable)?;
             start_threads(threads, &config)?;
             crate::signal::install();
             finish(
@@ -72,6 +77,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &dir,
                     &RunOptions {
                         stop_after,
+                        allow_unstable,
+                        resuming: true,
                         ..Default::default()
                     },
                 )?,
@@ -82,9 +89,10 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             config,
             out,
             threads,
+            allow_unstable,
         } => {
             let (text, _, name) = read_study(config.as_deref())?;
-            let config = run::parse(&text, &name)?;
+            let config = run::parse(&text, &name, allow_unstable)?;
             start_threads(threads, &config)?;
             crate::signal::install();
             run::prepare_into(&config, &text, &out)?;
@@ -103,9 +111,10 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             strain,
             threads,
             stop_after,
+            allow_unstable,
         } => {
             let (text, _, name) = read_study(config.as_deref())?;
-            let mut config = run::parse(&text, &name)?;
+            let mut config = run::parse(&text, &name, allow_unstable)?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = false;
             if let Some(r) = rate {
@@ -127,6 +136,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &out,
                     &RunOptions {
                         stop_after,
+                        allow_unstable,
                         ..Default::default()
                     },
                 )?,
@@ -139,9 +149,10 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             out,
             steps,
             threads,
+            allow_unstable,
         } => {
             let (text, _, name) = read_study(config.as_deref())?;
-            let mut config = run::parse(&text, &name)?;
+            let mut config = run::parse(&text, &name, allow_unstable)?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = true;
             if let Some(n) = steps {
@@ -158,6 +169,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &out,
                     &RunOptions {
                         relax_only: true,
+                        allow_unstable,
                         ..Default::default()
                     },
                 )?,
@@ -177,7 +189,15 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             steps,
             warmup,
             threads,
-        } => bench(state.as_deref(), config.as_deref(), steps, warmup, threads),
+            allow_unstable,
+        } => bench(
+            state.as_deref(),
+            config.as_deref(),
+            steps,
+            warmup,
+            threads,
+            allow_unstable,
+        ),
         Command::Convert { input, output } => {
             let state = dem_io::convert(&input, &output, &dem_io::ConvertOptions::default())
                 .with_context(|| {
@@ -352,7 +372,7 @@ fn plot(dir: &Path) -> Result<ExitCode> {
     let study = dir.join("study.toml");
     let text = std::fs::read_to_string(&study)
         .with_context(|| format!("{} is not a run folder (no study.toml)", dir.display()))?;
-    let config = run::parse(&text, &study.display().to_string())?;
+    let config = run::parse(&text, &study.display().to_string(), true)?;
     if dir.join("steady.csv").exists() {
         let rows: Vec<crate::post::SteadyRow> = crate::post::read_csv(&dir.join("steady.csv"))?;
         let fits: crate::post::SweepSummary = serde_json::from_str(
@@ -374,9 +394,10 @@ fn bench(
     steps: u64,
     warmup: u64,
     threads: Option<u32>,
+    allow_unstable: bool,
 ) -> Result<ExitCode> {
     let (text, _, name) = read_study(config)?;
-    let config = run::parse(&text, &name)?;
+    let config = run::parse(&text, &name, allow_unstable)?;
     let threads = start_threads(threads, &config)?;
     let mut sim = match state {
         Some(path) => {
@@ -407,14 +428,29 @@ fn bench(
         config.shear.strain_rate_tcol
     );
     let mut reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+    let step = |sim: &mut assemble::Engine| -> Result<()> {
+        sim.step().map_err(|e| {
+            match crate::blowup::BlowUp::from_error(
+                &e,
+                &config,
+                sim,
+                "bench",
+                config.engine.time_step,
+                "none: bench writes no checkpoint",
+            ) {
+                Some(b) => anyhow::Error::new(b),
+                None => anyhow::Error::new(e).context("the engine failed"),
+            }
+        })
+    };
     for _ in 0..warmup {
-        sim.step()?;
+        step(&mut sim)?;
         reorderer.after_step(&mut sim)?;
     }
     let rebuilds = sim.counters().rebuilds;
     let start = Instant::now();
     for _ in 0..steps {
-        sim.step()?;
+        step(&mut sim)?;
         reorderer.after_step(&mut sim)?;
     }
     let t = start.elapsed().as_secs_f64();

@@ -16,6 +16,7 @@
 //! take about ten minutes on 2 cores.
 
 mod assemble;
+mod blowup;
 mod commands;
 mod plot;
 mod post;
@@ -35,10 +36,22 @@ const UNITS: &str = "Units: lengths in d (diameter of the smallest grain), masse
 time in units where m = 1 and d = 1 (t_col = sqrt(m/(d k_n)) ~ 2.4254e-4), \
 pressures and stresses as P/k_n, strain rates as gamma_dot t_col.";
 
+const EXIT_CODES: &str =
+    "Units: lengths in d (diameter of the smallest grain), masses in m (its mass), \
+time in units where m = 1 and d = 1 (t_col = sqrt(m/(d k_n)) ~ 2.4254e-4), \
+pressures and stresses as P/k_n, strain rates as gamma_dot t_col.
+
+Exit status: 0 done (or stopped by --stop-after with a checkpoint); 1 an error (bad \
+study file, unusable output folder, I/O; the message names the key or path); 2 bad \
+command-line arguments; 3 the run blew up (a value turned non-finite or an overlap \
+exceeded engine.max_overlap_ratio): the report is printed and written to \
+DIR/blowup.txt, the last good checkpoint is kept and none of the broken state is \
+written; 130 interrupted by Ctrl-C (after writing a checkpoint).";
+
 /// Discrete Element Method simulations of a polydisperse powder sheared between two
 /// frictional walls: prepare, shear, relax, analyse and plot.
 #[derive(Parser, Debug)]
-#[command(name = "dem", version, about, after_help = UNITS)]
+#[command(name = "dem", version, about, after_help = EXIT_CODES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -65,7 +78,7 @@ enum Command {
     /// into the same folder continues (finished runs are skipped). Ctrl-C writes a
     /// checkpoint (at the next sync step, within 1000 steps); `dem resume DIR`
     /// continues bitwise as if never stopped.
-    #[command(after_help = UNITS)]
+    #[command(after_help = EXIT_CODES)]
     Run {
         /// The study file (TOML; `dem config default` prints every key). Default: the
         /// embedded default study.
@@ -82,10 +95,15 @@ enum Command {
         /// step (a multiple of min(1000, output.checkpoint_interval_steps)).
         #[arg(long, value_name = "STEPS")]
         stop_after: Option<u64>,
+        /// Run even when engine.time_step exceeds the stability bound (the check of
+        /// the study file then only warns). For tests of the blow-up guard: a run
+        /// that blows up stops with exit status 3 and DIR/blowup.txt.
+        #[arg(long)]
+        allow_unstable: bool,
     },
     /// Continue a stopped run: reads DIR/study.toml and the newest good checkpoint in
     /// DIR/checkpoints (falling back to older ones, saying so).
-    #[command(after_help = UNITS)]
+    #[command(after_help = EXIT_CODES)]
     Resume {
         /// The run folder.
         dir: PathBuf,
@@ -95,13 +113,18 @@ enum Command {
         /// Stop again with a checkpoint after this many steps.
         #[arg(long, value_name = "STEPS")]
         stop_after: Option<u64>,
+        /// Run even when engine.time_step exceeds the stability bound (the check of
+        /// the study file then only warns). For tests of the blow-up guard: a run
+        /// that blows up stops with exit status 3 and DIR/blowup.txt.
+        #[arg(long)]
+        allow_unstable: bool,
     },
     /// Prepare a packing: place the powder (unmixed slabs or mixed), shrink the box
     /// along x to L with damped dynamics, relax with FIRE to mechanical equilibrium.
     /// Writes DIR/prepared.dem (checkpoint), DIR/prepared.data (LAMMPS data file) and a
     /// report (volume fraction, P/k_n, contacts per grain, largest overlap over R*, the
     /// criterion reached, wall time) to prepare.txt and prepare.json.
-    #[command(after_help = UNITS)]
+    #[command(after_help = EXIT_CODES)]
     Prepare {
         /// The study file whose [powder], [box], [material], [engine] and
         /// [preparation] are used (default: the embedded default study).
@@ -113,11 +136,16 @@ enum Command {
         /// Worker threads (default: engine.threads; 0 = all cores).
         #[arg(long)]
         threads: Option<u32>,
+        /// Run even when engine.time_step exceeds the stability bound (the check of
+        /// the study file then only warns). For tests of the blow-up guard: a run
+        /// that blows up stops with exit status 3 and DIR/blowup.txt.
+        #[arg(long)]
+        allow_unstable: bool,
     },
     /// Shear a given state (checkpoint .dem or LAMMPS data .data) at the study's rate
     /// and strain, with sampling, dumps, checkpoints, analysis and plots (no
     /// relaxation). The box comes from the state, walls at its z bounds.
-    #[command(after_help = UNITS)]
+    #[command(after_help = EXIT_CODES)]
     Shear {
         /// The state to shear.
         #[arg(long)]
@@ -140,10 +168,15 @@ enum Command {
         /// Stop with a checkpoint after this many steps.
         #[arg(long, value_name = "STEPS")]
         stop_after: Option<u64>,
+        /// Run even when engine.time_step exceeds the stability bound (the check of
+        /// the study file then only warns). For tests of the blow-up guard: a run
+        /// that blows up stops with exit status 3 and DIR/blowup.txt.
+        #[arg(long)]
+        allow_unstable: bool,
     },
     /// Relax a given state (typically a shear checkpoint): the top wall stops, P(t) is
     /// recorded in relax.csv and fitted as exp(-t/tau_r); summary.json holds t_col/tau_r.
-    #[command(after_help = UNITS)]
+    #[command(after_help = EXIT_CODES)]
     Relax {
         /// The state to relax (checkpoint .dem, contact histories kept; or .data).
         #[arg(long)]
@@ -160,6 +193,11 @@ enum Command {
         /// Worker threads (default: engine.threads; 0 = all cores).
         #[arg(long)]
         threads: Option<u32>,
+        /// Run even when engine.time_step exceeds the stability bound (the check of
+        /// the study file then only warns). For tests of the blow-up guard: a run
+        /// that blows up stops with exit status 3 and DIR/blowup.txt.
+        #[arg(long)]
+        allow_unstable: bool,
     },
     /// Mixing analysis of a LAMMPS dump (any `dump custom` column order; its last
     /// frame): per z-plane of whole cubes of side a, the mixing index <delta_theta>,
@@ -207,6 +245,11 @@ enum Command {
         /// Worker threads (default: engine.threads; 0 = all cores).
         #[arg(long)]
         threads: Option<u32>,
+        /// Run even when engine.time_step exceeds the stability bound (the check of
+        /// the study file then only warns). For tests of the blow-up guard: a run
+        /// that blows up stops with exit status 3 and DIR/blowup.txt.
+        #[arg(long)]
+        allow_unstable: bool,
     },
     /// Convert a state between formats, chosen by extension: .data/.lmp (LAMMPS data),
     /// .dump/.lammpstrj (LAMMPS dump, last frame), .vtu (VTK; no box), .dem (checkpoint).
@@ -239,6 +282,10 @@ fn main() -> ExitCode {
     match commands::dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
+            if let Some(b) = blowup::find(&e) {
+                eprintln!("{b}");
+                return ExitCode::from(blowup::EXIT_BLOW_UP);
+            }
             eprintln!("error: {e:#}");
             ExitCode::from(1)
         }

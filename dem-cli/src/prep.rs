@@ -139,8 +139,25 @@ pub fn run_protocol(config: &Config) -> Result<(Engine, PreparationOutcome, f64)
                     .update(pr.step, &detail);
             }
         }
-    })
-    .context("preparation failed")?;
+    });
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(e) => {
+            return Err(
+                match crate::blowup::BlowUp::from_error(
+                    &e,
+                    config,
+                    &sim,
+                    STAGE,
+                    config.preparation.time_step,
+                    "none: the preparation has no checkpoint of its own and nothing of it was saved (no prepared.dem); `dem resume` would start it over",
+                ) {
+                    Some(b) => b.into(),
+                    None => anyhow::Error::new(e).context("preparation failed"),
+                },
+            );
+        }
+    };
     if let Some(s) = relax.as_ref() {
         s.finish(outcome.relax_steps, "relaxed");
     }
@@ -254,10 +271,8 @@ pub fn save(
     report: Option<&PreparationReport>,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let ckpt = EngineCheckpoint::capture(sim, 0.0, Vec::new(), config_text.to_string(), STAGE);
-    let path = dir.join("prepared.dem");
-    checkpoint::write_file(&path, &ckpt)
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    // prepared.dem last (atomically): once it exists, the rest is there too, and a
+    // process killed before it leaves a folder whose preparation starts over
     let data = LammpsData::from_state(&State {
         grains: sim.grains().clone(),
         domain: sim.domain().clone(),
@@ -274,6 +289,10 @@ pub fn save(
         std::fs::write(&path, r.text())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
+    let ckpt = EngineCheckpoint::capture(sim, 0.0, Vec::new(), config_text.to_string(), STAGE);
+    let path = dir.join("prepared.dem");
+    checkpoint::write_file(&path, &ckpt)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
 

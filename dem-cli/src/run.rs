@@ -6,7 +6,15 @@
 //! - `prepared.dem`, `prepared.data`, `prepare.json`, `prepare.txt`: the prepared state;
 //! - `thermo.csv`, `mixing.csv`, `profiles.csv` (one profile per sample), `relax.csv`;
 //! - `profile.csv` (steady window), `summary.json`, `plots/*.png`;
-//! - `dumps/` (LAMMPS dump frames, VTU frames with `grains.pvd`), `checkpoints/`.
+//! - `dumps/` (LAMMPS dump frames, VTU frames with `grains.pvd`), `checkpoints/`;
+//! - `blowup.txt` when a step blew up ([`crate::blowup`]: exit status 3, the last good
+//!   checkpoint kept, none of the broken state written).
+//!
+//! Before any computation the output folder is checked ([`preflight_output_dir`]).
+//! A process killed at any moment leaves a folder `dem resume` continues bitwise:
+//! checkpoints, `run.json` and rewritten series are replaced atomically, series rows
+//! after the checkpoint (or cut by the kill) are dropped, and `prepared.dem` is
+//! written last, so a preparation killed half-way starts over.
 //!
 //! Exact resume: the shear starts from `prepared.dem` (also right after preparing in
 //! the same process); re-ordering is done by the loop on its own schedule and at every
@@ -16,6 +24,7 @@
 //! bitwise the run that never stopped.
 
 use crate::assemble::{self, Engine, EngineCheckpoint};
+use crate::blowup::BlowUp;
 use crate::post;
 use crate::prep;
 use crate::progress::Progress;
@@ -40,6 +49,11 @@ pub struct RunOptions {
     pub stop_after: Option<u64>,
     /// No shear: only the relaxation of the given state (`dem relax`).
     pub relax_only: bool,
+    /// Run even when `engine.time_step` exceeds the stability bound
+    /// (`--allow-unstable`: the bound is then a warning).
+    pub allow_unstable: bool,
+    /// `dem resume`: say so when the run has to start over.
+    pub resuming: bool,
 }
 
 /// How a run ended.
@@ -101,13 +115,16 @@ pub const PAPER_STRAIN: f64 = 6000.0;
 pub const PAPER_RATE_TCOL: f64 = 2.4e-5;
 
 impl RunInfo {
-    fn load(dir: &Path) -> Option<RunInfo> {
+    pub(crate) fn load(dir: &Path) -> Option<RunInfo> {
         let text = std::fs::read_to_string(dir.join("run.json")).ok()?;
         serde_json::from_str(&text).ok()
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
-        prep::write_json(&dir.join("run.json"), self)
+        let path = dir.join("run.json");
+        let text = serde_json::to_string_pretty(self)? + "\n";
+        dem_io::atomic::write_atomically(&path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))
     }
 
     /// Fills the scale statement from the plan and the measured speed.
@@ -232,8 +249,8 @@ pub fn sample_every(config: &Config) -> u64 {
 /// paths of the study (`preparation.from`) are taken from. A folder that already
 /// holds this study is continued; one holding another study is an error.
 pub fn run_study(text: &str, base: &Path, dir: &Path, options: &RunOptions) -> Result<Outcome> {
-    let config = parse(text, "study")?;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let config = parse_quiet(text, "study", options.allow_unstable)?;
+    preflight_output_dir(dir)?;
     let study = dir.join("study.toml");
     if study.exists() {
         let existing = std::fs::read_to_string(&study)
@@ -257,14 +274,91 @@ pub fn run_study(text: &str, base: &Path, dir: &Path, options: &RunOptions) -> R
     }
 }
 
-/// Parses a study text (the stability bound is enforced).
-pub fn parse(text: &str, origin: &str) -> Result<Config> {
-    Ok(
-        Config::parse_with(text, origin, dem_io::StabilityPolicy::Enforce)
-            .map_err(|e| anyhow::anyhow!("{e}"))
-            .with_context(|| format!("invalid study {origin}"))?
-            .config,
-    )
+/// Parses a study text. The stability bound of `engine.time_step` is enforced unless
+/// `allow_unstable` (`--allow-unstable`), which prints it as a warning instead.
+pub fn parse(text: &str, origin: &str, allow_unstable: bool) -> Result<Config> {
+    parse_inner(text, origin, allow_unstable, true)
+}
+
+/// [`parse`] without printing the warning again (the study was parsed before).
+fn parse_quiet(text: &str, origin: &str, allow_unstable: bool) -> Result<Config> {
+    parse_inner(text, origin, allow_unstable, false)
+}
+
+fn parse_inner(text: &str, origin: &str, allow_unstable: bool, warn: bool) -> Result<Config> {
+    let policy = if allow_unstable {
+        dem_io::StabilityPolicy::Warn
+    } else {
+        dem_io::StabilityPolicy::Enforce
+    };
+    let parsed = Config::parse_with(text, origin, policy).map_err(|e| {
+        let hint = if matches!(e, dem_io::config::ConfigError::Unstable(_)) {
+            " (to run it anyway, as a test of the blow-up guard, pass --allow-unstable)"
+        } else {
+            ""
+        };
+        anyhow::anyhow!("{e}{hint}")
+    });
+    let parsed = parsed.with_context(|| format!("invalid study {origin}"))?;
+    if warn {
+        for w in &parsed.warnings {
+            eprintln!("warning: {w}; running anyway (--allow-unstable)");
+        }
+    }
+    Ok(parsed.config)
+}
+
+/// Pre-flight checks of an output folder before any computation: creates it when
+/// missing, and fails with a clear message when a file stands where it (or one of its
+/// sub-folders) should be, when a parent is a regular file, or when it is not
+/// writable.
+pub fn preflight_output_dir(dir: &Path) -> Result<()> {
+    if dir.as_os_str().is_empty() {
+        bail!("the output folder is an empty path; give --out DIR");
+    }
+    if dir.exists() && !dir.is_dir() {
+        bail!(
+            "the output folder {} is a file, not a folder; give another --out folder or move the file",
+            dir.display()
+        );
+    }
+    // a regular file among the parents: name it
+    for parent in dir.ancestors().skip(1) {
+        if parent.as_os_str().is_empty() {
+            break;
+        }
+        if parent.exists() {
+            if !parent.is_dir() {
+                bail!(
+                    "cannot create the output folder {}: {} is a file, not a folder",
+                    dir.display(),
+                    parent.display()
+                );
+            }
+            break;
+        }
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    for sub in ["checkpoints", "dumps", "plots"] {
+        let p = dir.join(sub);
+        if p.exists() && !p.is_dir() {
+            bail!(
+                "{} is a file, but the run writes a folder there; move it away",
+                p.display()
+            );
+        }
+    }
+    let probe = dir.join(format!(".dem-write-test.{}", std::process::id()));
+    std::fs::write(&probe, b"dem: pre-flight write test\n").with_context(|| {
+        format!(
+            "the output folder {} is not writable (a test file could not be written)",
+            dir.display()
+        )
+    })?;
+    std::fs::remove_file(&probe)
+        .with_context(|| format!("cannot remove the test file {}", probe.display()))?;
+    Ok(())
 }
 
 fn run_sweep(config: &Config, base: &Path, dir: &Path, options: &RunOptions) -> Result<Outcome> {
@@ -335,7 +429,16 @@ fn absolute(path: &Path) -> Result<PathBuf> {
 /// `prepare.json`, `prepare.txt`); fails when equilibrium was not reached (the state
 /// is then kept as `prepared-unconverged.dem`).
 pub fn prepare_into(config: &Config, text: &str, dir: &Path) -> Result<prep::PreparationReport> {
-    let (sim, outcome, wall) = prep::run_protocol(config)?;
+    preflight_output_dir(dir)?;
+    let (sim, outcome, wall) = match prep::run_protocol(config) {
+        Ok(r) => r,
+        Err(e) => {
+            return Err(match e.downcast::<BlowUp>() {
+                Ok(b) => b.write_into(dir).into(),
+                Err(e) => e,
+            });
+        }
+    };
     let report = prep::report(config, &sim, &outcome, wall)?;
     prep::save(dir, text, &sim, Some(&report))?;
     print!("{}", report.text());
@@ -421,6 +524,12 @@ fn run_single(
             let _ = std::fs::remove_file(rd.dumps().join("grains.pvd"));
             let prepared = rd.path("prepared.dem");
             if !prepared.exists() {
+                if options.resuming {
+                    println!(
+                        "note: {} holds no checkpoint and no prepared state: the preparation (which has no checkpoint of its own) was stopped before it finished; starting it over",
+                        dir.display()
+                    );
+                }
                 if config.preparation.from.is_empty() {
                     prepare_into(config, text, dir)?;
                 } else {
@@ -650,7 +759,7 @@ impl<'a> Stage<'a> {
 
     /// One shear step with its sampling, dumps and checkpoints; true to stop.
     fn advance(&mut self, writers: &mut Writers, relax: bool, end: u64) -> Result<bool> {
-        self.sim.step().context("the engine failed")?;
+        self.step_engine()?;
         self.reorderer.after_step(&mut self.sim)?;
         self.steps_this_process += 1;
         let k = self.sim.step_count();
@@ -661,7 +770,7 @@ impl<'a> Stage<'a> {
     }
 
     fn advance_relax(&mut self, writers: &mut Writers, every: u64, end: u64) -> Result<bool> {
-        self.sim.step().context("the engine failed")?;
+        self.step_engine()?;
         self.reorderer.after_step(&mut self.sim)?;
         self.steps_this_process += 1;
         let k = self.sim.step_count();
@@ -669,6 +778,41 @@ impl<'a> Stage<'a> {
             self.sample(writers, true)?;
         }
         self.after_step_io(k)
+    }
+
+    /// One engine step; a blow-up becomes its report (written to the run folder, the
+    /// run marked `blew-up`; no checkpoint is written, none deleted).
+    fn step_engine(&mut self) -> Result<()> {
+        let Err(e) = self.sim.step() else {
+            return Ok(());
+        };
+        let last_good = match self.store.list() {
+            Ok(list) if !list.is_empty() => format!(
+                "{} (step {}), kept; `dem resume {}` would continue from it with the same study (and blow up again)",
+                list[0].1.display(),
+                list[0].0,
+                self.rd.root.display()
+            ),
+            _ => format!(
+                "{} (the state the shear started from; no checkpoint of this stage was written yet)",
+                self.rd.path("prepared.dem").display()
+            ),
+        };
+        let stage = self.stage_name();
+        let Some(blow_up) = BlowUp::from_error(
+            &e,
+            self.config,
+            &self.sim,
+            stage,
+            self.config.engine.time_step,
+            &last_good,
+        ) else {
+            return Err(anyhow::Error::new(e).context("the engine failed"));
+        };
+        self.info.status = "blew-up".into();
+        self.info.step = self.sim.step_count();
+        self.info.save(&self.rd.root)?;
+        Err(blow_up.write_into(&self.rd.root).into())
     }
 
     /// Dumps when due; at sync steps re-orders, then stops or checkpoints when due.
@@ -906,25 +1050,39 @@ pub fn truncate_series(path: &Path, step: Option<u64>) -> Result<()> {
         return Ok(());
     };
     let mut out = String::with_capacity(text.len());
-    let mut header_seen = false;
-    for line in text.lines() {
+    let mut header: Option<usize> = None;
+    // a last line without its newline was cut by a crash: dropped
+    let complete = match text.rfind('\n') {
+        Some(k) => &text[..=k],
+        None => "",
+    };
+    for line in complete.lines() {
         let keep = if line.starts_with('#') {
             true
-        } else if !header_seen {
-            header_seen = true;
-            true
+        } else if let Some(columns) = header {
+            line.split(',').count() == columns
+                && line
+                    .split(',')
+                    .next()
+                    .and_then(|s| s.trim().parse::<u64>().ok())
+                    .is_some_and(|s| s <= step)
         } else {
-            line.split(',')
-                .next()
-                .and_then(|s| s.trim().parse::<u64>().ok())
-                .is_some_and(|s| s <= step)
+            header = Some(line.split(',').count());
+            true
         };
         if keep {
             out.push_str(line);
             out.push('\n');
         }
     }
-    std::fs::write(path, out).with_context(|| format!("cannot rewrite {}", path.display()))
+    if header.is_none() {
+        // only the preamble (a crash before the first row): start the file afresh, so
+        // that the writer puts preamble and header back
+        return std::fs::remove_file(path)
+            .with_context(|| format!("cannot remove {}", path.display()));
+    }
+    dem_io::atomic::write_atomically(path, out.as_bytes())
+        .with_context(|| format!("cannot rewrite {}", path.display()))
 }
 
 fn prune_pvd(path: &Path, time: f64) -> Result<()> {
@@ -932,10 +1090,58 @@ fn prune_pvd(path: &Path, time: f64) -> Result<()> {
         return Ok(());
     }
     let entries = vtu::read_pvd(path)?;
-    std::fs::remove_file(path)?;
-    let mut pvd = PvdWriter::new(path);
+    // built beside and renamed over: a process killed here leaves the old list or the
+    // pruned one, never a partial one
+    let tmp = path.with_file_name(".grains.pvd.prune.tmp");
+    let _ = std::fs::remove_file(&tmp);
+    let mut pvd = PvdWriter::new(&tmp);
+    let mut any = false;
     for (t, file) in entries.into_iter().filter(|(t, _)| *t <= time) {
         pvd.add(t, file)?;
+        any = true;
+    }
+    if any {
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot replace {}", path.display()))?;
+    } else {
+        std::fs::remove_file(path).with_context(|| format!("cannot remove {}", path.display()))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::truncate_series;
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("dem-cli-unit-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn truncation_drops_rows_after_the_step_and_a_line_cut_by_a_crash() {
+        let dir = scratch("truncate");
+        let path = dir.join("thermo.csv");
+        // the last line "2" was cut while "2500,..." was written: a valid-looking step
+        std::fs::write(&path, "# c\nstep,x\n0,1.0\n1000,2.0\n2000,3.0\n2").unwrap();
+        truncate_series(&path, Some(1000)).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "# c\nstep,x\n0,1.0\n1000,2.0\n"
+        );
+        // a ragged row is dropped too
+        std::fs::write(&path, "# c\nstep,x\n0,1.0\n5,\n7\n").unwrap();
+        truncate_series(&path, Some(1000)).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "# c\nstep,x\n0,1.0\n5,\n"
+        );
+        // preamble only (killed before the first row): removed, so it is written again
+        std::fs::write(&path, "# c\n# d\n").unwrap();
+        truncate_series(&path, Some(1000)).unwrap();
+        assert!(!path.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

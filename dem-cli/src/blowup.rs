@@ -1,0 +1,145 @@
+//! The report of a run that blew up (`CoreError::BlowUp`): printed, written to
+//! `DIR/blowup.txt`, and the process exits with [`EXIT_BLOW_UP`]. No checkpoint of the
+//! broken state is written and no older checkpoint is deleted.
+
+use crate::assemble::Engine;
+use dem_core::CoreError;
+use dem_io::config::Config;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Exit status of a run that blew up (documented in `dem --help`).
+pub const EXIT_BLOW_UP: u8 = 3;
+
+/// File name of the report in the run folder.
+pub const REPORT_FILE: &str = "blowup.txt";
+
+/// A blow-up, with its report.
+#[derive(Debug)]
+pub struct BlowUp {
+    /// The whole report (several lines).
+    pub report: String,
+    /// Where the report was written, once written.
+    pub path: Option<PathBuf>,
+}
+
+impl std::fmt::Display for BlowUp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.report.trim_end())?;
+        if let Some(p) = &self.path {
+            write!(f, "\nthis report is also in {}", p.display())?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for BlowUp {}
+
+fn v(x: &dem_core::Vec3) -> String {
+    format!("[{:.6e}, {:.6e}, {:.6e}]", x.x, x.y, x.z)
+}
+
+impl BlowUp {
+    /// The report of `err` if it is a blow-up (`None` otherwise). `stage` names the
+    /// stage (`preparation`, `shear`, `relax`, `bench`), `time_step` the time step it
+    /// ran with, `last_good` the sentence on the last good state kept.
+    pub fn from_error(
+        err: &CoreError,
+        config: &Config,
+        sim: &Engine,
+        stage: &str,
+        time_step: f64,
+        last_good: &str,
+    ) -> Option<Self> {
+        let CoreError::BlowUp {
+            step,
+            what,
+            grains,
+            hint,
+        } = err
+        else {
+            return None;
+        };
+        let mut r = String::new();
+        let _ = writeln!(
+            r,
+            "BLOW-UP: the {stage} stage blew up at step {step} (time {:.6e})",
+            sim.time()
+        );
+        let _ = writeln!(r, "what: {what}");
+        let ids: Vec<String> = grains.iter().map(u64::to_string).collect();
+        let _ = writeln!(r, "grains (ids): {}", ids.join(", "));
+        let g = sim.grains();
+        for id in grains.iter().take(16) {
+            if let Some(i) = g.id.iter().position(|x| x == id) {
+                let _ = writeln!(
+                    r,
+                    "  grain {id}: type {}, radius {}, mass {}, position {}, velocity {}, spin {}, force {}",
+                    g.grain_type[i],
+                    g.radius[i],
+                    g.mass[i],
+                    v(&g.position[i]),
+                    v(&g.velocity[i]),
+                    v(&g.spin[i]),
+                    v(&g.force[i])
+                );
+            }
+        }
+        let (bound, t_col, t_hertz, speed) = config.time_step_bound();
+        let _ = writeln!(
+            r,
+            "time step: {time_step:e} in this stage (engine.time_step = {:e}, preparation.time_step = {:e}); stability bound {bound:.6e} = engine.max_step_fraction {} x min(t_col = {t_col:.6e}, t_Hertz = {t_hertz:.6e} at v = {speed:.6e}); the time step is {:.1}x the bound",
+            config.engine.time_step,
+            config.preparation.time_step,
+            config.engine.max_step_fraction,
+            time_step / bound
+        );
+        let _ = writeln!(
+            r,
+            "stiffness: material.kn = {:e}; blow-up guard engine.max_overlap_ratio = {}",
+            config.material.kn, config.engine.max_overlap_ratio
+        );
+        let _ = writeln!(r, "hint: {hint}");
+        let _ = writeln!(r, "last good state: {last_good}");
+        let _ = writeln!(
+            r,
+            "no checkpoint of the broken state was written and no older checkpoint was deleted"
+        );
+        if stage == crate::prep::STAGE {
+            let _ = writeln!(
+                r,
+                "next: lower preparation.time_step (the study check bounds only engine.time_step; {bound:.3e} is that bound) or check material.kn, then run the corrected study again"
+            );
+        } else {
+            let _ = writeln!(
+                r,
+                "next: lower engine.time_step (at most {bound:.3e}) or check material.kn and the strain rate, then run the corrected study into a new folder (or `dem shear --state <the last good checkpoint> --config <corrected study> --out <new folder>`)"
+            );
+        }
+        Some(Self {
+            report: r,
+            path: None,
+        })
+    }
+
+    /// Writes the report into `dir` (best effort: a failure is added to the report).
+    pub fn write_into(mut self, dir: &Path) -> Self {
+        let path = dir.join(REPORT_FILE);
+        match dem_io::atomic::write_atomically(&path, self.report.as_bytes()) {
+            Ok(()) => self.path = Some(path),
+            Err(e) => {
+                let _ = writeln!(
+                    self.report,
+                    "(could not write the report to {}: {e})",
+                    path.display()
+                );
+            }
+        }
+        self
+    }
+}
+
+/// The blow-up in an error's chain, if any.
+pub fn find(e: &anyhow::Error) -> Option<&BlowUp> {
+    e.chain().find_map(|c| c.downcast_ref::<BlowUp>())
+}
