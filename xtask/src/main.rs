@@ -4,6 +4,7 @@
 //! Tasks register themselves in [`TASKS`]; each gets the arguments after its name.
 
 mod bench_neighbors;
+mod reproduce;
 mod step_scaling;
 
 use anyhow::{Result, bail};
@@ -21,6 +22,11 @@ const TASKS: &[Task] = &[
         name: "bench-neighbors",
         summary: "neighbor schemes x systems table: build/query ns per grain, pairs, contacts, bytes (--quick, --reps N, --large)",
         run: bench_neighbors::run,
+    },
+    Task {
+        name: "reproduce",
+        summary: "the paper's figure set at this machine's scale and report.md (--quick, --out DIR, --strain S, --no-large)",
+        run: reproduce::run,
     },
     Task {
         name: "step-scaling",
