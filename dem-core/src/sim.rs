@@ -39,15 +39,17 @@ pub struct EngineSettings {
     /// (0: never). Needs a [`SpatialOrder`] set with [`Simulation::set_spatial_order`].
     pub reorder_every: u32,
     /// Blow-up guard: a step fails with [`CoreError::BlowUp`] when a pair overlap
-    /// exceeds this fraction of its reduced radius `R*` (a sound packing at the paper's
-    /// pressures stays below ~0.3), or when any force, velocity or position is not
-    /// finite.
+    /// exceeds this fraction of its reduced radius `R*`, or when any force, velocity or
+    /// position is not finite. A packing at the paper's pressures stays below ~0.3; a
+    /// head-on Hertz impact at speed `v` reaches `δ/R*` ≈ 0.8 at v ≈ 850 (the top wall's
+    /// speed at γ̇ t_col = 2.4e-2 is 5400), so the default 1.5 leaves such legitimate
+    /// high-rate collisions alone and stops a run whose overlaps grow without bound.
     #[serde(default = "default_max_overlap_ratio")]
     pub max_overlap_ratio: f64,
 }
 
 fn default_max_overlap_ratio() -> f64 {
-    0.8
+    1.5
 }
 
 impl Default for EngineSettings {
