@@ -712,6 +712,20 @@ impl MultiGrid {
         self.binned = true;
     }
 
+    /// [`query`](Self::query) into a pair list, refusing a grid that was never binned.
+    pub fn query_binned(
+        &mut self,
+        pairs: &mut dem_core::PairList,
+    ) -> Result<(), dem_core::NeighborError> {
+        if !self.binned {
+            return Err(dem_core::NeighborError::Other(
+                "query before bin: call bin first".into(),
+            ));
+        }
+        self.query(&mut pairs.pairs);
+        Ok(())
+    }
+
     /// Collects every candidate pair into `pairs`, grouped by the searching grain in
     /// index order.
     pub fn query(&mut self, pairs: &mut Vec<[u32; 2]>) {

@@ -257,13 +257,7 @@ impl TwoPhaseFinder for HierarchicalGrid {
     }
 
     fn query(&mut self, pairs: &mut PairList) -> Result<(), NeighborError> {
-        if !self.grid.binned {
-            return Err(NeighborError::Other(
-                "query before bin: call bin first".into(),
-            ));
-        }
-        self.grid.query(&mut pairs.pairs);
-        Ok(())
+        self.grid.query_binned(pairs)
     }
 }
 
