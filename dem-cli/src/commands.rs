@@ -379,7 +379,7 @@ fn plot(dir: &Path) -> Result<ExitCode> {
             &std::fs::read_to_string(dir.join("summary.json"))
                 .context("cannot read the sweep's summary.json")?,
         )?;
-        crate::plot::rate_figure(&dir.join("plots").join("rate_dependence.png"), &rows, &fits)?;
+        crate::post::rate_figure(&dir.join("plots").join("rate_dependence.png"), &rows, &fits)?;
     } else {
         let _ = std::fs::remove_file(dir.join("plots").join("snapshot.png"));
         crate::post::finish(&config, dir)?;

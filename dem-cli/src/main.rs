@@ -18,7 +18,6 @@
 mod assemble;
 mod blowup;
 mod commands;
-mod plot;
 mod post;
 mod prep;
 mod progress;

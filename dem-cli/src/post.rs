@@ -11,6 +11,7 @@ use dem_analysis::{
 };
 use dem_io::SeriesWriter;
 use dem_io::config::Config;
+use dem_io::plot::{self, RatePoint, RunData};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -179,20 +180,25 @@ pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     write_json(&dir.join("summary.json"), &summary)?;
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots)?;
-    crate::plot::run_figures(
+    let figures = plot::run_figures(
         &plots,
-        &thermo,
-        &mixing,
-        &profile,
-        &relax,
-        relaxation.as_ref(),
-        t_col,
-        weighting(config).name(),
+        &RunData {
+            thermo: &thermo,
+            mixing: &mixing,
+            profile: &profile,
+            relax: &relax,
+            relaxation: relaxation.as_ref(),
+            t_col,
+            weighting: weighting(config).name(),
+        },
     )?;
+    for skipped in &figures.skipped {
+        eprintln!("note: {skipped}");
+    }
     if !plots.join("snapshot.png").exists()
         && let Some(state) = newest_state(dir)
     {
-        crate::plot::snapshot_figure(
+        plot::snapshot_figure(
             &state.grains,
             &state.domain,
             &plots.join("snapshot.png"),
@@ -407,7 +413,7 @@ pub fn gather_sweep(config: &Config, dir: &Path, runs: &[(f64, f64, PathBuf)]) -
     write_json(&dir.join("summary.json"), &out)?;
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots)?;
-    crate::plot::rate_figure(&plots.join("rate_dependence.png"), &rows, &out)?;
+    rate_figure(&plots.join("rate_dependence.png"), &rows, &out)?;
     println!(
         "sweep: {} runs gathered into {} and {}",
         rows.len(),
@@ -415,4 +421,29 @@ pub fn gather_sweep(config: &Config, dir: &Path, runs: &[(f64, f64, PathBuf)]) -
         dir.join("plots/rate_dependence.png").display()
     );
     Ok(())
+}
+
+/// The rate figure of a sweep's rows and fits (`dem_io::plot::rate_figure`); with no
+/// positive steady value to draw, a note instead of the figure.
+pub fn rate_figure(path: &Path, rows: &[SteadyRow], fits: &SweepSummary) -> Result<()> {
+    let points: Vec<RatePoint> = rows
+        .iter()
+        .map(|r| RatePoint {
+            strain_rate_tcol: r.strain_rate_tcol,
+            pressure_kn: r.P_kn,
+            shear_stress_kn: r.tau_kn,
+        })
+        .collect();
+    match plot::rate_figure(
+        path,
+        &points,
+        &fits.bagnold_pressure,
+        &fits.bagnold_shear_stress,
+    ) {
+        Err(e) if e.is_no_data() => {
+            eprintln!("note: {e}");
+            Ok(())
+        }
+        r => Ok(r?),
+    }
 }

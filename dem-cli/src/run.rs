@@ -733,7 +733,7 @@ impl<'a> Stage<'a> {
         self.info.status = "finished".into();
         self.info.step = self.sim.step_count();
         self.info.save(&self.rd.root)?;
-        crate::plot::snapshot_figure(
+        dem_io::plot::snapshot_figure(
             self.sim.grains(),
             self.sim.domain(),
             &self.rd.root.join("plots").join("snapshot.png"),

@@ -12,6 +12,9 @@
 //! - [`checkpoint`]: versioned, checksummed, atomically written and rotated checkpoints
 //!   of the whole state, contact histories included;
 //! - [`convert`](mod@convert): conversions between these formats by file extension;
+//! - [`plot`]: the figures as PNG (time series, per-plane averages, velocity profile,
+//!   relaxation, rate dependence with its power-law fits, the configuration coloured by
+//!   type), drawn with a shipped font;
 //! - [`state`]: the [`State`] the formats exchange and the [`Boundary`] a format may
 //!   not store; [`atomic`]: atomic file replacement.
 //!
@@ -59,6 +62,7 @@ pub mod config;
 pub mod convert;
 pub mod dump;
 pub mod lammps_data;
+pub mod plot;
 pub mod series;
 pub mod state;
 pub mod vtu;
@@ -68,6 +72,7 @@ pub use config::{Config, ConfigError, StabilityPolicy, StabilityWarning, default
 pub use convert::{ConvertError, ConvertOptions, Format, convert};
 pub use dump::{DumpError, DumpFrame, DumpReader, DumpWriter};
 pub use lammps_data::{DataError, LammpsData};
+pub use plot::PlotError;
 pub use series::{SeriesError, SeriesWriter};
 pub use state::{Boundary, State};
 pub use vtu::{PvdWriter, VtuError};

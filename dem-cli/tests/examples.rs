@@ -1,0 +1,245 @@
+//! The two examples in `examples/`, run (not only compiled) on small systems: each
+//! example's `main` delegates to a public function that these tests call through the
+//! example's own source file.
+
+#[allow(dead_code)]
+#[path = "../examples/custom_law.rs"]
+mod custom_law;
+
+#[allow(dead_code)]
+#[path = "../examples/analyze_dump.rs"]
+mod analyze_dump;
+
+use approx::assert_relative_eq;
+use dem_analysis::Weighting;
+use dem_core::{Grain, Grains, PairGeometry, PairLaw, StepInfo, Vec3};
+use dem_io::Boundary;
+use dem_io::dump::DumpWriter;
+use std::path::{Path, PathBuf};
+
+/// A fresh folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("dem-cli-examples-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Two unit grains touching along `normal` with overlap `overlap`, `v_ij` as given.
+fn contact(normal: Vec3, overlap: f64, relative_velocity: Vec3) -> PairGeometry {
+    PairGeometry {
+        normal,
+        distance: 1.0 - overlap,
+        overlap,
+        radius_i: 0.5,
+        radius_j: 0.5,
+        mass_i: 1.0,
+        mass_j: 1.0,
+        relative_velocity,
+        spin_i: Vec3::zeros(),
+        spin_j: Vec3::zeros(),
+    }
+}
+
+#[test]
+fn custom_law_is_a_spring_dashpot_with_a_coulomb_cap() {
+    let law = custom_law::LinearSpringDashpot::example();
+    let n = Vec3::z();
+    let step = StepInfo {
+        dt: 1e-5,
+        advance_history: true,
+    };
+    // at rest: F_n = k δ n̂, repulsive (along n̂, from j to i), no tangential force
+    let mut xi = custom_law::Spring::default();
+    let f = law.force(&contact(n, 1e-3, Vec3::zeros()), &mut xi, &step);
+    assert_relative_eq!(f.normal, n * law.stiffness * 1e-3, max_relative = 1e-12);
+    assert_eq!(f.tangential, Vec3::zeros());
+    assert!(!f.sliding);
+    // approaching (v_n < 0) pushes harder: the dashpot opposes the motion
+    let f = law.force(&contact(n, 1e-3, -n * 0.1), &mut xi, &step);
+    assert_relative_eq!(
+        f.normal.z,
+        law.stiffness * 1e-3 + law.damping * 0.1,
+        max_relative = 1e-12
+    );
+    // sliding along x: the spring grows against the motion until μ |F_n| caps it
+    let mut xi = custom_law::Spring::default();
+    let slide = contact(n, 1e-3, Vec3::x() * 1.0);
+    let mut last = law.force(&slide, &mut xi, &step);
+    assert!(last.tangential.x < 0.0, "{:?}", last.tangential);
+    for _ in 0..200 {
+        last = law.force(&slide, &mut xi, &step);
+        assert!(last.tangential.norm() <= law.friction * last.normal.norm() * (1.0 + 1e-12));
+    }
+    assert!(last.sliding, "200 steps of 1e-5 at v_t = 1 exceed the cap");
+    assert_relative_eq!(
+        last.tangential.norm(),
+        law.friction * last.normal.norm(),
+        max_relative = 1e-12
+    );
+    // the torques of a tangential force act on both grains the same way (equal radii)
+    assert_relative_eq!(last.torque_i, last.torque_j, max_relative = 1e-12);
+}
+
+#[test]
+fn custom_law_example_prepares_and_shears_a_packing() {
+    let settings = custom_law::Settings {
+        box_length: 10.0,
+        shrink_steps: 1500,
+        max_relax_steps: 8000,
+        samples: 3,
+        steps_per_sample: 150,
+        ..custom_law::Settings::default()
+    };
+    let start = std::time::Instant::now();
+    let out = custom_law::run(&settings).unwrap();
+    eprintln!(
+        "custom_law: {} grains, {:?}, {:.1} s",
+        out.grains,
+        out.preparation,
+        start.elapsed().as_secs_f64()
+    );
+    for r in &out.rows {
+        eprintln!(
+            "  step {} gamma {:.4e} P/k_n {:.3e} Pkin/k_n {:.3e} tau/k_n {:.3e} contacts {} wall {}",
+            r.step,
+            r.strain,
+            r.P_kn,
+            r.Pkin_kn,
+            r.shear_stress_kn(),
+            r.contacts,
+            r.wall_contacts
+        );
+    }
+    assert!(out.grains > 20, "{} grains", out.grains);
+    // the grains settled into a packing: the protocol's kinetic-energy criterion is met
+    let prep = &out.preparation;
+    assert!(prep.converged, "{prep:?}");
+    assert!(
+        prep.kinetic_energy_per_grain.is_finite()
+            && prep.kinetic_energy_per_grain <= prep.max_kinetic_energy_per_grain,
+        "{prep:?}"
+    );
+    assert!(prep.force_ratio.is_finite(), "{prep:?}");
+    assert_eq!(out.rows.len(), settings.samples + 1);
+    // the strain follows the wall: γ = v_aff t / L
+    let last = out.rows.last().unwrap();
+    assert_relative_eq!(
+        last.strain,
+        out.wall_speed * last.time / settings.box_length,
+        max_relative = 1e-12
+    );
+    assert!(last.strain > 0.0);
+    for r in &out.rows {
+        // a jammed packing under the walls: compressive, in contact, finite
+        assert!(r.P_kn.is_finite() && r.P_kn > 0.0, "{r:?}");
+        assert!(r.contacts > out.grains / 2, "{r:?}");
+        assert!(r.wall_contacts > 0, "{r:?}");
+        assert!(r.ke_trans.is_finite() && r.ke_rot.is_finite(), "{r:?}");
+        // the kinetic pressure is a small part of the total at this rate
+        assert!(r.Pkin_kn.abs() < 0.1 * r.P_kn, "{r:?}");
+    }
+    // once sheared, the top wall drags the material along +x: τ = −σ_xz > 0, and it
+    // exceeds what was left over from the preparation
+    let first = &out.rows[0];
+    assert!(last.shear_stress_kn() > 0.0, "{last:?}");
+    assert!(
+        last.shear_stress_kn() > first.shear_stress_kn().abs(),
+        "{first:?}\n{last:?}"
+    );
+}
+
+/// A cubic lattice of `k³` grains of radius 0.4 with spacing `l / k` in a shear cell of
+/// side `l`, in simple shear `v_x = rate · z`; `type_of(ix, iy, iz)` is 1 or 2, of
+/// masses 1 and 3.
+fn lattice(l: f64, k: usize, rate: f64, type_of: impl Fn(usize, usize, usize) -> u32) -> Grains {
+    let a = l / k as f64;
+    let mut list = Vec::new();
+    for ix in 0..k {
+        for iy in 0..k {
+            for iz in 0..k {
+                let t = type_of(ix, iy, iz);
+                let p = Vec3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * a;
+                let mut g = Grain::at_rest(
+                    list.len() as u64 + 1,
+                    t,
+                    0.4,
+                    if t == 1 { 1.0 } else { 3.0 },
+                    p,
+                );
+                g.velocity = Vec3::new(rate * p.z, 0.0, 0.0);
+                list.push(g);
+            }
+        }
+    }
+    Grains::from_grains(&list)
+}
+
+/// Writes `grains` as a two-frame dump (the first frame scrambled, to check that the
+/// last is read) and returns its path.
+fn write_dump(dir: &Path, grains: &Grains, l: f64) -> PathBuf {
+    let domain = Boundary::shear_cell().domain(Vec3::zeros(), Vec3::repeat(l));
+    let mut first = grains.clone();
+    for v in &mut first.velocity {
+        *v = Vec3::zeros();
+    }
+    let mut dump = DumpWriter::new(Vec::new());
+    dump.write_frame(0, 0.0, &first, &domain).unwrap();
+    dump.write_frame(100, 0.5, grains, &domain).unwrap();
+    let path = dir.join("dump.lammpstrj");
+    std::fs::write(&path, dump.into_inner()).unwrap();
+    path
+}
+
+#[test]
+fn analyze_dump_example_measures_mixing_and_local_strain_rate() {
+    let dir = scratch("analyze");
+    let (l, k, rate) = (12.0, 8, 0.05);
+    // segregated: type 1 in the bottom half, type 2 (three times heavier) in the top
+    let segregated = lattice(l, k, rate, |_, _, iz| if iz < k / 2 { 1 } else { 2 });
+    let path = write_dump(&dir, &segregated, l);
+    let out = analyze_dump::analyze(&path, 6.0).unwrap();
+    assert_eq!(out.step, 100, "the last frame");
+    assert_eq!(out.grains, k * k * k);
+    assert_eq!(out.cube_side, 6.0);
+    let weightings: Vec<Weighting> = out.planes.iter().map(|(w, _)| *w).collect();
+    assert_eq!(weightings, [Weighting::Mass, Weighting::Number]);
+    for (weighting, planes) in &out.planes {
+        // two planes of 2 × 2 cubes, each cube holding 4³ grains
+        let z: Vec<f64> = planes.iter().map(|p| p.plane_z).collect();
+        assert_eq!(z, [0.0, 6.0], "{weighting:?}");
+        for p in planes {
+            assert_eq!((p.cubes, p.empty_cubes), (4, 0), "{p:?}");
+            // v_x = γ̇ z: every grain's v_x / z is γ̇
+            assert_relative_eq!(p.local_strain_rate.unwrap(), rate, max_relative = 1e-12);
+            // a dump has no contacts
+            assert_eq!(p.coordination, None);
+        }
+        // δΘ = (1/N_type) Σ_s |ρ_loc,s/ρ_loc − ρ_s/ρ| with one type per plane:
+        // by number the global fractions are 1/2, 1/2; by mass 1/4, 3/4
+        let expected = match weighting {
+            Weighting::Mass => [0.75, 0.25],
+            Weighting::Number => [0.5, 0.5],
+        };
+        for (p, e) in planes.iter().zip(expected) {
+            assert_relative_eq!(p.delta_theta.unwrap(), e, max_relative = 1e-12);
+        }
+    }
+
+    // mixed: a checkerboard of the two types gives every cube the global composition
+    let mixed = lattice(l, k, rate, |ix, iy, iz| 1 + ((ix + iy + iz) % 2) as u32);
+    let path = write_dump(&dir, &mixed, l);
+    let out = analyze_dump::analyze(&path, 6.0).unwrap();
+    for (_, planes) in &out.planes {
+        for p in planes {
+            assert!(p.delta_theta.unwrap().abs() < 1e-12, "{p:?}");
+        }
+    }
+
+    // a cube longer than the box is an error, not a panic
+    assert!(analyze_dump::analyze(&path, 13.0).is_err());
+    // and so is a missing file, naming it
+    let missing = dir.join("missing.lammpstrj");
+    let err = analyze_dump::analyze(&missing, 6.0).unwrap_err();
+    assert!(err.to_string().contains("missing.lammpstrj"), "{err}");
+}
