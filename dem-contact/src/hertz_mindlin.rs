@@ -4,7 +4,9 @@
 
 use crate::error::{ContactError, check};
 use crate::tsuji::DampingMode;
-use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo, Vec3};
+use dem_core::{
+    PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw, StepInfo, Vec3,
+};
 use serde::{Deserialize, Serialize};
 
 /// The tangential displacement `ξ` of a pair contact (its history). Zero when the
@@ -168,7 +170,8 @@ impl PairLaw for HertzMindlin {
                 let scale = coulomb_limit / magnitude;
                 tangential *= scale;
                 if tangential_stiffness > 0.0 {
-                    *xi = -(tangential + slip_velocity * eta_t) / tangential_stiffness;
+                    // LAMMPS's form: ξ = (−1/k_t a)(F_t + η_t v_t)
+                    *xi = (tangential + slip_velocity * eta_t) * (-1.0 / tangential_stiffness);
                 }
                 sliding = true;
             } else {
@@ -183,6 +186,166 @@ impl PairLaw for HertzMindlin {
             torque_i: torque_direction * g.lever_i(),
             torque_j: torque_direction * g.lever_j(),
             sliding,
+        }
+    }
+
+    /// The lanes side by side, in stages over all lanes (normal force and slip; frame
+    /// update of `ξ`; trial tangential force; Coulomb cap; torques), each branch of
+    /// [`force`](Self::force) computed on both sides and one selected, so the compiler
+    /// keeps the lanes in vector registers. Each lane performs the operations of
+    /// [`force`](Self::force) in the same order: lane by lane the result is bitwise that
+    /// of `force` (tested in `tests/batch.rs`).
+    fn force_batch(
+        &self,
+        b: &PairBatch,
+        histories: &mut [TangentialDisplacement; PAIR_LANES],
+        step: &StepInfo,
+        out: &mut PairBatchForces,
+    ) {
+        const L: usize = PAIR_LANES;
+        let used = b.len.min(L);
+        let mut xi = [[0.0; L]; 3];
+        for (l, h) in histories.iter().enumerate() {
+            for (k, x) in xi.iter_mut().enumerate() {
+                x[l] = h.0[k];
+            }
+        }
+        let (kn, kt) = (self.normal_stiffness, self.tangential_stiffness);
+        let (alpha, ratio, mu) = (
+            self.damping_alpha,
+            self.tangential_damping_ratio,
+            self.friction,
+        );
+        let tol = self.frame_update_tolerance;
+        let (advance, dt) = (step.advance_history, step.dt);
+        let mut slip = [[0.0; L]; 3];
+        let mut limit = [0.0; L];
+        let mut stiffness_t = [0.0; L];
+        let mut damping_t = [0.0; L];
+        let mut rotate = [false; L];
+        // stage 1: normal force, slip velocity, whether ξ needs the frame update
+        for l in 0..L {
+            let (nx, ny, nz) = (b.normal[0][l], b.normal[1][l], b.normal[2][l]);
+            let (vx, vy, vz) = (
+                b.relative_velocity[0][l],
+                b.relative_velocity[1][l],
+                b.relative_velocity[2][l],
+            );
+            let (ri, rj) = (b.radius_i[l], b.radius_j[l]);
+            let (mi, mj) = (b.mass_i[l], b.mass_j[l]);
+            let delta = b.overlap[l];
+            let reduced_radius = ri * rj / (ri + rj);
+            let reduced_mass = mi * mj / (mi + mj);
+            let contact_radius = (reduced_radius * delta).sqrt();
+            let normal_stiffness = kn * contact_radius;
+            let elastic = normal_stiffness * delta;
+            let normal_speed = vx * nx + vy * ny + vz * nz;
+            let eta_n = alpha * (reduced_mass * normal_stiffness).sqrt();
+            let normal_magnitude = elastic - eta_n * normal_speed;
+            out.normal[0][l] = nx * normal_magnitude;
+            out.normal[1][l] = ny * normal_magnitude;
+            out.normal[2][l] = nz * normal_magnitude;
+            let rx = b.spin_i[0][l] * ri + b.spin_j[0][l] * rj;
+            let ry = b.spin_i[1][l] * ri + b.spin_j[1][l] * rj;
+            let rz = b.spin_i[2][l] * ri + b.spin_j[2][l] * rj;
+            // v − n (v·n) − rolling × n
+            slip[0][l] = vx - nx * normal_speed - (ry * nz - rz * ny);
+            slip[1][l] = vy - ny * normal_speed - (rz * nx - rx * nz);
+            slip[2][l] = vz - nz * normal_speed - (rx * ny - ry * nx);
+            limit[l] = mu * normal_magnitude.abs();
+            stiffness_t[l] = kt * contact_radius;
+            damping_t[l] = ratio * eta_n;
+            let xi_normal = xi[0][l] * nx + xi[1][l] * ny + xi[2][l] * nz;
+            rotate[l] = xi_normal.abs() * stiffness_t[l] > tol * limit[l];
+        }
+        if advance {
+            // stage 2: rotate a tilted ξ into the tangent plane keeping its length (both
+            // sides computed, one selected), then ξ += v_t δt
+            for l in 0..L {
+                let (nx, ny, nz) = (b.normal[0][l], b.normal[1][l], b.normal[2][l]);
+                let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
+                let xi_normal = x * nx + y * ny + z * nz;
+                let length = (x * x + y * y + z * z).sqrt();
+                let (px, py, pz) = (x - nx * xi_normal, y - ny * xi_normal, z - nz * xi_normal);
+                let projected = (px * px + py * py + pz * pz).sqrt();
+                let quotient = length / projected;
+                let scale = if projected > 0.0 { quotient } else { 0.0 };
+                let r = rotate[l];
+                xi[0][l] = if r { px * scale } else { x } + slip[0][l] * dt;
+                xi[1][l] = if r { py * scale } else { y } + slip[1][l] * dt;
+                xi[2][l] = if r { pz * scale } else { z } + slip[2][l] * dt;
+            }
+        }
+        // stage 3: the trial tangential force and whether it exceeds the Coulomb limit
+        let mut magnitude = [0.0; L];
+        for l in 0..L {
+            let tx = -(xi[0][l] * stiffness_t[l]) - slip[0][l] * damping_t[l];
+            let ty = -(xi[1][l] * stiffness_t[l]) - slip[1][l] * damping_t[l];
+            let tz = -(xi[2][l] * stiffness_t[l]) - slip[2][l] * damping_t[l];
+            out.tangential[0][l] = tx;
+            out.tangential[1][l] = ty;
+            out.tangential[2][l] = tz;
+            magnitude[l] = (tx * tx + ty * ty + tz * tz).sqrt();
+        }
+        // stage 4: the Coulomb cap (both sides computed, one selected)
+        for l in 0..L {
+            let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
+            let spring = x * x + y * y + z * z != 0.0;
+            let over = magnitude[l] > limit[l];
+            let slide = over & spring;
+            let drop = over & !spring;
+            let scale = limit[l] / magnitude[l];
+            let reset = slide & (stiffness_t[l] > 0.0);
+            let inverse = -1.0 / stiffness_t[l];
+            let eta = damping_t[l];
+            let (tx, ty, tz) = (
+                out.tangential[0][l],
+                out.tangential[1][l],
+                out.tangential[2][l],
+            );
+            let (cx, cy, cz) = (tx * scale, ty * scale, tz * scale);
+            let (rx, ry, rz) = (
+                (cx + slip[0][l] * eta) * inverse,
+                (cy + slip[1][l] * eta) * inverse,
+                (cz + slip[2][l] * eta) * inverse,
+            );
+            let keep = |capped: f64, t: f64| {
+                if drop {
+                    0.0
+                } else if slide {
+                    capped
+                } else {
+                    t
+                }
+            };
+            out.tangential[0][l] = keep(cx, tx);
+            out.tangential[1][l] = keep(cy, ty);
+            out.tangential[2][l] = keep(cz, tz);
+            xi[0][l] = if reset { rx } else { x };
+            xi[1][l] = if reset { ry } else { y };
+            xi[2][l] = if reset { rz } else { z };
+            out.sliding[l] = slide;
+        }
+        // stage 5: torques (F_t × n̂) times the levers
+        for l in 0..L {
+            let (nx, ny, nz) = (b.normal[0][l], b.normal[1][l], b.normal[2][l]);
+            let (tx, ty, tz) = (
+                out.tangential[0][l],
+                out.tangential[1][l],
+                out.tangential[2][l],
+            );
+            let (dx, dy, dz) = (ty * nz - tz * ny, tz * nx - tx * nz, tx * ny - ty * nx);
+            let lever_i = b.radius_i[l] - 0.5 * b.overlap[l];
+            let lever_j = b.radius_j[l] - 0.5 * b.overlap[l];
+            out.torque_i[0][l] = dx * lever_i;
+            out.torque_i[1][l] = dy * lever_i;
+            out.torque_i[2][l] = dz * lever_i;
+            out.torque_j[0][l] = dx * lever_j;
+            out.torque_j[1][l] = dy * lever_j;
+            out.torque_j[2][l] = dz * lever_j;
+        }
+        for (l, h) in histories.iter_mut().enumerate().take(used) {
+            h.0 = Vec3::new(xi[0][l], xi[1][l], xi[2][l]);
         }
     }
 }

@@ -282,6 +282,21 @@ impl Grains {
         self.radius.iter().copied().fold(0.0, f64::max)
     }
 
+    /// Frees spare capacity of every array (after loading, where arrays grew by
+    /// doubling).
+    pub fn shrink_to_fit(&mut self) {
+        self.id.shrink_to_fit();
+        self.grain_type.shrink_to_fit();
+        self.radius.shrink_to_fit();
+        self.mass.shrink_to_fit();
+        self.inverse_inertia.shrink_to_fit();
+        self.position.shrink_to_fit();
+        self.velocity.shrink_to_fit();
+        self.spin.shrink_to_fit();
+        self.force.shrink_to_fit();
+        self.torque.shrink_to_fit();
+    }
+
     /// Bytes held by the arrays (capacity, not length).
     pub fn heap_bytes(&self) -> usize {
         use std::mem::size_of;

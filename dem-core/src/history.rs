@@ -40,8 +40,10 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     /// grains, so that grains may be re-ordered and the pair list rebuilt. `pairs` must
     /// be oriented (`ids[p[0]] < ids[p[1]]`), as the engine keeps them.
     pub fn detach(&mut self, pairs: &PairList, ids: &[u64]) {
-        self.detached.clear();
         let empty = H::default();
+        let live = self.values.iter().filter(|v| **v != empty).count();
+        self.detached.clear();
+        self.detached.reserve_exact(live);
         for (pair, value) in pairs.pairs.iter().zip(&self.values) {
             if *value != empty {
                 self.detached.push((pair[0], ids[pair[1] as usize], *value));
@@ -68,6 +70,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         let n = ids.len();
         if self.detached.is_empty() {
             self.lost_last_attach = 0;
+            self.release_scratch();
             return 0;
         }
         self.bucket_offsets.clear();
@@ -79,6 +82,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             self.bucket_offsets[i + 1] += self.bucket_offsets[i];
         }
         self.bucket_entries.clear();
+        self.bucket_entries.reserve_exact(self.detached.len());
         self.bucket_entries
             .resize(self.detached.len(), (u64::MAX, H::default()));
         // fill each bucket in detached order (a cursor per bucket, reusing offsets)
@@ -109,8 +113,17 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             }
         }
         self.lost_last_attach = self.detached.len() - found;
-        self.detached.clear();
+        self.release_scratch();
         self.lost_last_attach
+    }
+
+    /// Frees the buffers used only between `detach` and `attach` (between rebuilds the
+    /// store holds just the aligned histories; the buffers are allocated again, at
+    /// their exact size, at the next rebuild).
+    fn release_scratch(&mut self) {
+        self.detached = Vec::new();
+        self.bucket_offsets = Vec::new();
+        self.bucket_entries = Vec::new();
     }
 
     /// How many histories the last [`attach`](Self::attach) dropped.

@@ -123,6 +123,165 @@ impl PairForce {
     }
 }
 
+/// Number of lanes of a [`PairBatch`]: the engine hands touching pairs to a law this
+/// many at a time, so that a law may evaluate them side by side (SIMD).
+pub const PAIR_LANES: usize = 8;
+
+/// The geometry of up to [`PAIR_LANES`] touching pairs, one pair per lane, as a
+/// structure of arrays (`normal[0][l]` is the x component of lane `l`'s normal).
+///
+/// Lanes `len..PAIR_LANES` hold whatever an earlier batch left there (finite values or
+/// zeros): a law may compute them, but their results are discarded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairBatch {
+    /// Lanes in use, `0..=PAIR_LANES`.
+    pub len: usize,
+    /// Unit normals `n̂` (from `j` to `i`), by component.
+    pub normal: [[f64; PAIR_LANES]; 3],
+    /// Centre distances `r_ij`.
+    pub distance: [f64; PAIR_LANES],
+    /// Overlaps `δ`.
+    pub overlap: [f64; PAIR_LANES],
+    /// Radii `R_i`.
+    pub radius_i: [f64; PAIR_LANES],
+    /// Radii `R_j`.
+    pub radius_j: [f64; PAIR_LANES],
+    /// Masses `m_i`.
+    pub mass_i: [f64; PAIR_LANES],
+    /// Masses `m_j`.
+    pub mass_j: [f64; PAIR_LANES],
+    /// Relative velocities `v_i − v_j`, by component.
+    pub relative_velocity: [[f64; PAIR_LANES]; 3],
+    /// Angular velocities `ω_i`, by component.
+    pub spin_i: [[f64; PAIR_LANES]; 3],
+    /// Angular velocities `ω_j`, by component.
+    pub spin_j: [[f64; PAIR_LANES]; 3],
+}
+
+impl Default for PairBatch {
+    fn default() -> Self {
+        let zero = [0.0; PAIR_LANES];
+        Self {
+            len: 0,
+            normal: [zero; 3],
+            distance: zero,
+            overlap: zero,
+            radius_i: zero,
+            radius_j: zero,
+            mass_i: zero,
+            mass_j: zero,
+            relative_velocity: [zero; 3],
+            spin_i: [zero; 3],
+            spin_j: [zero; 3],
+        }
+    }
+}
+
+impl PairBatch {
+    /// Whether every lane is in use.
+    #[inline]
+    pub fn is_full(&self) -> bool {
+        self.len == PAIR_LANES
+    }
+
+    /// Puts `geometry` into the next free lane and returns that lane, or `None` when the
+    /// batch is full.
+    #[inline]
+    pub fn push(&mut self, g: &PairGeometry) -> Option<usize> {
+        let l = self.len;
+        if l == PAIR_LANES {
+            return None;
+        }
+        for k in 0..3 {
+            self.normal[k][l] = g.normal[k];
+            self.relative_velocity[k][l] = g.relative_velocity[k];
+            self.spin_i[k][l] = g.spin_i[k];
+            self.spin_j[k][l] = g.spin_j[k];
+        }
+        self.distance[l] = g.distance;
+        self.overlap[l] = g.overlap;
+        self.radius_i[l] = g.radius_i;
+        self.radius_j[l] = g.radius_j;
+        self.mass_i[l] = g.mass_i;
+        self.mass_j[l] = g.mass_j;
+        self.len = l + 1;
+        Some(l)
+    }
+
+    /// The geometry of lane `l`.
+    #[inline]
+    pub fn geometry(&self, l: usize) -> PairGeometry {
+        let v = |a: &[[f64; PAIR_LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        PairGeometry {
+            normal: v(&self.normal),
+            distance: self.distance[l],
+            overlap: self.overlap[l],
+            radius_i: self.radius_i[l],
+            radius_j: self.radius_j[l],
+            mass_i: self.mass_i[l],
+            mass_j: self.mass_j[l],
+            relative_velocity: v(&self.relative_velocity),
+            spin_i: v(&self.spin_i),
+            spin_j: v(&self.spin_j),
+        }
+    }
+}
+
+/// Forces and torques of a [`PairBatch`], lane by lane (structure of arrays).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairBatchForces {
+    /// Normal forces on `i`, by component.
+    pub normal: [[f64; PAIR_LANES]; 3],
+    /// Tangential forces on `i`, by component.
+    pub tangential: [[f64; PAIR_LANES]; 3],
+    /// Torques on `i`, by component.
+    pub torque_i: [[f64; PAIR_LANES]; 3],
+    /// Torques on `j`, by component.
+    pub torque_j: [[f64; PAIR_LANES]; 3],
+    /// Whether each lane's contact slid.
+    pub sliding: [bool; PAIR_LANES],
+}
+
+impl Default for PairBatchForces {
+    fn default() -> Self {
+        let zero = [[0.0; PAIR_LANES]; 3];
+        Self {
+            normal: zero,
+            tangential: zero,
+            torque_i: zero,
+            torque_j: zero,
+            sliding: [false; PAIR_LANES],
+        }
+    }
+}
+
+impl PairBatchForces {
+    /// Stores `f` in lane `l`.
+    #[inline]
+    pub fn set(&mut self, l: usize, f: &PairForce) {
+        for k in 0..3 {
+            self.normal[k][l] = f.normal[k];
+            self.tangential[k][l] = f.tangential[k];
+            self.torque_i[k][l] = f.torque_i[k];
+            self.torque_j[k][l] = f.torque_j[k];
+        }
+        self.sliding[l] = f.sliding;
+    }
+
+    /// The force of lane `l`.
+    #[inline]
+    pub fn get(&self, l: usize) -> PairForce {
+        let v = |a: &[[f64; PAIR_LANES]; 3]| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        PairForce {
+            normal: v(&self.normal),
+            tangential: v(&self.tangential),
+            torque_i: v(&self.torque_i),
+            torque_j: v(&self.torque_j),
+            sliding: self.sliding[l],
+        }
+    }
+}
+
 /// A contact law between two grains.
 pub trait PairLaw: Sync {
     /// Per-contact state carried from step to step.
@@ -137,6 +296,23 @@ pub trait PairLaw: Sync {
         history: &mut Self::History,
         step: &StepInfo,
     ) -> PairForce;
+
+    /// The forces of the lanes `0..batch.len` of a batch of touching pairs, each lane
+    /// with its history (`histories[l]`), into `out`. The engine calls this, not
+    /// [`force`](Self::force); the default evaluates the lanes one by one with `force`.
+    /// A law that overrides it (to evaluate lanes side by side) must give, lane by
+    /// lane, exactly what `force` gives.
+    fn force_batch(
+        &self,
+        batch: &PairBatch,
+        histories: &mut [Self::History; PAIR_LANES],
+        step: &StepInfo,
+        out: &mut PairBatchForces,
+    ) {
+        for (l, history) in histories.iter_mut().enumerate().take(batch.len) {
+            out.set(l, &self.force(&batch.geometry(l), history, step));
+        }
+    }
 }
 
 /// Geometry and kinematics of one grain touching a flat wall.

@@ -82,7 +82,8 @@ pub use error::{CoreError, NeighborError};
 pub use grains::{Grain, Grains};
 pub use history::PairHistoryStore;
 pub use law::{
-    ContactHistory, PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallGeometry, WallLaw,
+    ContactHistory, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw,
+    StepInfo, WallForce, WallGeometry, WallLaw,
 };
 pub use neighbor::{NeighborFinder, PairList, SpatialOrder};
 pub use powder::{GrainType, Powder};

@@ -15,7 +15,10 @@ use crate::domain::{Domain, Wall, WallSide};
 use crate::error::CoreError;
 use crate::grains::{Grains, check_permutation};
 use crate::history::PairHistoryStore;
-use crate::law::{PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallGeometry, WallLaw};
+use crate::law::{
+    PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw, StepInfo, WallForce,
+    WallGeometry, WallLaw,
+};
 use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
 use crate::vector::{Vec3, ZERO};
@@ -25,6 +28,9 @@ use std::time::Instant;
 
 /// Smallest number of items a parallel task takes (keeps small systems serial-ish).
 const MIN_PARALLEL_LEN: usize = 512;
+/// Candidate pairs per work item of the pair pass (fixed, so that the work split does
+/// not depend on the thread count).
+const PAIR_CHUNK: usize = 1024;
 
 /// Settings of the stepping engine, with the paper's values as `Default`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -155,8 +161,7 @@ impl Incidence {
         }
         self.entries.clear();
         self.entries.resize(2 * pairs.len(), 0);
-        self.cursor.clear();
-        self.cursor.extend_from_slice(&self.offsets[..n]);
+        self.cursor = self.offsets[..n].to_vec();
         for (k, p) in pairs.pairs.iter().enumerate() {
             let k = k as u32;
             let a = p[0] as usize;
@@ -166,6 +171,7 @@ impl Incidence {
             self.entries[self.cursor[b] as usize] = (k << 1) | 1;
             self.cursor[b] += 1;
         }
+        self.cursor = Vec::new();
     }
 
     fn heap_bytes(&self) -> usize {
@@ -230,6 +236,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     wall_offsets: Vec<u32>,
     wall_detached: Vec<(u32, u8, W::History)>,
     reference_positions: Vec<Vec3>,
+    /// `1/R_i`, for the overlap ratio δ/R* (refreshed at every rebuild).
+    inverse_radius: Vec<f64>,
     needs_rebuild: bool,
     forces_current: bool,
     counters: EngineCounters,
@@ -259,6 +267,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         settings: EngineSettings,
     ) -> Result<Self, CoreError> {
         grains.validate()?;
+        grains.shrink_to_fit();
         domain.validate()?;
         settings.validate()?;
         if domain.walls.len() > usize::from(u8::MAX) {
@@ -290,6 +299,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             wall_offsets: Vec::new(),
             wall_detached: Vec::new(),
             reference_positions: Vec::new(),
+            inverse_radius: Vec::new(),
             needs_rebuild: true,
             forces_current: false,
             counters: EngineCounters::default(),
@@ -738,6 +748,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.incidence.build(&self.pairs, n);
         self.slots.clear();
         self.slots.resize(self.pairs.len(), PairSlot::ZERO);
+        trim(&mut self.pairs.pairs);
+        trim(&mut self.slots);
+        trim(&mut self.pair_history.values);
+        trim(&mut self.incidence.entries);
         if self.record_details {
             self.details.clear();
             self.details.resize(self.pairs.len(), PairForce::ZERO);
@@ -788,6 +802,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.wall_forces
             .resize(self.wall_candidates.len(), WallForce::ZERO);
         self.reference_positions.clone_from(&self.grains.position);
+        self.inverse_radius.clear();
+        self.inverse_radius
+            .extend(self.grains.radius.iter().map(|r| 1.0 / r));
         self.needs_rebuild = false;
         self.counters.rebuilds += 1;
         self.affine_strain = 0.0;
@@ -804,79 +821,137 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             advance_history,
         };
         let t0 = Instant::now();
+        if self.inverse_radius.len() != self.grains.len() {
+            self.inverse_radius = self.grains.radius.iter().map(|r| 1.0 / r).collect();
+        }
+        let inverse_radius = &self.inverse_radius;
         let g = &self.grains;
         let domain = &self.domain;
         let pair_law = &self.pair_law;
-        // the force of one candidate pair and its overlap over R* (−∞ when apart)
-        let evaluate = |pair: &[u32; 2], history: &mut P::History| -> (PairForce, f64) {
-            let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let d = domain.minimum_image(g.position[i] - g.position[j]);
-            let radius_sum = g.radius[i] + g.radius[j];
-            let r_sq = d.norm_squared();
-            if r_sq.is_nan() || r_sq >= radius_sum * radius_sum {
-                *history = P::History::default();
-                // a non-finite separation is reported as an infinite overlap
-                let ratio = if r_sq.is_nan() {
-                    f64::INFINITY
-                } else {
-                    f64::NEG_INFINITY
-                };
-                return (PairForce::ZERO, ratio);
-            }
-            let distance = r_sq.sqrt();
-            let geometry = PairGeometry {
-                normal: d / distance,
-                distance,
-                overlap: radius_sum - distance,
-                radius_i: g.radius[i],
-                radius_j: g.radius[j],
-                mass_i: g.mass[i],
-                mass_j: g.mass[j],
-                relative_velocity: g.velocity[i] - g.velocity[j],
-                spin_i: g.spin[i],
-                spin_j: g.spin[j],
-            };
-            let ratio = geometry.overlap / geometry.reduced_radius();
-            (pair_law.force(&geometry, history, &info), ratio)
-        };
-        let to_slot = |f: &PairForce| PairSlot {
-            force: f.normal + f.tangential,
-            torque_i: f.torque_i,
-            torque_j: f.torque_j,
-        };
-        // 1. every candidate pair once, into its slot; the largest overlap relative to
-        //    R* is reduced with its pair index (ties broken by the lower index, so the
-        //    result does not depend on the thread count)
+        // 1. every candidate pair once, in fixed chunks: pairs apart get a zero slot and
+        //    a reset history; touching pairs go to the law in batches of PAIR_LANES.
+        //    Lanes are independent, so a pair's force does not depend on its batch (nor
+        //    on the thread count). The largest overlap relative to R* is reduced with
+        //    its pair index (ties broken by the lower index).
         let no_contact = (f64::NEG_INFINITY, usize::MAX);
+        let chunk = |c: usize,
+                     pairs: &[[u32; 2]],
+                     histories: &mut [P::History],
+                     slots: &mut [PairSlot],
+                     mut details: Option<&mut [PairForce]>|
+         -> (f64, usize) {
+            let base = c * PAIR_CHUNK;
+            let mut worst = no_contact;
+            let mut batch = PairBatch::default();
+            let mut lane_pair = [0usize; PAIR_LANES];
+            let mut lane_history = [P::History::default(); PAIR_LANES];
+            let mut out = PairBatchForces::default();
+            let mut flush = |batch: &mut PairBatch,
+                             lane_pair: &[usize; PAIR_LANES],
+                             lane_history: &mut [P::History; PAIR_LANES],
+                             histories: &mut [P::History],
+                             slots: &mut [PairSlot],
+                             details: &mut Option<&mut [PairForce]>| {
+                pair_law.force_batch(batch, lane_history, &info, &mut out);
+                for l in 0..batch.len {
+                    let k = lane_pair[l];
+                    histories[k] = lane_history[l];
+                    let slot = &mut slots[k];
+                    for a in 0..3 {
+                        slot.force[a] = out.normal[a][l] + out.tangential[a][l];
+                        slot.torque_i[a] = out.torque_i[a][l];
+                        slot.torque_j[a] = out.torque_j[a][l];
+                    }
+                    if let Some(d) = details.as_deref_mut() {
+                        d[k] = out.get(l);
+                    }
+                }
+                batch.len = 0;
+            };
+            for (k, pair) in pairs.iter().enumerate() {
+                let (i, j) = (pair[0] as usize, pair[1] as usize);
+                let d = domain.minimum_image(g.position[i] - g.position[j]);
+                let radius_sum = g.radius[i] + g.radius[j];
+                let r_sq = d.norm_squared();
+                if r_sq.is_nan() || r_sq >= radius_sum * radius_sum {
+                    histories[k] = P::History::default();
+                    slots[k] = PairSlot::ZERO;
+                    if let Some(dt) = details.as_deref_mut() {
+                        dt[k] = PairForce::ZERO;
+                    }
+                    // a non-finite separation is reported as an infinite overlap
+                    if r_sq.is_nan() {
+                        worst = max_ratio(worst, (f64::INFINITY, base + k));
+                    }
+                    continue;
+                }
+                let distance = r_sq.sqrt();
+                let geometry = PairGeometry {
+                    // LAMMPS's form: n̂ = d (1/r)
+                    normal: d * (1.0 / distance),
+                    distance,
+                    overlap: radius_sum - distance,
+                    radius_i: g.radius[i],
+                    radius_j: g.radius[j],
+                    mass_i: g.mass[i],
+                    mass_j: g.mass[j],
+                    relative_velocity: g.velocity[i] - g.velocity[j],
+                    spin_i: g.spin[i],
+                    spin_j: g.spin[j],
+                };
+                // δ/R* = δ (1/R_i + 1/R_j)
+                worst = max_ratio(
+                    worst,
+                    (
+                        geometry.overlap * (inverse_radius[i] + inverse_radius[j]),
+                        base + k,
+                    ),
+                );
+                if let Some(l) = batch.push(&geometry) {
+                    lane_pair[l] = k;
+                    lane_history[l] = histories[k];
+                }
+                if batch.is_full() {
+                    flush(
+                        &mut batch,
+                        &lane_pair,
+                        &mut lane_history,
+                        histories,
+                        slots,
+                        &mut details,
+                    );
+                }
+            }
+            if batch.len > 0 {
+                flush(
+                    &mut batch,
+                    &lane_pair,
+                    &mut lane_history,
+                    histories,
+                    slots,
+                    &mut details,
+                );
+            }
+            worst
+        };
         self.worst_overlap = if self.record_details {
             self.pairs
                 .pairs
-                .par_iter()
-                .zip(self.pair_history.values.par_iter_mut())
-                .zip(self.slots.par_iter_mut())
-                .zip(self.details.par_iter_mut())
+                .par_chunks(PAIR_CHUNK)
+                .zip(self.pair_history.values.par_chunks_mut(PAIR_CHUNK))
+                .zip(self.slots.par_chunks_mut(PAIR_CHUNK))
+                .zip(self.details.par_chunks_mut(PAIR_CHUNK))
                 .enumerate()
-                .with_min_len(MIN_PARALLEL_LEN)
-                .map(|(k, (((pair, history), slot), detail))| {
-                    let (f, ratio) = evaluate(pair, history);
-                    *detail = f;
-                    *slot = to_slot(&f);
-                    (ratio, k)
-                })
+                .map(|(c, (((p, h), s), d))| chunk(c, p, h, s, Some(d)))
                 .reduce(|| no_contact, max_ratio)
         } else {
             self.pairs
                 .pairs
-                .par_iter()
-                .zip(self.pair_history.values.par_iter_mut())
-                .zip(self.slots.par_iter_mut())
+                .par_chunks(PAIR_CHUNK)
+                .zip(self.pair_history.values.par_chunks_mut(PAIR_CHUNK))
+                .zip(self.slots.par_chunks_mut(PAIR_CHUNK))
                 .enumerate()
-                .with_min_len(MIN_PARALLEL_LEN)
-                .map(|(k, ((pair, history), slot))| {
-                    let (f, ratio) = evaluate(pair, history);
-                    *slot = to_slot(&f);
-                    (ratio, k)
-                })
+                .map(|(c, ((p, h), s))| chunk(c, p, h, s, None))
                 .reduce(|| no_contact, max_ratio)
         };
         let t1 = Instant::now();
@@ -1155,6 +1230,16 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             + self.wall_offsets.capacity() * size_of::<u32>()
             + self.wall_detached.capacity() * size_of::<(u32, u8, W::History)>()
             + self.reference_positions.capacity() * size_of::<Vec3>()
+            + self.inverse_radius.capacity() * size_of::<f64>()
+    }
+}
+
+/// Gives back spare capacity when a vector holds more than 1/4 above its length (the
+/// pair count drifts between rebuilds; its largest value should not stay allocated).
+fn trim<T>(v: &mut Vec<T>) {
+    let len = v.len();
+    if v.capacity() > len + len / 4 + 1024 {
+        v.shrink_to(len + len / 8);
     }
 }
 
