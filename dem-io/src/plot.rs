@@ -7,7 +7,9 @@
 //!   pressure relaxation) from dem-analysis's rows;
 //! - [`rate_figure`]: steady `P/k_n` and `τ/k_n` against `γ̇ t_col` (log-log) with the
 //!   fitted power laws;
-//! - [`snapshot_figure`]: the configuration coloured by grain type, side and top view.
+//! - [`snapshot_figure`]: the configuration coloured by grain type, cut through: a side
+//!   view (x–z) and the planes next to the bottom and top walls (x–y), each grain cut
+//!   by a panel's plane drawn as its cross-section ([`section_discs`]).
 //!
 //! Points that are not finite are left out. A figure with nothing left to draw is not
 //! written and gives [`PlotError::NoData`]; a box that cannot be drawn gives
@@ -34,9 +36,10 @@
 //! ```
 
 use dem_analysis::{MixingRow, PowerLawFit, ProfileRow, RelaxationFit, ThermoRow};
-use dem_core::{Domain, Grains, Vec3};
+use dem_core::{Domain, Grains, Vec3, WallSide};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, register_font};
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -50,13 +53,6 @@ const FAMILY: &str = "sans-serif";
 /// Width and height in pixels of the charts ([`line_chart`], [`run_figures`],
 /// [`rate_figure`]).
 pub const CHART_SIZE: (u32, u32) = (1000, 650);
-
-/// Width and height in pixels of [`snapshot_figure`].
-pub const SNAPSHOT_SIZE: (u32, u32) = (1400, 760);
-
-/// Largest radius in pixels of a grain's disc in [`snapshot_figure`] (a grain larger
-/// than the panel is clipped, not rasterised at any size).
-const MAX_DISC_PIXELS: f64 = 2000.0;
 
 /// Why a figure was not written.
 #[derive(Debug, thiserror::Error)]
@@ -650,12 +646,23 @@ pub fn rate_figure(
     })
 }
 
-/// The configuration coloured by grain type, written to `path` as a PNG of
-/// [`SNAPSHOT_SIZE`]: a side view (x–z, looking along y, with the static bottom wall
-/// and the moving top wall) and a top view (x–y), the paper's snapshot figure.
+/// The configuration coloured by grain type, the paper's snapshot figure, written to
+/// `path` as a PNG of [`snapshot_size`]: three cuts through the packing, each grain
+/// that a plane cuts drawn as its cross-section disc (radius `sqrt(R² − δ²)` at a
+/// distance `δ` of its centre from the plane, periodic axes taken into account):
 ///
-/// Grains with a position or radius that is not finite are left out; no grain at all
-/// gives the two empty panels. A box with an axis of zero or non-finite extent is
+/// - a side view (x–z) cut by the plane `y = y_mid` through the middle of the box, with
+///   the static bottom wall and the moving top wall;
+/// - the bottom and top planes (x–y) at `z = z_bottom + c` and `z = z_top − c`, `c` the
+///   smallest grain radius (so that every grain touching a wall is cut), see
+///   [`snapshot_planes`].
+///
+/// The panels keep the box's aspect ratio and are laid out (in a row, stacked, or the
+/// side view above the two planes) to draw the grains as large as the canvas allows;
+/// the discs are clipped to their panel, periodic images included, and a legend maps
+/// the colours to the grain types. Grains with a position or radius that is not
+/// finite or a radius that is not positive are left out; no grain at all gives the
+/// three empty panels. A box with an axis of zero or non-finite extent is
 /// [`PlotError::InvalidInput`].
 pub fn snapshot_figure(
     grains: &Grains,
@@ -672,140 +679,561 @@ pub fn snapshot_figure(
             });
         }
     }
+    let layout = snapshot_layout(domain.lengths());
+    let planes = snapshot_planes(grains, domain);
+    let (z_bottom, z_top) = wall_heights(domain);
+    let sections = [
+        (
+            section_discs(grains, domain, SectionAxis::Y, planes.side_y),
+            format!("side view (x–z), cut at y = {:.2}", planes.side_y),
+            ("x / d", "z / d"),
+            SectionAxis::Y,
+        ),
+        (
+            section_discs(grains, domain, SectionAxis::Z, planes.bottom_z),
+            format!(
+                "bottom plane (x–y), z = {:.2} ({:.2} above the wall)",
+                planes.bottom_z,
+                planes.bottom_z - z_bottom
+            ),
+            ("x / d", "y / d"),
+            SectionAxis::Z,
+        ),
+        (
+            section_discs(grains, domain, SectionAxis::Z, planes.top_z),
+            format!(
+                "top plane (x–y), z = {:.2} ({:.2} below the wall)",
+                planes.top_z,
+                z_top - planes.top_z
+            ),
+            ("x / d", "y / d"),
+            SectionAxis::Z,
+        ),
+    ];
+    // one legend entry per type: its diameter (that of its first grain)
+    let mut types: Vec<(u32, f64)> = Vec::new();
+    for i in drawable_grains(grains) {
+        let t = grains.grain_type[i];
+        if !types.iter().any(|&(s, _)| s == t) {
+            types.push((t, 2.0 * grains.radius[i]));
+        }
+    }
+    types.sort_by_key(|&(t, _)| t);
+    let total = drawable_grains(grains).count();
+    render(path, layout.size, |root| {
+        root.fill(&WHITE)?;
+        let centre = |size| {
+            TextStyle::from((FAMILY, size).into_font())
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Center, VPos::Top))
+        };
+        let w = layout.size.0 as i32;
+        root.draw_text(
+            &format!("Grains coloured by type — {title}"),
+            &centre(24),
+            (w / 2, 8),
+        )?;
+        root.draw_text(
+            &format!(
+                "cuts through the packing ({total} grains): each grain cut by a panel's \
+                 plane is drawn as its cross-section; bottom wall static, top wall moving +x"
+            ),
+            &centre(15),
+            (w / 2, 38),
+        )?;
+        for ((discs, caption, labels, normal), rect) in sections.iter().zip(&layout.panels) {
+            let (ua, va) = normal.in_plane();
+            let walls = (*normal == SectionAxis::Y).then_some((z_bottom, z_top));
+            section_panel(
+                root,
+                rect,
+                &SectionPanel {
+                    caption: &format!("{caption}: {} grains", discs.len()),
+                    u: (lo[ua], hi[ua]),
+                    v: (lo[va], hi[va]),
+                    u_period: domain.periodic[ua].then_some(hi[ua] - lo[ua]),
+                    v_period: domain.periodic[va].then_some(hi[va] - lo[va]),
+                    labels: *labels,
+                    walls,
+                },
+                discs,
+            )?;
+        }
+        legend(root, &types, layout.size)
+    })
+}
+
+/// The axis normal to a section plane of [`section_discs`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SectionAxis {
+    /// A plane `x = const`, seen as (y, z).
+    X,
+    /// A plane `y = const`, seen as (x, z): the side view.
+    Y,
+    /// A plane `z = const`, seen as (x, y): the bottom and top planes.
+    Z,
+}
+
+impl SectionAxis {
+    /// The index of the axis (x = 0).
+    pub fn index(self) -> usize {
+        match self {
+            SectionAxis::X => 0,
+            SectionAxis::Y => 1,
+            SectionAxis::Z => 2,
+        }
+    }
+
+    /// The in-plane axes `(u, v)` of a section: (y, z), (x, z) or (x, y).
+    pub fn in_plane(self) -> (usize, usize) {
+        match self {
+            SectionAxis::X => (1, 2),
+            SectionAxis::Y => (0, 2),
+            SectionAxis::Z => (0, 1),
+        }
+    }
+}
+
+/// A grain's cross-section by a plane (see [`section_discs`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionDisc {
+    /// Index of the grain in [`Grains`].
+    pub index: usize,
+    /// Centre along the first in-plane axis ([`SectionAxis::in_plane`]), wrapped into
+    /// the box along a periodic axis.
+    pub u: f64,
+    /// Centre along the second in-plane axis, wrapped likewise.
+    pub v: f64,
+    /// Radius of the cross-section, `sqrt(R² − δ²)`.
+    pub radius: f64,
+    /// The grain's type.
+    pub grain_type: u32,
+}
+
+/// The indices of the grains with a finite position, a finite positive radius and a
+/// type (all per-grain columns present).
+fn drawable_grains(grains: &Grains) -> impl Iterator<Item = usize> + '_ {
     let n = grains
         .len()
         .min(grains.position.len())
         .min(grains.radius.len())
         .min(grains.grain_type.len());
-    let drawable = |i: &usize| {
-        let p = grains.position[*i];
-        p.iter().all(|c| c.is_finite()) && grains.radius[*i].is_finite()
-    };
-    let mut order: Vec<usize> = (0..n).filter(drawable).collect();
-    render(path, SNAPSHOT_SIZE, |root| {
-        root.fill(&WHITE)?;
-        let root = root.titled(&format!("Grains coloured by type — {title}"), (FAMILY, 24))?;
-        let (left, right) = root.split_horizontally(SNAPSHOT_SIZE.0 / 2);
-        // side view: far grains (large y) first
-        order.sort_by(|&a, &b| grains.position[b].y.total_cmp(&grains.position[a].y));
-        panel(
-            &left,
-            grains,
-            &order,
-            &Panel {
-                caption: "side view (x–z): bottom wall static, top wall moving +x",
-                xr: (lo.x, hi.x),
-                yr: (lo.z, hi.z),
-                x_label: "x / d",
-                y_label: "z / d",
-                project: |p| (p.x, p.z),
-                walls: true,
-            },
-        )?;
-        // top view: low grains first
-        order.sort_by(|&a, &b| grains.position[a].z.total_cmp(&grains.position[b].z));
-        panel(
-            &right,
-            grains,
-            &order,
-            &Panel {
-                caption: "top view (x–y)",
-                xr: (lo.x, hi.x),
-                yr: (lo.y, hi.y),
-                x_label: "x / d",
-                y_label: "y / d",
-                project: |p| (p.x, p.y),
-                walls: false,
-            },
-        )
+    (0..n).filter(|&i| {
+        let r = grains.radius[i];
+        grains.position[i].iter().all(|c| c.is_finite()) && r.is_finite() && r > 0.0
     })
 }
 
-/// One view of [`snapshot_figure`].
-struct Panel<'a> {
-    caption: &'a str,
-    xr: (f64, f64),
-    yr: (f64, f64),
-    x_label: &'a str,
-    y_label: &'a str,
-    project: fn(&Vec3) -> (f64, f64),
-    walls: bool,
+/// The period of axis `k` of `domain` when it is periodic with a usable length.
+fn period(domain: &Domain, k: usize) -> Option<f64> {
+    let l = domain.hi[k] - domain.lo[k];
+    (domain.periodic[k] && l.is_finite() && l > 0.0).then_some(l)
 }
 
-fn panel(
-    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+/// The grains cut by the plane normal to `normal` at coordinate `at`, each as its
+/// cross-section disc: a grain of radius `R` whose centre lies at a distance `δ < R`
+/// from the plane (the minimum image along a periodic axis) gives a disc of radius
+/// `sqrt(R² − δ²)`; grains not cut (`δ ≥ R`) and grains that cannot be drawn (a
+/// position or radius not finite, a radius not positive) are left out. The disc
+/// centres are wrapped into the box along periodic in-plane axes.
+pub fn section_discs(
     grains: &Grains,
-    order: &[usize],
-    view: &Panel<'_>,
-) -> Drawn {
-    let (xr, yr) = (view.xr, view.yr);
-    let pad = if view.walls {
-        0.04 * (yr.1 - yr.0)
-    } else {
-        0.0
+    domain: &Domain,
+    normal: SectionAxis,
+    at: f64,
+) -> Vec<SectionDisc> {
+    if !at.is_finite() {
+        return Vec::new();
+    }
+    let k = normal.index();
+    let (ua, va) = normal.in_plane();
+    let wrap = |c: f64, axis: usize| match period(domain, axis) {
+        Some(l) => {
+            let lo = domain.lo[axis];
+            let w = c - l * ((c - lo) / l).floor();
+            if w.is_finite() { w } else { c }
+        }
+        None => c,
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(view.caption, (FAMILY, 17))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(xr.0..xr.1, (yr.0 - pad)..(yr.1 + pad))?;
+    drawable_grains(grains)
+        .filter_map(|i| {
+            let p = grains.position[i];
+            let r = grains.radius[i];
+            let mut d = p[k] - at;
+            if let Some(l) = period(domain, k) {
+                d -= l * (d / l).round();
+            }
+            let d = d.abs();
+            (d < r).then(|| SectionDisc {
+                index: i,
+                u: wrap(p[ua], ua),
+                v: wrap(p[va], va),
+                radius: ((r - d) * (r + d)).sqrt(),
+                grain_type: grains.grain_type[i],
+            })
+        })
+        .collect()
+}
+
+/// The three planes of [`snapshot_figure`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SnapshotPlanes {
+    /// The side view's plane `y = y_mid`, the middle of the box.
+    pub side_y: f64,
+    /// The bottom plane `z = z_bottom + c`.
+    pub bottom_z: f64,
+    /// The top plane `z = z_top − c`.
+    pub top_z: f64,
+}
+
+/// The heights of the bottom and top walls (the box's z bounds where it has none).
+fn wall_heights(domain: &Domain) -> (f64, f64) {
+    let at = |side, default: f64| {
+        domain
+            .wall(side)
+            .map(|w| w.z)
+            .filter(|z| z.is_finite())
+            .unwrap_or(default)
+    };
+    (
+        at(WallSide::Bottom, domain.lo.z),
+        at(WallSide::Top, domain.hi.z),
+    )
+}
+
+/// The planes of [`snapshot_figure`]: `y_mid` the middle of the box along y, and the
+/// planes at a distance `c` inside the bottom and top walls (the box's z bounds where
+/// there is no wall), `c` the smallest radius of the grains (at most a quarter of the
+/// wall gap; 0.5, the smallest grain's radius in the paper's units, when there are no
+/// grains). A grain touching a wall is cut by its plane: a small grain through its
+/// centre, a grain of radius `R` in a disc of radius `sqrt(2Rc − c²)`.
+pub fn snapshot_planes(grains: &Grains, domain: &Domain) -> SnapshotPlanes {
+    let (z_bottom, z_top) = wall_heights(domain);
+    let smallest = drawable_grains(grains)
+        .map(|i| grains.radius[i])
+        .reduce(f64::min)
+        .unwrap_or(0.5);
+    let gap = z_top - z_bottom;
+    let c = if gap.is_finite() && gap > 0.0 {
+        smallest.min(0.25 * gap)
+    } else {
+        smallest
+    };
+    SnapshotPlanes {
+        side_y: domain.lo.y + 0.5 * (domain.hi.y - domain.lo.y),
+        bottom_z: z_bottom + c,
+        top_z: z_top - c,
+    }
+}
+
+/// Width of [`snapshot_figure`] and its largest height, in pixels; the height fits the
+/// box ([`snapshot_size`]).
+pub const SNAPSHOT_SIZE: (u32, u32) = (1600, 1200);
+
+/// Smallest height of [`snapshot_figure`].
+const SNAPSHOT_MIN_HEIGHT: u32 = 420;
+/// Title and subtitle.
+const TITLE_H: f64 = 62.0;
+/// The legend strip at the bottom.
+const LEGEND_H: f64 = 46.0;
+/// Caption above a panel.
+const CAPTION_H: f64 = 30.0;
+/// Tick labels and axis description below a panel.
+const AXIS_H: f64 = 52.0;
+/// Tick labels and axis description left of a panel.
+const AXIS_W: f64 = 62.0;
+/// Space right of a panel.
+const PAD_R: f64 = 26.0;
+/// Left and right margins of the figure.
+const OUTER: f64 = 10.0;
+
+/// A panel's plotting area in pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PixelRect {
+    x: i32,
+    y: i32,
+    w: u32,
+    h: u32,
+}
+
+/// Where [`snapshot_figure`] puts its panels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SnapshotLayout {
+    size: (u32, u32),
+    /// Side view, bottom plane, top plane.
+    panels: [PixelRect; 3],
+}
+
+/// The size of the PNG that [`snapshot_figure`] writes for `domain`: [`SNAPSHOT_SIZE`]'s
+/// width and a height between 420 pixels and its height, fitted to the box (`None`: a
+/// box that cannot be drawn).
+pub fn snapshot_size(domain: &Domain) -> Option<(u32, u32)> {
+    let l = domain.lengths();
+    l.iter()
+        .all(|c| c.is_finite() && *c > 0.0)
+        .then(|| snapshot_layout(l).size)
+}
+
+/// The layout of the three panels (side x–z, bottom x–y, top x–y) at one scale for
+/// the box of edge lengths `l`: among a row of three, a column of three, and the side
+/// view above the two planes, the one that draws the box largest.
+fn snapshot_layout(l: Vec3) -> SnapshotLayout {
+    let (width, max_height) = (f64::from(SNAPSHOT_SIZE.0), f64::from(SNAPSHOT_SIZE.1));
+    // data extents of the panels
+    let extents = [(l.x, l.z), (l.x, l.y), (l.x, l.y)];
+    let arrangements: [&[&[usize]]; 3] = [&[&[0, 1, 2]], &[&[0], &[1, 2]], &[&[0], &[1], &[2]]];
+    let fit = |rows: &[&[usize]]| {
+        let mut scale = f64::INFINITY;
+        for row in rows {
+            let fixed = 2.0 * OUTER + row.len() as f64 * (AXIS_W + PAD_R);
+            let data: f64 = row.iter().map(|&p| extents[p].0).sum();
+            scale = scale.min((width - fixed) / data);
+        }
+        let fixed = TITLE_H + LEGEND_H + rows.len() as f64 * (CAPTION_H + AXIS_H);
+        let data: f64 = rows
+            .iter()
+            .map(|row| row.iter().map(|&p| extents[p].1).fold(0.0, f64::max))
+            .sum();
+        scale.min((max_height - fixed) / data)
+    };
+    let (rows, scale) = arrangements
+        .iter()
+        .map(|rows| (*rows, fit(rows)))
+        .filter(|(_, s)| s.is_finite() && *s > 0.0)
+        .fold((arrangements[0], 0.0), |best, next| {
+            if next.1 > best.1 * (1.0 + 1e-9) {
+                next
+            } else {
+                best
+            }
+        });
+    let px = |v: f64| (v * scale).round().clamp(1.0, f64::from(SNAPSHOT_SIZE.0)) as u32;
+    let row_heights: Vec<f64> = rows
+        .iter()
+        .map(|row| {
+            CAPTION_H
+                + AXIS_H
+                + row
+                    .iter()
+                    .map(|&p| f64::from(px(extents[p].1)))
+                    .fold(0.0, f64::max)
+        })
+        .collect();
+    let needed = TITLE_H + LEGEND_H + row_heights.iter().sum::<f64>();
+    let height = needed
+        .ceil()
+        .clamp(f64::from(SNAPSHOT_MIN_HEIGHT), max_height);
+    let mut panels = [PixelRect {
+        x: 0,
+        y: 0,
+        w: 1,
+        h: 1,
+    }; 3];
+    let mut y = TITLE_H + ((height - needed) / 2.0).max(0.0);
+    for (row, row_h) in rows.iter().zip(&row_heights) {
+        let cells: Vec<f64> = row
+            .iter()
+            .map(|&p| AXIS_W + f64::from(px(extents[p].0)) + PAD_R)
+            .collect();
+        let mut x = ((width - cells.iter().sum::<f64>()) / 2.0).max(OUTER);
+        for (&p, cell) in row.iter().zip(&cells) {
+            panels[p] = PixelRect {
+                x: (x + AXIS_W) as i32,
+                y: (y + CAPTION_H) as i32,
+                w: px(extents[p].0),
+                h: px(extents[p].1),
+            };
+            x += cell;
+        }
+        y += row_h;
+    }
+    SnapshotLayout {
+        size: (SNAPSHOT_SIZE.0, height as u32),
+        panels,
+    }
+}
+
+/// One panel of [`snapshot_figure`].
+struct SectionPanel<'a> {
+    caption: &'a str,
+    /// Range of the horizontal axis.
+    u: (f64, f64),
+    /// Range of the vertical axis.
+    v: (f64, f64),
+    u_period: Option<f64>,
+    v_period: Option<f64>,
+    labels: (&'a str, &'a str),
+    /// Heights of the bottom and top walls, drawn as bars (the side view).
+    walls: Option<(f64, f64)>,
+}
+
+/// The shifts of a disc's periodic images that reach into `[lo, hi)` (0 first).
+fn image_shifts(c: f64, r: f64, (lo, hi): (f64, f64), period: Option<f64>) -> Vec<f64> {
+    let mut shifts = vec![0.0];
+    if let Some(l) = period {
+        if c - r < lo {
+            shifts.push(l);
+        }
+        if c + r > hi {
+            shifts.push(-l);
+        }
+    }
+    shifts
+}
+
+/// Paints the disc of centre `(cx, cy)` and radius `r` (pixels) into the RGB image
+/// `buf` of `w × h` pixels, anti-aliased, with a darker rim of one pixel when the disc
+/// is large enough for one; only the pixels of the image are touched (the clipping).
+/// Returns how many pixels it touched.
+fn paint_disc(
+    buf: &mut [u8],
+    (w, h): (usize, usize),
+    (cx, cy): (f64, f64),
+    r: f64,
+    colour: RGBColor,
+) -> usize {
+    if !(cx.is_finite() && cy.is_finite() && r.is_finite() && r > 0.0) || buf.len() < 3 * w * h {
+        return 0;
+    }
+    let span = |c: f64, n: usize| {
+        let a = (c - r - 1.0).floor().clamp(0.0, n as f64) as usize;
+        let b = (c + r + 1.0).ceil().clamp(0.0, n as f64) as usize;
+        a..b
+    };
+    let rim = if r >= 3.0 { 1.0 } else { 0.0 };
+    let fill = [colour.0, colour.1, colour.2].map(f64::from);
+    let edge = fill.map(|c| 0.55 * c);
+    let mut touched = 0;
+    for j in span(cy, h) {
+        for i in span(cx, w) {
+            let d = (i as f64 + 0.5 - cx).hypot(j as f64 + 0.5 - cy);
+            let cover = (r + 0.5 - d).clamp(0.0, 1.0);
+            if cover <= 0.0 {
+                continue;
+            }
+            let inner = (r - rim + 0.5 - d).clamp(0.0, 1.0);
+            let at = 3 * (j * w + i);
+            for (c, px) in buf[at..at + 3].iter_mut().enumerate() {
+                let paint = edge[c] + (fill[c] - edge[c]) * inner;
+                *px = (f64::from(*px) + (paint - f64::from(*px)) * cover).round() as u8;
+            }
+            touched += 1;
+        }
+    }
+    touched
+}
+
+/// Rasterises the discs of one panel into its own image (clipped to the panel) and
+/// draws it with its axes, frame, walls and caption.
+fn section_panel(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    rect: &PixelRect,
+    view: &SectionPanel<'_>,
+    discs: &[SectionDisc],
+) -> Drawn {
+    let (w, h) = (rect.w as usize, rect.h as usize);
+    let (u, v) = (view.u, view.v);
+    let sx = w as f64 / (u.1 - u.0);
+    let sy = h as f64 / (v.1 - v.0);
+    let mut image = vec![255u8; 3 * w * h];
+    for d in discs {
+        let colour = type_colour(d.grain_type);
+        for du in image_shifts(d.u, d.radius, u, view.u_period) {
+            for dv in image_shifts(d.v, d.radius, v, view.v_period) {
+                let centre = ((d.u + du - u.0) * sx, (v.1 - (d.v + dv)) * sy);
+                paint_disc(&mut image, (w, h), centre, d.radius * sx, colour);
+            }
+        }
+    }
+    if let Some(bitmap) =
+        BitMapElement::with_owned_buffer((rect.x, rect.y), (rect.w, rect.h), image)
+    {
+        root.draw(&bitmap)?;
+    }
+    let (ax, ay) = (AXIS_W as i32, AXIS_H as i32);
+    let area = root.clone().shrink(
+        (rect.x - ax, rect.y),
+        (rect.w + AXIS_W as u32, rect.h + AXIS_H as u32),
+    );
+    let mut chart = ChartBuilder::on(&area)
+        .x_label_area_size(ay)
+        .y_label_area_size(ax)
+        .build_cartesian_2d(u.0..u.1, v.0..v.1)?;
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_desc(view.x_label)
-        .y_desc(view.y_label)
+        .x_desc(view.labels.0)
+        .y_desc(view.labels.1)
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
         .draw()?;
-    let (px, _) = chart.plotting_area().get_pixel_range();
-    let scale = f64::from(px.end - px.start) / (xr.1 - xr.0);
-    let disc = |i: usize| (grains.radius[i] * scale).clamp(1.0, MAX_DISC_PIXELS) as u32;
-    let project = view.project;
-    chart.draw_series(order.iter().map(|&i| {
-        let c = type_colour(grains.grain_type[i]);
-        Circle::new(
-            project(&grains.position[i]),
-            disc(i),
-            c.filled().stroke_width(0),
-        )
-    }))?;
-    chart.draw_series(order.iter().map(|&i| {
-        Circle::new(
-            project(&grains.position[i]),
-            disc(i),
-            BLACK.mix(0.35).stroke_width(1),
-        )
-    }))?;
-    if view.walls {
-        for z in [yr.0, yr.1] {
-            chart.draw_series(LineSeries::new(
-                vec![(xr.0, z), (xr.1, z)],
-                BLACK.stroke_width(4),
-            ))?;
+    let (x0, y0) = (rect.x, rect.y);
+    let (x1, y1) = (rect.x + rect.w as i32, rect.y + rect.h as i32);
+    root.draw(&Rectangle::new(
+        [(x0 - 1, y0 - 1), (x1, y1)],
+        BLACK.mix(0.6).stroke_width(1),
+    ))?;
+    if let Some((bottom, top)) = view.walls {
+        for z in [bottom, top] {
+            let py = (f64::from(y0) + (v.1 - z) * sy).round();
+            if py.is_finite() && py >= f64::from(y0 - 2) && py <= f64::from(y1 + 2) {
+                let py = py as i32;
+                root.draw(&Rectangle::new(
+                    [(x0 - 1, py - 2), (x1, py + 2)],
+                    BLACK.mix(0.8).filled(),
+                ))?;
+            }
         }
     }
-    let mut types: Vec<u32> = order.iter().map(|&i| grains.grain_type[i]).collect();
-    types.sort_unstable();
-    types.dedup();
-    for t in types {
+    root.draw_text(
+        view.caption,
+        &TextStyle::from((FAMILY, 17).into_font()).color(&BLACK),
+        (x0, y0 - CAPTION_H as i32 + 5),
+    )?;
+    Ok(())
+}
+
+/// The legend strip of [`snapshot_figure`]: one entry per grain type present (the
+/// first seven; the colours repeat after seven types).
+fn legend(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    types: &[(u32, f64)],
+    size: (u32, u32),
+) -> Drawn {
+    const ENTRY_W: i32 = 190;
+    let style = TextStyle::from((FAMILY, 16).into_font())
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Left, VPos::Center));
+    let yc = size.1 as i32 - (LEGEND_H / 2.0) as i32;
+    let shown = &types[..types.len().min(TYPE_COLOURS.len())];
+    let head = if types.is_empty() {
+        "no grains".to_string()
+    } else if shown.len() < types.len() {
+        format!(
+            "colour = grain type ({} more, colours repeat):",
+            types.len() - shown.len()
+        )
+    } else {
+        "colour = grain type:".to_string()
+    };
+    let head_w = 8 * head.chars().count() as i32 + 20;
+    let total = head_w + ENTRY_W * shown.len() as i32;
+    let mut x = ((size.0 as i32 - total) / 2).max(OUTER as i32);
+    root.draw_text(&head, &style, (x, yc))?;
+    x += head_w;
+    for &(t, d) in shown {
         let colour = type_colour(t);
-        let d = order
-            .iter()
-            .find(|&&i| grains.grain_type[i] == t)
-            .map_or(0.0, |&i| 2.0 * grains.radius[i]);
-        chart
-            .draw_series(std::iter::empty::<Circle<(f64, f64), u32>>())?
-            .label(format!("type {t} (d = {d:.3})"))
-            .legend(move |(x, y)| Circle::new((x + 8, y), 6, colour.filled()));
+        root.draw(&Circle::new((x + 9, yc), 9, colour.filled()))?;
+        root.draw(&Circle::new(
+            (x + 9, yc),
+            9,
+            RGBColor(colour.0 / 2, colour.1 / 2, colour.2 / 2).stroke_width(1),
+        ))?;
+        root.draw_text(&format!("type {t} (d = {d:.3})"), &style, (x + 24, yc))?;
+        x += ENTRY_W;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, 13))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
     Ok(())
 }
 
@@ -1142,22 +1570,23 @@ mod tests {
             Grain::at_rest(5, 2, f64::INFINITY, 2.5, Vec3::new(1.0, 1.0, 1.0)),
         ]);
         let path = dir.path().join("plots").join("snapshot.png");
+        let size = snapshot_size(&shear_box(12.0)).unwrap();
         snapshot_figure(&grains, &shear_box(12.0), &path, "step 0").unwrap();
-        assert_png(&path, SNAPSHOT_SIZE);
+        assert_png(&path, size);
         // a grain far larger than the box is clipped, not rasterised at any size
         let big = Grains::from_grains(&[Grain::at_rest(1, 1, 1e12, 1.0, Vec3::new(6.0, 6.0, 6.0))]);
         let path = dir.path().join("big.png");
         snapshot_figure(&big, &shear_box(12.0), &path, "big").unwrap();
-        assert_png(&path, SNAPSHOT_SIZE);
+        assert_png(&path, size);
     }
 
     #[test]
-    fn snapshot_figure_of_no_grains_is_two_empty_panels() {
+    fn snapshot_figure_of_no_grains_is_three_empty_panels() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("empty.png");
         snapshot_figure(&Grains::new(), &shear_box(12.0), &path, "empty").unwrap();
-        // axes, walls and title are drawn
-        assert_png(&path, SNAPSHOT_SIZE);
+        // axes, walls, title and legend are drawn
+        assert_png(&path, snapshot_size(&shear_box(12.0)).unwrap());
     }
 
     #[test]
@@ -1176,5 +1605,299 @@ mod tests {
             assert!(err.to_string().contains("extent"), "{err}");
         }
         assert!(!path.exists());
+    }
+
+    /// Decodes the PNG at `path` into its size and RGB pixels.
+    fn decode_rgb(path: &Path) -> ((u32, u32), Vec<u8>) {
+        let file = std::fs::File::open(path).unwrap();
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        assert_eq!(info.bit_depth, png::BitDepth::Eight);
+        buf.truncate(info.buffer_size());
+        ((info.width, info.height), buf)
+    }
+
+    fn pixel(image: &((u32, u32), Vec<u8>), x: i32, y: i32) -> [u8; 3] {
+        let at = 3 * (y as usize * image.0.0 as usize + x as usize);
+        [image.1[at], image.1[at + 1], image.1[at + 2]]
+    }
+
+    fn grain(id: u64, t: u32, r: f64, p: (f64, f64, f64)) -> Grain {
+        Grain::at_rest(id, t, r, 1.0, Vec3::new(p.0, p.1, p.2))
+    }
+
+    #[test]
+    fn the_side_cut_picks_the_grains_cut_by_the_mid_plane_as_sections() {
+        let domain = shear_box(12.0);
+        let planes = snapshot_planes(&Grains::new(), &domain);
+        assert_eq!(planes.side_y, 6.0);
+        let grains = Grains::from_grains(&[
+            // centre on the plane: its full radius
+            grain(1, 1, 1.0, (2.0, 6.0, 3.0)),
+            // 0.6 from the plane: sqrt(1 − 0.36) = 0.8
+            grain(2, 2, 1.0, (4.0, 6.6, 5.0)),
+            // 0.6 on the other side
+            grain(3, 3, 1.0, (5.0, 5.4, 7.0)),
+            // 1.5 away: not cut
+            grain(4, 4, 1.0, (6.0, 7.5, 5.0)),
+            // touching the plane: not cut
+            grain(5, 5, 1.0, (7.0, 5.0, 5.0)),
+            // a large grain 3 away is cut: sqrt(16 − 9)
+            grain(6, 7, 4.0, (8.0, 9.0, 6.0)),
+            // far away
+            grain(7, 1, 0.5, (1.0, 0.5, 1.0)),
+            // not drawable: left out
+            grain(8, 1, 0.5, (f64::NAN, 6.0, 1.0)),
+            grain(9, 1, f64::INFINITY, (1.0, 6.0, 1.0)),
+            grain(10, 1, 0.0, (1.0, 6.0, 1.0)),
+            grain(11, 1, -1.0, (1.0, 6.0, 1.0)),
+        ]);
+        let discs = section_discs(&grains, &domain, SectionAxis::Y, planes.side_y);
+        let picked: Vec<usize> = discs.iter().map(|d| d.index).collect();
+        assert_eq!(picked, [0, 1, 2, 5]);
+        let radii: Vec<f64> = discs.iter().map(|d| d.radius).collect();
+        for (got, want) in radii.iter().zip([1.0, 0.8, 0.8, 7f64.sqrt()]) {
+            assert!((got - want).abs() < 1e-12, "{radii:?}");
+        }
+        // drawn in the x–z plane, with their types
+        assert_eq!((discs[1].u, discs[1].v, discs[1].grain_type), (4.0, 5.0, 2));
+        assert_eq!((discs[3].u, discs[3].v, discs[3].grain_type), (8.0, 6.0, 7));
+        // a plane that is not finite cuts nothing
+        assert!(section_discs(&grains, &domain, SectionAxis::Y, f64::NAN).is_empty());
+    }
+
+    #[test]
+    fn sections_wrap_around_periodic_axes() {
+        let periodic = shear_box(12.0);
+        let open = Boundary::open().domain(Vec3::zeros(), Vec3::repeat(12.0));
+        // the plane at y = 0.2 cuts a grain at y = 11.9 through the periodic boundary
+        let grains = Grains::from_grains(&[
+            grain(1, 1, 0.5, (3.0, 11.9, 4.0)),
+            grain(2, 2, 0.5, (-0.5, 0.1, 4.0)),
+        ]);
+        let discs = section_discs(&grains, &periodic, SectionAxis::Y, 0.2);
+        assert_eq!(discs.len(), 2);
+        assert!((discs[0].radius - 0.4).abs() < 1e-12, "{discs:?}");
+        assert!(
+            (discs[1].radius - 0.24f64.sqrt()).abs() < 1e-12,
+            "{discs:?}"
+        );
+        // an unwrapped x is wrapped into the box (periodic x)
+        assert!((discs[1].u - 11.5).abs() < 1e-12, "{discs:?}");
+        // without periodicity the far grain is not cut and x stays as it is
+        let discs = section_discs(&grains, &open, SectionAxis::Y, 0.2);
+        assert_eq!(discs.len(), 1);
+        assert_eq!((discs[0].index, discs[0].u), (1, -0.5));
+        // a z-plane: seen as (x, y), y wrapped
+        let grains = Grains::from_grains(&[grain(1, 3, 0.5, (3.0, 12.25, 0.5))]);
+        let discs = section_discs(&grains, &periodic, SectionAxis::Z, 0.5);
+        assert_eq!(discs.len(), 1);
+        assert!((discs[0].u - 3.0).abs() < 1e-12 && (discs[0].v - 0.25).abs() < 1e-12);
+        // z is not periodic in the shear cell: a plane at the top cuts nothing at the bottom
+        assert!(section_discs(&grains, &periodic, SectionAxis::Z, 11.9).is_empty());
+    }
+
+    #[test]
+    fn the_wall_planes_cut_every_grain_touching_a_wall() {
+        // walls inside the box bounds
+        let mut domain = shear_box(12.0);
+        for w in &mut domain.walls {
+            w.z = match w.side {
+                WallSide::Bottom => 1.0,
+                WallSide::Top => 11.0,
+            };
+        }
+        let grains = Grains::from_grains(&[
+            grain(1, 1, 0.5, (2.0, 2.0, 1.5)),
+            grain(2, 7, 3.0, (6.0, 6.0, 4.0)),
+            grain(3, 4, 1.0, (9.0, 9.0, 10.0)),
+        ]);
+        let planes = snapshot_planes(&grains, &domain);
+        assert_eq!(
+            planes,
+            SnapshotPlanes {
+                side_y: 6.0,
+                bottom_z: 1.5,
+                top_z: 10.5
+            }
+        );
+        let bottom = section_discs(&grains, &domain, SectionAxis::Z, planes.bottom_z);
+        assert_eq!(bottom.iter().map(|d| d.index).collect::<Vec<_>>(), [0, 1]);
+        // the small grain through its centre, the large one in sqrt(2Rc − c²)
+        assert!((bottom[0].radius - 0.5).abs() < 1e-12);
+        assert!((bottom[1].radius - (2.0f64 * 3.0 * 0.5 - 0.25).sqrt()).abs() < 1e-12);
+        let top = section_discs(&grains, &domain, SectionAxis::Z, planes.top_z);
+        assert_eq!(top.iter().map(|d| d.index).collect::<Vec<_>>(), [2]);
+        // no grains: half the smallest diameter of the paper's units, at the box bounds
+        // when there are no walls
+        let open = Boundary::open().domain(Vec3::zeros(), Vec3::repeat(12.0));
+        let planes = snapshot_planes(&Grains::new(), &open);
+        assert_eq!((planes.bottom_z, planes.top_z), (0.5, 11.5));
+        // radii larger than the gap: the planes stay inside it
+        let huge = Grains::from_grains(&[grain(1, 1, 100.0, (6.0, 6.0, 6.0))]);
+        let planes = snapshot_planes(&huge, &shear_box(12.0));
+        assert_eq!((planes.bottom_z, planes.top_z), (3.0, 9.0));
+    }
+
+    /// Checks a layout: every panel inside the canvas, clear of the title and the
+    /// legend and of the others, one scale, the box's aspect ratio.
+    fn check_layout(l: Vec3, aspect: bool) -> SnapshotLayout {
+        let layout = snapshot_layout(l);
+        let (w, h) = layout.size;
+        assert_eq!(w, SNAPSHOT_SIZE.0);
+        assert!(
+            (SNAPSHOT_MIN_HEIGHT..=SNAPSHOT_SIZE.1).contains(&h),
+            "{layout:?}"
+        );
+        let extents = [(l.x, l.z), (l.x, l.y), (l.x, l.y)];
+        let cells: Vec<(f64, f64, f64, f64)> = layout
+            .panels
+            .iter()
+            .map(|p| {
+                (
+                    f64::from(p.x) - AXIS_W,
+                    f64::from(p.y) - CAPTION_H,
+                    f64::from(p.x) + f64::from(p.w) + PAD_R,
+                    f64::from(p.y) + f64::from(p.h) + AXIS_H,
+                )
+            })
+            .collect();
+        for (k, (p, c)) in layout.panels.iter().zip(&cells).enumerate() {
+            assert!(c.0 >= 0.0 && c.2 <= f64::from(w), "{k}: {layout:?}");
+            assert!(
+                c.1 >= TITLE_H && c.3 <= f64::from(h) - LEGEND_H,
+                "{k}: {layout:?}"
+            );
+            // aspect ratio: within a pixel of rounding
+            let (a, b) = extents[k];
+            let want = a / b;
+            let got = f64::from(p.w) / f64::from(p.h);
+            let slack = 2.0 * want / f64::from(p.w.min(p.h));
+            let shaped = (got - want).abs() <= slack;
+            assert!(shaped || !aspect, "{k}: {got} vs {want}: {layout:?}");
+            // one scale for all panels
+            let s0 = f64::from(layout.panels[0].w) / l.x;
+            assert!(
+                (f64::from(p.w) / a - s0).abs() * a <= 1.0 || !aspect,
+                "{layout:?}"
+            );
+            for (j, d) in cells.iter().enumerate().skip(k + 1) {
+                let apart = c.2 <= d.0 || d.2 <= c.0 || c.3 <= d.1 || d.3 <= c.1;
+                assert!(apart, "panels {k} and {j} overlap: {layout:?}");
+            }
+        }
+        layout
+    }
+
+    #[test]
+    fn the_snapshot_layout_keeps_the_box_shape_and_fits_the_canvas() {
+        let l = 54.241;
+        // the 13147-grain cube: a row of three square panels, grains of d = 1 readable
+        let cube = check_layout(Vec3::repeat(l), true);
+        assert!(f64::from(cube.panels[0].w) / l >= 8.0, "{cube:?}");
+        // the elongated stacking box (x several times z): stacked full-width panels
+        let long = check_layout(Vec3::new(5.0 * l, l, l), true);
+        let p = long.panels;
+        assert!(p[0].y < p[1].y && p[1].y < p[2].y, "{long:?}");
+        assert!(p[0].w > SNAPSHOT_SIZE.0 * 3 / 4, "{long:?}");
+        assert!(f64::from(p[0].w) / (5.0 * l) >= 5.0, "{long:?}");
+        // the largest of the paper's boxes, a flat box, a tall one, a thin slice
+        for l in [
+            Vec3::repeat(247.26),
+            Vec3::new(l, l, l / 10.0),
+            Vec3::new(l, l, 5.0 * l),
+            Vec3::new(l, l / 20.0, l),
+        ] {
+            check_layout(l, true);
+        }
+        // a box too thin for a pixel: a panel of one pixel, still inside the canvas
+        let thin = check_layout(Vec3::new(1e-6, 1.0, 1e6), false);
+        assert_eq!(thin.panels[1].h, 1);
+    }
+
+    #[test]
+    fn discs_are_painted_clipped_to_their_image() {
+        let (w, h) = (40, 30);
+        let mut buf = vec![255u8; 3 * w * h];
+        let red = RGBColor(200, 0, 0);
+        let n = paint_disc(&mut buf, (w, h), (20.0, 15.0), 8.0, red);
+        let area = std::f64::consts::PI * 64.0;
+        assert!(
+            (n as f64) > area && (n as f64) < std::f64::consts::PI * 81.0,
+            "{n}"
+        );
+        // the centre is the fill colour, a rim pixel darker, a corner untouched
+        let at = |x: usize, y: usize| &buf[3 * (y * w + x)..3 * (y * w + x) + 3];
+        assert_eq!(at(20, 15), [200, 0, 0]);
+        assert!(at(20, 22)[0] < 200, "{:?}", at(20, 22));
+        assert_eq!(at(0, 0), [255, 255, 255]);
+        // half outside: only the pixels inside are painted
+        let mut buf = vec![255u8; 3 * w * h];
+        let n = paint_disc(&mut buf, (w, h), (0.0, 15.0), 8.0, red);
+        assert!((n as f64) < 0.5 * std::f64::consts::PI * 81.0 + 20.0, "{n}");
+        // huge or far or broken discs: no panic, nothing beyond the image
+        for (c, r) in [
+            ((20.0, 15.0), 1e300),
+            ((-1e300, 1e300), 1e300),
+            ((1e9, 1e9), 3.0),
+            ((f64::NAN, 1.0), 3.0),
+            ((1.0, 1.0), f64::INFINITY),
+            ((1.0, 1.0), -2.0),
+        ] {
+            let mut buf = vec![255u8; 3 * w * h];
+            assert!(paint_disc(&mut buf, (w, h), c, r, red) <= w * h);
+        }
+    }
+
+    #[test]
+    fn snapshot_discs_stay_inside_their_panels() {
+        let dir = tempfile::tempdir().unwrap();
+        let domain = shear_box(12.0);
+        // a grain larger than the box cut by every plane, and grains across the edges
+        let grains = Grains::from_grains(&[
+            grain(1, 5, 50.0, (6.0, 6.0, 6.0)),
+            grain(2, 1, 2.0, (11.9, 6.0, 0.5)),
+        ]);
+        let path = dir.path().join("clip.png");
+        snapshot_figure(&grains, &domain, &path, "clip").unwrap();
+        let image = decode_rgb(&path);
+        let layout = snapshot_layout(domain.lengths());
+        assert_eq!(image.0, layout.size);
+        let blue = type_colour(5);
+        for p in layout.panels {
+            let (cx, cy) = (p.x + p.w as i32 / 2, p.y + p.h as i32 / 2);
+            assert_eq!(pixel(&image, cx, cy), [blue.0, blue.1, blue.2], "{p:?}");
+            // right of the panel, beside it: white (the disc is clipped there)
+            for y in [p.y + 10, cy, p.y + p.h as i32 - 10] {
+                let x = p.x + p.w as i32 + PAD_R as i32 / 2;
+                assert_eq!(pixel(&image, x, y), [255, 255, 255], "{p:?} at {x}, {y}");
+            }
+            // above the caption: white
+            assert_eq!(pixel(&image, cx, p.y - CAPTION_H as i32 - 2), [255; 3]);
+        }
+    }
+
+    #[test]
+    fn a_snapshot_of_an_elongated_box_has_the_fitted_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let domain = Boundary::shear_cell().domain(Vec3::zeros(), Vec3::new(120.0, 12.0, 12.0));
+        let grains = Grains::from_grains(
+            &(0..120)
+                .map(|i| grain(i, 1 + i as u32 % 7, 0.5, (i as f64, 6.0, 6.0)))
+                .collect::<Vec<_>>(),
+        );
+        let path = dir.path().join("long.png");
+        snapshot_figure(&grains, &domain, &path, "long").unwrap();
+        let size = snapshot_size(&domain).unwrap();
+        assert_eq!(size.0, SNAPSHOT_SIZE.0);
+        assert!(size.1 < SNAPSHOT_SIZE.1, "{size:?}");
+        assert_png(&path, size);
+        // a box that cannot be drawn has no size
+        let flat = Boundary::shear_cell().domain(Vec3::zeros(), Vec3::new(1.0, 1.0, 0.0));
+        assert_eq!(snapshot_size(&flat), None);
     }
 }
