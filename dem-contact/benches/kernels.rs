@@ -1,9 +1,13 @@
 //! Criterion benches of the contact kernels: ns per pair contact (Hertz–Mindlin–Tsuji
-//! with history, sticking and sliding) and per wall contact.
+//! with history, sticking and sliding), one by one and in batches of 8 lanes, and per
+//! wall contact.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
-use dem_core::{PairGeometry, PairLaw, StepInfo, Vec3, WallGeometry, WallLaw};
+use dem_core::{
+    PAIR_LANES, PairBatch, PairBatchForces, PairGeometry, PairLaw, StepInfo, Vec3, WallGeometry,
+    WallLaw,
+};
 use std::hint::black_box;
 
 /// A spread of contact geometries of the paper's type-4 grains: normals over the
@@ -51,6 +55,44 @@ fn bench_pair(c: &mut Criterion) {
     });
 }
 
+/// The same contacts through the batched law (8 lanes side by side), as the engine
+/// calls it.
+fn bench_pair_batch(c: &mut Criterion) {
+    let law = HertzMindlin::paper();
+    let geometries = pair_geometries(4096);
+    let mut batches: Vec<(PairBatch, [TangentialDisplacement; PAIR_LANES])> = geometries
+        .chunks(PAIR_LANES)
+        .map(|chunk| {
+            let mut batch = PairBatch::default();
+            for g in chunk {
+                batch.push(g);
+            }
+            (
+                batch,
+                [TangentialDisplacement(Vec3::new(1e-5, -2e-5, 0.0)); PAIR_LANES],
+            )
+        })
+        .collect();
+    let info = StepInfo {
+        dt: 1e-5,
+        advance_history: true,
+    };
+    let mut out = PairBatchForces::default();
+    c.bench_function(
+        "pair kernel, batched: 4096 contacts in batches of 8 (Hertz-Mindlin-Tsuji)",
+        |b| {
+            b.iter(|| {
+                let mut sum = 0.0;
+                for (batch, histories) in batches.iter_mut() {
+                    law.force_batch(black_box(batch), histories, &info, &mut out);
+                    sum += out.normal[2][0] + out.tangential[0][1];
+                }
+                black_box(sum)
+            })
+        },
+    );
+}
+
 fn bench_wall(c: &mut Criterion) {
     let law = HertzWall::paper();
     let geometries: Vec<WallGeometry> = pair_geometries(4096)
@@ -82,5 +124,5 @@ fn bench_wall(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_pair, bench_wall);
+criterion_group!(benches, bench_pair, bench_pair_batch, bench_wall);
 criterion_main!(benches);

@@ -119,6 +119,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             contacts.walls.len(),
             sim.counters().rebuilds - rebuilds0
         );
+        // FNV-1a over the bits of every position and velocity: equal across thread
+        // counts and instruction sets (the engine is bitwise deterministic)
+        let mut hash = 0xcbf2_9ce4_8422_2325_u64;
+        for v in sim.grains().position.iter().chain(&sim.grains().velocity) {
+            for x in v.iter() {
+                hash = (hash ^ x.to_bits()).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        }
+        println!("state checksum after {steps} steps: {hash:016x}");
         println!(
             "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1}, wall {:.1}, gather {:.1}, total {:.1}",
             1e6 * p.integration / steps as f64,
