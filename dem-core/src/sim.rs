@@ -184,15 +184,14 @@ impl Incidence {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct PairSlot {
     force: Vec3,
-    torque_i: Vec3,
-    torque_j: Vec3,
+    /// Torques on `i` (`[0]`) and on `j` (`[1]`).
+    torque: [Vec3; 2],
 }
 
 impl PairSlot {
     const ZERO: Self = Self {
         force: ZERO,
-        torque_i: ZERO,
-        torque_j: ZERO,
+        torque: [ZERO; 2],
     };
 }
 
@@ -859,8 +858,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                     let slot = &mut slots[k];
                     for a in 0..3 {
                         slot.force[a] = out.normal[a][l] + out.tangential[a][l];
-                        slot.torque_i[a] = out.torque_i[a][l];
-                        slot.torque_j[a] = out.torque_j[a][l];
+                        slot.torque[0][a] = out.torque_i[a][l];
+                        slot.torque[1][a] = out.torque_j[a][l];
                     }
                     if let Some(d) = details.as_deref_mut() {
                         d[k] = out.get(l);
@@ -1017,14 +1016,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 let start = incidence.offsets[i] as usize;
                 let end = incidence.offsets[i + 1] as usize;
                 for &entry in &incidence.entries[start..end] {
+                    // branch-free (the side is random): −F is F × (−1) exactly, and
+                    // f + (−F) is f − F bit for bit
                     let slot = &slots[(entry >> 1) as usize];
-                    if entry & 1 == 0 {
-                        f += slot.force;
-                        t += slot.torque_i;
-                    } else {
-                        f -= slot.force;
-                        t += slot.torque_j;
-                    }
+                    let side = (entry & 1) as usize;
+                    let sign = 1.0 - 2.0 * side as f64;
+                    f += slot.force * sign;
+                    t += slot.torque[side];
                 }
                 let (ws, we) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
                 for wf in &wall_forces[ws..we] {
