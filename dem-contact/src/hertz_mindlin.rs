@@ -287,8 +287,14 @@ impl PairLaw for HertzMindlin {
             out.tangential[2][l] = tz;
             magnitude[l] = (tx * tx + ty * ty + tz * tz).sqrt();
         }
-        // stage 4: the Coulomb cap (both sides computed, one selected)
-        for l in 0..L {
+        // stage 4: the Coulomb cap (both sides computed, one selected), skipped when no
+        // lane in use is above the limit (its two divisions are the costly part)
+        let any_over = magnitude[..used]
+            .iter()
+            .zip(&limit[..used])
+            .fold(false, |a, (m, c)| a | (m > c));
+        out.sliding = [false; L];
+        for l in 0..if any_over { L } else { 0 } {
             let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
             let spring = x * x + y * y + z * z != 0.0;
             let over = magnitude[l] > limit[l];
