@@ -105,10 +105,13 @@ pub fn engine_from_checkpoint(config: &Config, ckpt: &EngineCheckpoint) -> Resul
     Ok(sim)
 }
 
-/// Sets up the global rayon pool: `threads` workers (0: one per core). Returns the
-/// number of threads in use.
+/// Sets up the global rayon pool: `threads` workers (0: one per core), the calling
+/// thread being one of them, so that the engine's parallel loops start on a worker
+/// instead of handing each one over to the pool and waiting (a futex wake-up and
+/// sleep per loop, five loops a step: 8% of a 1-thread run's time, seen with perf).
+/// Returns the number of threads in use.
 pub fn thread_pool(threads: u32) -> Result<usize> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
+    let mut builder = rayon::ThreadPoolBuilder::new().use_current_thread();
     if threads > 0 {
         builder = builder.num_threads(threads as usize);
     }
