@@ -111,8 +111,13 @@ fn rates_study(o: &Options) -> String {
     )
 }
 
+/// The 131420-grain system. Its FIRE relaxation meets the force criterion
+/// (max|F|/⟨F⟩ < 1e-3) after ~40k steps but then keeps restarting with the kinetic
+/// energy per grain between 1e-7 and 1e-4 (seen over 100k steps, 65 min): the
+/// kinetic criterion is set to 1e-5 here (sheared at 2.4e-3, the velocity fluctuations
+/// alone carry ~1e3 per grain, from the kinetic pressure).
 fn large_study() -> String {
-    "# cargo xtask reproduce: the 131420-grain system, short strain\n[box]\nlength = 114.94\n\n[shear]\nstrain = 0.5\n\n[sampling]\ninterval_strain = 0.01\nsteady_window_strain = 0.2\n\n[output]\ndump_interval = 0\ncheckpoint_interval_minutes = 10.0\n".to_string()
+    "# cargo xtask reproduce: the 131420-grain system, short strain\n[box]\nlength = 114.94\n\n[preparation]\nkinetic_energy_per_grain = 1e-5\n\n[shear]\nstrain = 0.5\n\n[sampling]\ninterval_strain = 0.01\nsteady_window_strain = 0.2\n\n[output]\ndump_interval = 0\ncheckpoint_interval_minutes = 10.0\n".to_string()
 }
 
 /// A CSV file with `#` comment lines: header and numeric rows (NaN where not a number).
