@@ -7,7 +7,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use dem_contact::{HertzMindlin, HertzWall};
-use dem_core::{Domain, EngineSettings, Grain, Grains, Powder, Simulation, Vec3, WallSide};
+use dem_core::{Domain, EngineSettings, Powder, Simulation, Vec3, WallSide};
 use dem_neighbor::{HierarchicalGrid, MortonOrder, packing::relaxed_random_packing};
 
 type Sim = Simulation<HertzMindlin, HertzWall, HierarchicalGrid>;
@@ -16,19 +16,12 @@ type Sim = Simulation<HertzMindlin, HertzWall, HierarchicalGrid>;
 fn sheared_packing(l: f64) -> Sim {
     let powder = Powder::paper();
     let counts = powder.counts(l, 0.6);
-    let t_col = (1.0 / 17e6_f64).sqrt();
+    let law = HertzMindlin::paper();
+    // t_col = sqrt(m / (d k_n)) with m = d = 1
+    let t_col = (1.0 / law.normal_stiffness).sqrt();
     let mut domain = Domain::shear_cell(l, l, l, Vec3::zeros());
     let packing = relaxed_random_packing(&powder, &counts, &domain, 7).expect("packing");
-    let mut grains = Grains::with_capacity(packing.radii.len());
-    for (k, (&x, (&r, &t))) in packing
-        .positions
-        .iter()
-        .zip(packing.radii.iter().zip(&packing.grain_types))
-        .enumerate()
-    {
-        let mass = powder.by_id(t).expect("type").mass;
-        grains.push(Grain::at_rest(k as u64 + 1, t, r, mass, x));
-    }
+    let grains = packing.grains(&powder).expect("grains");
     for w in domain.walls.iter_mut() {
         if w.side == WallSide::Top {
             w.velocity = Vec3::new(2.4e-3 / t_col * l, 0.0, 0.0);
@@ -37,7 +30,7 @@ fn sheared_packing(l: f64) -> Sim {
     let mut sim = Simulation::new(
         grains,
         domain,
-        HertzMindlin::paper(),
+        law,
         HertzWall::paper(),
         HierarchicalGrid::new(),
         EngineSettings::default(),

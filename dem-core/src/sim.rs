@@ -16,8 +16,8 @@ use crate::error::CoreError;
 use crate::grains::{Grains, check_permutation};
 use crate::history::PairHistoryStore;
 use crate::law::{
-    PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw, StepInfo, WallForce,
-    WallGeometry, WallLaw,
+    ContactHistory, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw,
+    StepInfo, WallForce, WallGeometry, WallLaw,
 };
 use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
@@ -193,6 +193,65 @@ impl PairSlot {
         force: ZERO,
         torque: [ZERO; 2],
     };
+}
+
+/// Touching pairs of one chunk waiting for the law, up to [`PAIR_LANES`] of them:
+/// the batch, each lane's pair (index in the chunk) and history, and the law's output.
+struct PendingPairs<H> {
+    batch: PairBatch,
+    pair: [usize; PAIR_LANES],
+    history: [H; PAIR_LANES],
+    out: PairBatchForces,
+}
+
+impl<H: ContactHistory> PendingPairs<H> {
+    fn new() -> Self {
+        Self {
+            batch: PairBatch::default(),
+            pair: [0; PAIR_LANES],
+            history: [H::default(); PAIR_LANES],
+            out: PairBatchForces::default(),
+        }
+    }
+
+    /// Adds pair `k` (call only while the batch is not full).
+    fn push(&mut self, geometry: &PairGeometry, k: usize, history: H) {
+        if let Some(l) = self.batch.push(geometry) {
+            self.pair[l] = k;
+            self.history[l] = history;
+        }
+    }
+
+    /// Evaluates the pending lanes and writes their histories, slots and (when
+    /// recorded) details; the batch is empty after.
+    fn flush<P: PairLaw<History = H>>(
+        &mut self,
+        law: &P,
+        info: &StepInfo,
+        histories: &mut [H],
+        slots: &mut [PairSlot],
+        mut details: Option<&mut [PairForce]>,
+    ) {
+        if self.batch.len == 0 {
+            return;
+        }
+        law.force_batch(&self.batch, &mut self.history, info, &mut self.out);
+        let out = &self.out;
+        for l in 0..self.batch.len {
+            let k = self.pair[l];
+            histories[k] = self.history[l];
+            let slot = &mut slots[k];
+            for a in 0..3 {
+                slot.force[a] = out.normal[a][l] + out.tangential[a][l];
+                slot.torque[0][a] = out.torque_i[a][l];
+                slot.torque[1][a] = out.torque_j[a][l];
+            }
+            if let Some(d) = details.as_deref_mut() {
+                d[k] = out.get(l);
+            }
+        }
+        self.batch.len = 0;
+    }
 }
 
 /// A grain close enough to a wall to touch it before the next neighbor rebuild.
@@ -841,32 +900,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
          -> (f64, usize) {
             let base = c * PAIR_CHUNK;
             let mut worst = no_contact;
-            let mut batch = PairBatch::default();
-            let mut lane_pair = [0usize; PAIR_LANES];
-            let mut lane_history = [P::History::default(); PAIR_LANES];
-            let mut out = PairBatchForces::default();
-            let mut flush = |batch: &mut PairBatch,
-                             lane_pair: &[usize; PAIR_LANES],
-                             lane_history: &mut [P::History; PAIR_LANES],
-                             histories: &mut [P::History],
-                             slots: &mut [PairSlot],
-                             details: &mut Option<&mut [PairForce]>| {
-                pair_law.force_batch(batch, lane_history, &info, &mut out);
-                for l in 0..batch.len {
-                    let k = lane_pair[l];
-                    histories[k] = lane_history[l];
-                    let slot = &mut slots[k];
-                    for a in 0..3 {
-                        slot.force[a] = out.normal[a][l] + out.tangential[a][l];
-                        slot.torque[0][a] = out.torque_i[a][l];
-                        slot.torque[1][a] = out.torque_j[a][l];
-                    }
-                    if let Some(d) = details.as_deref_mut() {
-                        d[k] = out.get(l);
-                    }
-                }
-                batch.len = 0;
-            };
+            let mut pending = PendingPairs::<P::History>::new();
             for (k, pair) in pairs.iter().enumerate() {
                 let (i, j) = (pair[0] as usize, pair[1] as usize);
                 let d = domain.minimum_image(g.position[i] - g.position[j]);
@@ -906,31 +940,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                         base + k,
                     ),
                 );
-                if let Some(l) = batch.push(&geometry) {
-                    lane_pair[l] = k;
-                    lane_history[l] = histories[k];
-                }
-                if batch.is_full() {
-                    flush(
-                        &mut batch,
-                        &lane_pair,
-                        &mut lane_history,
-                        histories,
-                        slots,
-                        &mut details,
-                    );
+                pending.push(&geometry, k, histories[k]);
+                if pending.batch.is_full() {
+                    pending.flush(pair_law, &info, histories, slots, details.as_deref_mut());
                 }
             }
-            if batch.len > 0 {
-                flush(
-                    &mut batch,
-                    &lane_pair,
-                    &mut lane_history,
-                    histories,
-                    slots,
-                    &mut details,
-                );
-            }
+            pending.flush(pair_law, &info, histories, slots, details.as_deref_mut());
             worst
         };
         self.worst_overlap = if self.record_details {

@@ -2,7 +2,7 @@
 //! followed by a geometric relaxation (not dynamics).
 
 use crate::{HierarchicalGrid, NeighborFinder};
-use dem_core::{Domain, NeighborError, PairList, Powder, Vec3};
+use dem_core::{Domain, Grain, Grains, NeighborError, PairList, Powder, Vec3};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 use thiserror::Error;
@@ -40,6 +40,9 @@ pub enum PackingError {
         /// The tolerance asked for.
         tolerance: f64,
     },
+    /// A grain's type is not in the powder.
+    #[error("grain type {0} is not in the powder")]
+    UnknownType(u32),
     /// A setting is out of range.
     #[error("invalid packing setting {key} = {value}: {allowed}")]
     InvalidSetting {
@@ -90,6 +93,24 @@ pub struct Packing {
     pub max_overlap_ratio: f64,
     /// Relaxation sweeps done.
     pub sweeps: usize,
+}
+
+impl Packing {
+    /// The packing as grains at rest: ids `1..=N` in packing order, masses from the
+    /// powder's types.
+    pub fn grains(&self, powder: &Powder) -> Result<Grains, PackingError> {
+        let mut grains = Grains::with_capacity(self.radii.len());
+        for (k, (&x, (&r, &t))) in self
+            .positions
+            .iter()
+            .zip(self.radii.iter().zip(&self.grain_types))
+            .enumerate()
+        {
+            let mass = powder.by_id(t).ok_or(PackingError::UnknownType(t))?.mass;
+            grains.push(Grain::at_rest(k as u64 + 1, t, r, mass, x));
+        }
+        Ok(grains)
+    }
 }
 
 /// [`relaxed_random_packing_with`] with the default settings (overlaps below 1 % of the
@@ -282,4 +303,35 @@ pub fn relaxed_random_packing_with(
         max_overlap_ratio: max_ratio,
         sweeps,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grains_take_ids_in_order_and_masses_from_the_powder() {
+        let powder = Powder::paper();
+        let packing = Packing {
+            positions: vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(4.0, 5.0, 6.0)],
+            radii: vec![0.5, 1.106],
+            grain_types: vec![1, 4],
+            max_overlap_ratio: 0.0,
+            sweeps: 0,
+        };
+        let g = packing.grains(&powder).unwrap();
+        assert_eq!(g.id, vec![1, 2]);
+        assert_eq!(g.grain_type, vec![1, 4]);
+        assert_eq!(g.mass, vec![1.0, 4.12]);
+        assert_eq!(g.position[1], Vec3::new(4.0, 5.0, 6.0));
+        assert!(g.velocity.iter().all(|v| *v == Vec3::zeros()));
+        let unknown = Packing {
+            grain_types: vec![1, 9],
+            ..packing
+        };
+        assert!(matches!(
+            unknown.grains(&powder),
+            Err(PackingError::UnknownType(9))
+        ));
+    }
 }

@@ -9,7 +9,7 @@
 use crate::bench_neighbors::system;
 use anyhow::{Context, Result, bail};
 use dem_contact::{HertzMindlin, HertzWall};
-use dem_core::{EngineSettings, Grain, Grains, Powder, Simulation, Vec3, WallSide};
+use dem_core::{EngineSettings, Powder, Simulation, Vec3, WallSide};
 use dem_neighbor::{HierarchicalGrid, MortonOrder};
 use std::time::Instant;
 
@@ -57,19 +57,11 @@ pub fn run(args: &[String]) -> Result<()> {
         let counts = powder.counts(l, 0.6);
         let name = format!("paper_N_{}", counts.iter().sum::<u64>());
         let sys = system(&name, &powder, &counts, l, 1, true)?;
-        let mut grains = Grains::with_capacity(sys.packing.radii.len());
-        for (k, (&x, (&r, &t))) in sys
-            .packing
-            .positions
-            .iter()
-            .zip(sys.packing.radii.iter().zip(&sys.packing.grain_types))
-            .enumerate()
-        {
-            let mass = powder.by_id(t).context("grain type")?.mass;
-            grains.push(Grain::at_rest(k as u64 + 1, t, r, mass, x));
-        }
+        let grains = sys.packing.grains(&powder)?;
         let n = grains.len();
-        let t_col = (1.0 / 17e6_f64).sqrt();
+        let law = HertzMindlin::paper();
+        // t_col = sqrt(m / (d k_n)) with m = d = 1
+        let t_col = (1.0 / law.normal_stiffness).sqrt();
         let mut domain = sys.domain.clone();
         for w in domain.walls.iter_mut() {
             if w.side == WallSide::Top {
@@ -80,7 +72,7 @@ pub fn run(args: &[String]) -> Result<()> {
             let mut sim = Simulation::new(
                 grains,
                 domain,
-                HertzMindlin::paper(),
+                law,
                 HertzWall::paper(),
                 HierarchicalGrid::new(),
                 EngineSettings::default(),
