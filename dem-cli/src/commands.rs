@@ -470,8 +470,10 @@ fn bench(
     let t = start.elapsed().as_secs_f64();
     let rate = steps as f64 / t.max(1e-12);
     println!(
-        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} contacts",
+        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} candidate pairs ({} across force blocks), {} contacts",
         sim.counters().rebuilds - rebuilds,
+        sim.pair_list().len(),
+        sim.boundary_pairs(),
         sim.contacts().pairs.len()
     );
     let phases = sim.phase_times();

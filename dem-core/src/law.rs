@@ -130,8 +130,9 @@ pub const PAIR_LANES: usize = 8;
 /// The geometry of up to [`PAIR_LANES`] touching pairs, one pair per lane, as a
 /// structure of arrays (`normal[0][l]` is the x component of lane `l`'s normal).
 ///
-/// Lanes `len..PAIR_LANES` hold whatever an earlier batch left there (finite values or
-/// zeros): a law may compute them, but their results are discarded.
+/// Lanes `len..PAIR_LANES` hold leftovers (of earlier batches, or of candidate pairs
+/// that do not touch): any values, non-finite ones included. A law may compute them
+/// (side by side with the lanes in use), but their results are discarded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairBatch {
     /// Lanes in use, `0..=PAIR_LANES`.

@@ -209,56 +209,147 @@ impl PairSlot {
     };
 }
 
-/// Touching pairs of one work item waiting for the law, up to [`PAIR_LANES`] of them:
-/// the batch, each lane's pair (index in the work item) and history, and the law's
-/// output.
+/// Candidate pairs of one work item waiting for the law, up to [`PAIR_LANES`] touching
+/// ones. The candidate loop writes every candidate into the next free lane and counts
+/// the lane as used only when the pair touches (no branch on the contact test, which
+/// is about as often true as false); the flush then computes the lanes' geometry side
+/// by side, gathers their kinematics and calls the law.
 struct PendingPairs<H> {
-    batch: PairBatch,
+    /// Lanes in use.
+    len: usize,
+    /// Each lane's pair (index in the work item) and grains.
     pair: [usize; PAIR_LANES],
+    grain_i: [usize; PAIR_LANES],
+    grain_j: [usize; PAIR_LANES],
+    /// Minimum-image separations `r_i − r_j`, their squared lengths and `R_i + R_j`.
+    separation: [[f64; PAIR_LANES]; 3],
+    distance_sq: [f64; PAIR_LANES],
+    radius_sum: [f64; PAIR_LANES],
     history: [H; PAIR_LANES],
+    batch: PairBatch,
     out: PairBatchForces,
 }
 
 impl<H: ContactHistory> PendingPairs<H> {
     fn new() -> Self {
         Self {
-            batch: PairBatch::default(),
+            len: 0,
             pair: [0; PAIR_LANES],
+            grain_i: [0; PAIR_LANES],
+            grain_j: [0; PAIR_LANES],
+            // a harmless separation in the lanes never written (finite geometry)
+            separation: [[1.0; PAIR_LANES], [0.0; PAIR_LANES], [0.0; PAIR_LANES]],
+            distance_sq: [1.0; PAIR_LANES],
+            radius_sum: [0.0; PAIR_LANES],
             history: [H::default(); PAIR_LANES],
+            batch: PairBatch::default(),
             out: PairBatchForces::default(),
         }
     }
 
-    /// Adds pair `k` (call only while the batch is not full).
-    fn push(&mut self, geometry: &PairGeometry, k: usize, history: H) {
-        if let Some(l) = self.batch.push(geometry) {
-            self.pair[l] = k;
-            self.history[l] = history;
+    /// Writes candidate `k` into the next free lane (call only while a lane is free)
+    /// and takes the lane when `touching`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn offer(
+        &mut self,
+        k: usize,
+        (i, j): (usize, usize),
+        d: Vec3,
+        distance_sq: f64,
+        (radius_i, radius_j): (f64, f64),
+        history: H,
+        touching: bool,
+    ) {
+        let l = self.len;
+        self.pair[l] = k;
+        self.grain_i[l] = i;
+        self.grain_j[l] = j;
+        for a in 0..3 {
+            self.separation[a][l] = d[a];
         }
+        self.distance_sq[l] = distance_sq;
+        self.radius_sum[l] = radius_i + radius_j;
+        self.batch.radius_i[l] = radius_i;
+        self.batch.radius_j[l] = radius_j;
+        self.history[l] = history;
+        self.len = l + touching as usize;
+    }
+
+    /// Makes the next free lane harmless again (after a non-finite candidate was
+    /// written there), so that every lane's geometry stays finite.
+    #[cold]
+    fn clear_free_lane(&mut self) {
+        if self.len < PAIR_LANES {
+            let l = self.len;
+            self.separation[0][l] = 1.0;
+            self.separation[1][l] = 0.0;
+            self.separation[2][l] = 0.0;
+            self.distance_sq[l] = 1.0;
+        }
+    }
+
+    fn is_full(&self) -> bool {
+        self.len == PAIR_LANES
     }
 
     /// Evaluates the pending lanes, writes their histories, (when kept) total forces on
     /// `i` and (when recorded) details, and hands each lane's pair, force and torques to
-    /// `sink` in lane order; the batch is empty after.
+    /// `sink` in lane order; returns the largest overlap relative to R* among them with
+    /// its pair index (from `base`). The batch is empty after.
     fn flush<P: PairLaw<History = H>>(
         &mut self,
-        law: &P,
-        info: &StepInfo,
+        inputs: &PairInputs<'_, P>,
+        base: usize,
         out_pairs: PairOutputs<'_, H>,
         sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
-    ) {
-        if self.batch.len == 0 {
-            return;
+    ) -> (f64, usize) {
+        let used = self.len;
+        if used == 0 {
+            return NO_CONTACT;
         }
-        law.force_batch(&self.batch, &mut self.history, info, &mut self.out);
+        // the geometry of every lane side by side (LAMMPS's form: n̂ = d (1/r))
+        let b = &mut self.batch;
+        let mut ratio = [0.0; PAIR_LANES];
+        for l in 0..PAIR_LANES {
+            let distance = self.distance_sq[l].sqrt();
+            let inverse = 1.0 / distance;
+            for a in 0..3 {
+                b.normal[a][l] = self.separation[a][l] * inverse;
+            }
+            let overlap = self.radius_sum[l] - distance;
+            b.distance[l] = distance;
+            b.overlap[l] = overlap;
+            // δ/R* = δ (R_i + R_j) / (R_i R_j)
+            ratio[l] = overlap * (self.radius_sum[l] / (b.radius_i[l] * b.radius_j[l]));
+        }
+        // the kinematics of the lanes in use
+        for l in 0..used {
+            let (i, j) = (self.grain_i[l], self.grain_j[l]);
+            b.mass_i[l] = inputs.mass[i];
+            b.mass_j[l] = inputs.mass[j];
+            let v = inputs.velocity[i] - inputs.velocity[j];
+            let (wi, wj) = (inputs.spin[i], inputs.spin[j]);
+            for a in 0..3 {
+                b.relative_velocity[a][l] = v[a];
+                b.spin_i[a][l] = wi[a];
+                b.spin_j[a][l] = wj[a];
+            }
+        }
+        b.len = used;
+        inputs
+            .law
+            .force_batch(b, &mut self.history, &inputs.info, &mut self.out);
         let out = &self.out;
         let PairOutputs {
             histories,
             mut forces,
             mut details,
         } = out_pairs;
-        for l in 0..self.batch.len {
+        let mut worst = NO_CONTACT;
+        for l in 0..used {
             let k = self.pair[l];
+            worst = max_ratio(worst, (ratio[l], base + k));
             histories[k] = self.history[l];
             let mut f = ZERO;
             let mut ti = ZERO;
@@ -276,7 +367,8 @@ impl<H: ContactHistory> PendingPairs<H> {
             }
             sink(k, f, ti, tj);
         }
-        self.batch.len = 0;
+        self.len = 0;
+        worst
     }
 }
 
@@ -360,51 +452,31 @@ impl<P: PairLaw> PairInputs<'_, P> {
             let d = self
                 .domain
                 .minimum_image(self.position[i] - self.position[j]);
-            let radius_sum = self.radius[i] + self.radius[j];
+            let (radius_i, radius_j) = (self.radius[i], self.radius[j]);
+            let radius_sum = radius_i + radius_j;
             let r_sq = d.norm_squared();
-            if r_sq.is_nan() || r_sq >= radius_sum * radius_sum {
-                out.histories[k] = P::History::default();
-                if let Some(f) = out.forces.as_deref_mut() {
-                    f[k] = ZERO;
-                }
-                if let Some(dt) = out.details.as_deref_mut() {
-                    dt[k] = PairForce::ZERO;
-                }
-                // a non-finite separation is reported as an infinite overlap
-                if r_sq.is_nan() {
-                    worst = max_ratio(worst, (f64::INFINITY, base + k));
-                }
-                continue;
+            // false for a non-finite separation
+            let touching = r_sq < radius_sum * radius_sum;
+            // every candidate starts apart (a reset history, no force); a touching
+            // pair's lane carries its history to the law, which writes it back
+            let history = std::mem::take(&mut out.histories[k]);
+            if let Some(f) = out.forces.as_deref_mut() {
+                f[k] = ZERO;
             }
-            let distance = r_sq.sqrt();
-            let geometry = PairGeometry {
-                // LAMMPS's form: n̂ = d (1/r)
-                normal: d * (1.0 / distance),
-                distance,
-                overlap: radius_sum - distance,
-                radius_i: self.radius[i],
-                radius_j: self.radius[j],
-                mass_i: self.mass[i],
-                mass_j: self.mass[j],
-                relative_velocity: self.velocity[i] - self.velocity[j],
-                spin_i: self.spin[i],
-                spin_j: self.spin[j],
-            };
-            // δ/R* = δ (R_i + R_j) / (R_i R_j)
-            worst = max_ratio(
-                worst,
-                (
-                    geometry.overlap * (radius_sum / (geometry.radius_i * geometry.radius_j)),
-                    base + k,
-                ),
-            );
-            pending.push(&geometry, k, out.histories[k]);
-            if pending.batch.is_full() {
-                pending.flush(self.law, &self.info, out.reborrow(), sink);
+            if let Some(dt) = out.details.as_deref_mut() {
+                dt[k] = PairForce::ZERO;
+            }
+            pending.offer(k, (i, j), d, r_sq, (radius_i, radius_j), history, touching);
+            if r_sq.is_nan() {
+                // a non-finite separation is reported as an infinite overlap
+                worst = max_ratio(worst, (f64::INFINITY, base + k));
+                pending.clear_free_lane();
+            }
+            if pending.is_full() {
+                worst = max_ratio(worst, pending.flush(self, base, out.reborrow(), sink));
             }
         }
-        pending.flush(self.law, &self.info, out.reborrow(), sink);
-        worst
+        max_ratio(worst, pending.flush(self, base, out.reborrow(), sink))
     }
 
     /// The interior pairs of blocks `blocks` (pairs `offsets[b]..offsets[b + 1]` of
