@@ -10,6 +10,10 @@
 
 use crate::law::ContactHistory;
 use crate::neighbor::PairList;
+use rayon::prelude::*;
+
+/// Pairs per parallel work item of detaching and attaching (below it, one thread).
+const MIN_PARALLEL_PAIRS: usize = 4096;
 
 /// Histories aligned with a [`PairList`], plus the detached copy used across rebuilds.
 #[derive(Debug, Clone, Default)]
@@ -41,14 +45,15 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     /// be oriented (`ids[p[0]] < ids[p[1]]`), as the engine keeps them.
     pub fn detach(&mut self, pairs: &PairList, ids: &[u64]) {
         let empty = H::default();
-        let live = self.values.iter().filter(|v| **v != empty).count();
-        self.detached.clear();
-        self.detached.reserve_exact(live);
-        for (pair, value) in pairs.pairs.iter().zip(&self.values) {
-            if *value != empty {
-                self.detached.push((pair[0], ids[pair[1] as usize], *value));
-            }
-        }
+        // in pair order whatever the threads (collect keeps the order)
+        self.detached = pairs
+            .pairs
+            .par_iter()
+            .zip(self.values.par_iter())
+            .with_min_len(MIN_PARALLEL_PAIRS)
+            .filter(|(_, value)| **value != empty)
+            .map(|(pair, value)| (pair[0], ids[pair[1] as usize], *value))
+            .collect();
         self.values.clear();
     }
 
@@ -96,22 +101,25 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             self.bucket_offsets[i] = self.bucket_offsets[i - 1];
         }
         self.bucket_offsets[0] = 0;
-        let mut found = 0;
-        for (pair, value) in pairs.pairs.iter().zip(self.values.iter_mut()) {
-            let a = pair[0] as usize;
-            let partner = ids[pair[1] as usize];
-            let (start, end) = (
-                self.bucket_offsets[a] as usize,
-                self.bucket_offsets[a + 1] as usize,
-            );
-            if let Some(entry) = self.bucket_entries[start..end]
-                .iter()
-                .find(|(p, _)| *p == partner)
-            {
-                *value = entry.1;
-                found += 1;
-            }
-        }
+        let (offsets, entries) = (&self.bucket_offsets, &self.bucket_entries);
+        let found: usize = pairs
+            .pairs
+            .par_iter()
+            .zip(self.values.par_iter_mut())
+            .with_min_len(MIN_PARALLEL_PAIRS)
+            .map(|(pair, value)| {
+                let a = pair[0] as usize;
+                let partner = ids[pair[1] as usize];
+                let (start, end) = (offsets[a] as usize, offsets[a + 1] as usize);
+                match entries[start..end].iter().find(|(p, _)| *p == partner) {
+                    Some(entry) => {
+                        *value = entry.1;
+                        1
+                    }
+                    None => 0,
+                }
+            })
+            .sum();
         self.lost_last_attach = self.detached.len() - found;
         self.release_scratch();
         self.lost_last_attach

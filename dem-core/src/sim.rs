@@ -1237,11 +1237,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         )?;
         self.finder.release_memory();
         let ids = &self.grains.id;
-        for p in self.pairs.pairs.iter_mut() {
-            if ids[p[0] as usize] > ids[p[1] as usize] {
-                p.swap(0, 1);
-            }
-        }
+        self.pairs
+            .pairs
+            .par_iter_mut()
+            .with_min_len(PAIR_CHUNK)
+            .for_each(|p| {
+                if ids[p[0] as usize] > ids[p[1] as usize] {
+                    p.swap(0, 1);
+                }
+            });
         let n = self.grains.len();
         self.partition_pairs(n);
         let lost = self.pair_history.attach(&self.pairs, &self.grains.id);
