@@ -479,7 +479,7 @@ fn bench(
     let phases = sim.phase_times();
     let us = |seconds: f64| 1e6 * seconds / steps.max(1) as f64;
     println!(
-        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1}, wall {:.1}, gather {:.1} (engine phases; the rest is the loop's re-ordering)",
+        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; the rest is the loop's re-ordering)",
         us(phases.integration),
         us(phases.neighbor),
         us(phases.pair),

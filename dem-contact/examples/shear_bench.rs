@@ -133,7 +133,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         println!("state checksum after {steps} steps: {hash:016x}");
         println!(
-            "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1}, wall {:.1}, gather {:.1}, total {:.1}",
+            "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}), gather {:.1}, total {:.1}",
             1e6 * p.integration / steps as f64,
             1e6 * p.neighbor / steps as f64,
             1e6 * p.pair / steps as f64,

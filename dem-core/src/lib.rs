@@ -75,6 +75,7 @@ pub mod prepare;
 pub mod setup;
 pub mod sim;
 pub mod snapshot;
+pub mod team;
 pub mod vector;
 
 pub use domain::{Domain, Wall, WallSide};

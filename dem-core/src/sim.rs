@@ -29,6 +29,7 @@ use crate::law::{
 };
 use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
+use crate::team::Team;
 use crate::vector::{Vec3, ZERO};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -39,6 +40,12 @@ const MIN_PARALLEL_LEN: usize = 512;
 /// Candidate pairs per work item of the pass over boundary pairs (fixed, so that the
 /// work split does not depend on the thread count).
 const PAIR_CHUNK: usize = 1024;
+/// Grains per work item of the kick-and-drift and gather passes (small enough that the
+/// members finish together, large enough that handing out items costs nothing).
+const GRAIN_CHUNK: usize = 512;
+/// Grains per member of the step's team: smaller systems use fewer members (their
+/// phases are too short to gain from a thread that first has to be scheduled).
+const MIN_GRAINS_PER_MEMBER: usize = 2048;
 /// Grains per force block: a pair whose two grains lie in the same block of
 /// consecutive indices is an interior pair, summed straight into its block's grains by
 /// the task owning the block; the others are boundary pairs, gathered per grain after.
@@ -126,19 +133,20 @@ pub struct PhaseTimes {
     pub integration: f64,
     /// Skin checks, neighbor rebuilds, re-ordering, history carry-over.
     pub neighbor: f64,
-    /// Pair forces: interior pairs summed into their blocks' grains, boundary pairs
-    /// into their slots.
+    /// Pair forces (interior pairs summed into their blocks' grains, boundary pairs
+    /// into their slots) and, beside them in the same parallel pass, wall forces.
     pub pair: f64,
-    /// Wall forces.
+    /// Time spent on wall forces, within the pair phase (run beside the pairs, so not
+    /// added again by [`total`](Self::total)).
     pub wall: f64,
     /// Per grain: its boundary pairs and walls, global damping, second half kick.
     pub gather: f64,
 }
 
 impl PhaseTimes {
-    /// Sum of all phases.
+    /// Sum of the phases (the wall time is part of the pair phase).
     pub fn total(&self) -> f64 {
-        self.integration + self.neighbor + self.pair + self.wall + self.gather
+        self.integration + self.neighbor + self.pair + self.gather
     }
 }
 
@@ -297,6 +305,8 @@ impl<H: ContactHistory> PendingPairs<H> {
     /// `i` and (when recorded) details, and hands each lane's pair, force and torques to
     /// `sink` in lane order; returns the largest overlap relative to R* among them with
     /// its pair index (from `base`). The batch is empty after.
+    // (lanes are indexed across several structure-of-arrays fields at once)
+    #[allow(clippy::needless_range_loop)]
     fn flush<P: PairLaw<History = H>>(
         &mut self,
         inputs: &PairInputs<'_, P>,
@@ -479,62 +489,18 @@ impl<P: PairLaw> PairInputs<'_, P> {
         max_ratio(worst, pending.flush(self, base, out.reborrow(), sink))
     }
 
-    /// The interior pairs of blocks `blocks` (pairs `offsets[b]..offsets[b + 1]` of
-    /// block `b`, the first at `pair_lo`), summed into the blocks' grains (the first at
-    /// `grain_lo`), which start from zero. Halves the range with `rayon::join` down to
-    /// single blocks.
-    #[allow(clippy::too_many_arguments)]
-    fn interior(
+    /// The interior pairs of one force block (global pair indices from `pair_lo`),
+    /// summed in pair order into the block's grains (the first at `grain_lo`), which
+    /// start from zero.
+    fn block(
         &self,
-        blocks: std::ops::Range<usize>,
-        offsets: &[u32],
         pairs: &[[u32; 2]],
         pair_lo: usize,
         out: PairOutputs<'_, P::History>,
         force: &mut [Vec3],
         torque: &mut [Vec3],
         grain_lo: usize,
-    ) -> (f64, usize)
-    where
-        P: Sync,
-        P::History: Send,
-    {
-        if blocks.len() > 1 {
-            let mid = blocks.start + blocks.len() / 2;
-            let pk = offsets[mid] as usize - pair_lo;
-            let gk = mid * FORCE_BLOCK - grain_lo;
-            let (p0, p1) = pairs.split_at(pk);
-            let (o0, o1) = out.split_at(pk);
-            let (f0, f1) = force.split_at_mut(gk);
-            let (t0, t1) = torque.split_at_mut(gk);
-            let (a, b) = rayon::join(
-                || {
-                    self.interior(
-                        blocks.start..mid,
-                        offsets,
-                        p0,
-                        pair_lo,
-                        o0,
-                        f0,
-                        t0,
-                        grain_lo,
-                    )
-                },
-                || {
-                    self.interior(
-                        mid..blocks.end,
-                        offsets,
-                        p1,
-                        pair_lo + pk,
-                        o1,
-                        f1,
-                        t1,
-                        grain_lo + gk,
-                    )
-                },
-            );
-            return max_ratio(a, b);
-        }
+    ) -> (f64, usize) {
         force.fill(ZERO);
         torque.fill(ZERO);
         self.run(pairs, pair_lo, out, &mut |k, f, ti, tj| {
@@ -550,6 +516,111 @@ impl<P: PairLaw> PairInputs<'_, P> {
     }
 }
 
+/// One work item of the force pass.
+enum Work<'a, H, WH> {
+    /// The interior pairs of force block `block`, summed into its grains.
+    Block {
+        block: usize,
+        pairs: &'a [[u32; 2]],
+        out: PairOutputs<'a, H>,
+        force: &'a mut [Vec3],
+        torque: &'a mut [Vec3],
+    },
+    /// Boundary pairs `chunk · PAIR_CHUNK ..` (from the first boundary pair), into
+    /// their slots.
+    Boundary {
+        chunk: usize,
+        pairs: &'a [[u32; 2]],
+        out: PairOutputs<'a, H>,
+        slots: &'a mut [PairSlot],
+    },
+    /// Wall candidates, into their wall slots.
+    Walls {
+        candidates: &'a [WallCandidate],
+        histories: &'a mut [WH],
+        forces: &'a mut [WallForce],
+    },
+}
+
+/// The work items of the force pass in a fixed order: the blocks (largest items
+/// first), the boundary chunks, the wall chunks; each item owns its part of the
+/// outputs.
+struct WorkItems<'a, H, WH> {
+    offsets: &'a [u32],
+    block: usize,
+    blocks: usize,
+    interior_pairs: &'a [[u32; 2]],
+    interior_out: Option<PairOutputs<'a, H>>,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+    chunk: usize,
+    boundary_pairs: &'a [[u32; 2]],
+    boundary_out: Option<PairOutputs<'a, H>>,
+    slots: &'a mut [PairSlot],
+    wall_candidates: &'a [WallCandidate],
+    wall_history: &'a mut [WH],
+    wall_forces: &'a mut [WallForce],
+}
+
+impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
+    type Item = Work<'a, H, WH>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.block < self.blocks {
+            let block = self.block;
+            self.block += 1;
+            let len = (self.offsets[block + 1] - self.offsets[block]) as usize;
+            let (pairs, rest) = self.interior_pairs.split_at(len);
+            self.interior_pairs = rest;
+            let (out, rest) = self.interior_out.take()?.split_at(len);
+            self.interior_out = Some(rest);
+            let grains = self.force.len().min(FORCE_BLOCK);
+            let (force, rest) = std::mem::take(&mut self.force).split_at_mut(grains);
+            self.force = rest;
+            let (torque, rest) = std::mem::take(&mut self.torque).split_at_mut(grains);
+            self.torque = rest;
+            return Some(Work::Block {
+                block,
+                pairs,
+                out,
+                force,
+                torque,
+            });
+        }
+        if !self.boundary_pairs.is_empty() {
+            let chunk = self.chunk;
+            self.chunk += 1;
+            let len = self.boundary_pairs.len().min(PAIR_CHUNK);
+            let (pairs, rest) = self.boundary_pairs.split_at(len);
+            self.boundary_pairs = rest;
+            let (out, rest) = self.boundary_out.take()?.split_at(len);
+            self.boundary_out = Some(rest);
+            let (slots, rest) = std::mem::take(&mut self.slots).split_at_mut(len);
+            self.slots = rest;
+            return Some(Work::Boundary {
+                chunk,
+                pairs,
+                out,
+                slots,
+            });
+        }
+        if !self.wall_candidates.is_empty() {
+            let len = self.wall_candidates.len().min(MIN_PARALLEL_LEN);
+            let (candidates, rest) = self.wall_candidates.split_at(len);
+            self.wall_candidates = rest;
+            let (histories, rest) = std::mem::take(&mut self.wall_history).split_at_mut(len);
+            self.wall_history = rest;
+            let (forces, rest) = std::mem::take(&mut self.wall_forces).split_at_mut(len);
+            self.wall_forces = rest;
+            return Some(Work::Walls {
+                candidates,
+                histories,
+                forces,
+            });
+        }
+        None
+    }
+}
 /// The velocity change of a half kick, `(δt/2) F/m` (one expression everywhere, so
 /// that taking a kick back is exact to round-off).
 #[inline(always)]
@@ -634,6 +705,9 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     /// Lowest index of a grain with a non-finite force, torque, velocity or spin at the
     /// last evaluation (`usize::MAX`: none).
     first_non_finite: usize,
+    /// The threads of the step's phases (as many as the rayon pool the simulation is
+    /// stepped in).
+    team: Team,
 }
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
@@ -692,6 +766,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             times: PhaseTimes::default(),
             worst_overlap: (f64::NEG_INFINITY, usize::MAX),
             first_non_finite: usize::MAX,
+            team: Team::new(rayon::current_num_threads()),
         })
     }
 
@@ -1001,7 +1076,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
 
     /// First half kick and drift, fused with the skin check: returns the largest
     /// squared displacement since the last rebuild.
+    /// Makes the team as large as the rayon pool the simulation is used in now (the
+    /// thread count is set by the caller's pool, e.g. `dem --threads`).
+    fn ensure_team(&mut self) {
+        let threads = rayon::current_num_threads();
+        if self.team.threads() != threads {
+            self.team = Team::new(threads);
+        }
+    }
+
     fn kick_and_drift(&mut self) -> f64 {
+        self.ensure_team();
         let dt = self.settings.time_step;
         let half_dt = 0.5 * dt;
         let domain = &self.domain;
@@ -1018,24 +1103,52 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let (force, torque, mass, inverse_inertia) = (&*force, &*torque, &*mass, &*inverse_inertia);
         let reference = &self.reference_positions;
         let has_reference = reference.len() == position.len();
-        position
-            .par_iter_mut()
-            .zip(velocity.par_iter_mut())
-            .zip(spin.par_iter_mut())
-            .enumerate()
-            .with_min_len(MIN_PARALLEL_LEN)
-            .map(|(i, ((x, v), w))| {
-                *v += velocity_kick(force[i], half_dt, mass[i]);
-                *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
-                *x += *v * dt;
-                domain.wrap(x);
-                if has_reference {
-                    domain.minimum_image(*x - reference[i]).norm_squared()
-                } else {
-                    f64::INFINITY
+        let c = GRAIN_CHUNK;
+        let items = position.len().div_ceil(c);
+        let members = position.len().div_ceil(MIN_GRAINS_PER_MEMBER);
+        let (mut position, mut velocity, mut spin) =
+            (&mut position[..], &mut velocity[..], &mut spin[..]);
+        let mut first = 0;
+        let split_off = |count: usize| {
+            let grains = (count * c).min(position.len());
+            let (x, rest) = std::mem::take(&mut position).split_at_mut(grains);
+            position = rest;
+            let (v, rest) = std::mem::take(&mut velocity).split_at_mut(grains);
+            velocity = rest;
+            let (w, rest) = std::mem::take(&mut spin).split_at_mut(grains);
+            spin = rest;
+            let base = first;
+            first += count;
+            x.chunks_mut(c)
+                .zip(v.chunks_mut(c))
+                .zip(w.chunks_mut(c))
+                .enumerate()
+                .map(move |(k, item)| (base + k, item))
+        };
+        self.team.fold_parts(
+            members,
+            items,
+            split_off,
+            0.0,
+            |(b, ((position, velocity), spin))| {
+                let mut moved_sq: f64 = 0.0;
+                for (k, ((x, v), w)) in position.iter_mut().zip(velocity).zip(spin).enumerate() {
+                    let i = b * c + k;
+                    *v += velocity_kick(force[i], half_dt, mass[i]);
+                    *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
+                    *x += *v * dt;
+                    domain.wrap(x);
+                    let d = if has_reference {
+                        domain.minimum_image(*x - reference[i]).norm_squared()
+                    } else {
+                        f64::INFINITY
+                    };
+                    moved_sq = moved_sq.max(d);
                 }
-            })
-            .reduce(|| 0.0, f64::max)
+                moved_sq
+            },
+            f64::max,
+        )
     }
 
     /// Velocities and spins, for thermostats and minimizers that act between steps.
@@ -1330,17 +1443,22 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             dt: self.settings.time_step,
             advance_history,
         };
+        self.ensure_team();
+        let members = self.grains.len().div_ceil(MIN_GRAINS_PER_MEMBER);
         let t0 = Instant::now();
         // the lists (blocks, incidence, slots) come from a rebuild for these grains
         debug_assert_eq!(
             self.block_offsets.len(),
             self.grains.len().div_ceil(FORCE_BLOCK).max(1) + 1
         );
-        // 1. every candidate pair once: the force blocks' interior pairs summed into
-        //    their grains (one task per block, in pair order), beside the boundary
-        //    pairs in fixed chunks into their slots. The work split does not depend on
-        //    the thread count, nor does any sum. The largest overlap relative to R* is
-        //    reduced with its pair index (ties broken by the lower index).
+        // 1. every candidate pair once and every wall candidate once, as work items
+        //    handed to the team's members as they become free: the force blocks'
+        //    interior pairs summed into their grains (one item per block, in pair
+        //    order), then the boundary pairs in fixed chunks into their slots, then
+        //    the wall candidates in fixed chunks into their wall slots. No item
+        //    depends on the thread count, nor does any sum. The largest overlap
+        //    relative to R* is reduced with its pair index (ties broken by the lower
+        //    index), which does not depend on the order of the items either.
         let Grains {
             position,
             velocity,
@@ -1370,34 +1488,56 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             details: self.record_details.then_some(&mut self.details[..]),
         }
         .split_at(boundary);
-        let offsets = &self.block_offsets;
-        let boundary_slots = &mut self.boundary_slots;
-        let (interior_worst, boundary_worst) = rayon::join(
-            || {
-                inputs.interior(
-                    0..blocks,
-                    offsets,
-                    interior_pairs,
-                    0,
-                    interior_out,
+        let items = WorkItems {
+            offsets: &self.block_offsets,
+            block: 0,
+            blocks,
+            interior_pairs,
+            interior_out: Some(interior_out),
+            force: &mut force[..],
+            torque: &mut torque[..],
+            chunk: 0,
+            boundary_pairs,
+            // (boundary pairs keep their forces in their slots)
+            boundary_out: Some(PairOutputs {
+                forces: None,
+                ..boundary_out
+            }),
+            slots: &mut self.boundary_slots[..],
+            wall_candidates: &self.wall_candidates,
+            wall_history: &mut self.wall_history[..],
+            wall_forces: &mut self.wall_forces[..],
+        };
+        let walls: &[Wall] = &self.domain.walls;
+        let wall_law = &self.wall_law;
+        let (worst, wall_seconds) = self.team.fold(
+            members,
+            items,
+            (NO_CONTACT, 0.0),
+            |item| match item {
+                Work::Block {
+                    block,
+                    pairs,
+                    out,
                     force,
                     torque,
-                    0,
-                )
-            },
-            || {
-                // (their forces are in their slots)
-                let PairOutputs {
-                    histories, details, ..
-                } = boundary_out;
-                let chunk = |c: usize,
-                             pairs: &[[u32; 2]],
-                             out: PairOutputs<'_, P::History>,
-                             slots: &mut [PairSlot]| {
+                } => {
+                    let pair_lo = self.block_offsets[block] as usize;
+                    (
+                        inputs.block(pairs, pair_lo, out, force, torque, block * FORCE_BLOCK),
+                        0.0,
+                    )
+                }
+                Work::Boundary {
+                    chunk,
+                    pairs,
+                    out,
+                    slots,
+                } => {
                     slots.fill(PairSlot::ZERO);
-                    inputs.run(
+                    let worst = inputs.run(
                         pairs,
-                        boundary + c * PAIR_CHUNK,
+                        boundary + chunk * PAIR_CHUNK,
                         out,
                         &mut |k, force, ti, tj| {
                             slots[k] = PairSlot {
@@ -1405,74 +1545,43 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                                 torque: [ti, tj],
                             };
                         },
-                    )
-                };
-                match details {
-                    Some(details) => boundary_pairs
-                        .par_chunks(PAIR_CHUNK)
-                        .zip(histories.par_chunks_mut(PAIR_CHUNK))
-                        .zip(details.par_chunks_mut(PAIR_CHUNK))
-                        .zip(boundary_slots.par_chunks_mut(PAIR_CHUNK))
-                        .enumerate()
-                        .map(|(c, (((p, h), d), t))| {
-                            let out = PairOutputs {
-                                histories: h,
-                                forces: None,
-                                details: Some(d),
-                            };
-                            chunk(c, p, out, t)
-                        })
-                        .reduce(|| NO_CONTACT, max_ratio),
-                    None => boundary_pairs
-                        .par_chunks(PAIR_CHUNK)
-                        .zip(histories.par_chunks_mut(PAIR_CHUNK))
-                        .zip(boundary_slots.par_chunks_mut(PAIR_CHUNK))
-                        .enumerate()
-                        .map(|(c, ((p, h), t))| {
-                            let out = PairOutputs {
-                                histories: h,
-                                forces: None,
-                                details: None,
-                            };
-                            chunk(c, p, out, t)
-                        })
-                        .reduce(|| NO_CONTACT, max_ratio),
+                    );
+                    (worst, 0.0)
+                }
+                Work::Walls {
+                    candidates,
+                    histories,
+                    forces,
+                } => {
+                    let start = Instant::now();
+                    for ((candidate, h), wf) in candidates.iter().zip(histories).zip(forces) {
+                        let i = candidate.grain as usize;
+                        let wall = &walls[candidate.wall as usize];
+                        let distance = wall.signed_distance(inputs.position[i].z).abs();
+                        let overlap = inputs.radius[i] - distance;
+                        if overlap <= 0.0 {
+                            *h = W::History::default();
+                            *wf = WallForce::ZERO;
+                            continue;
+                        }
+                        let geometry = WallGeometry {
+                            normal: wall.normal(),
+                            distance,
+                            overlap,
+                            radius: inputs.radius[i],
+                            mass: inputs.mass[i],
+                            relative_velocity: inputs.velocity[i] - wall.velocity,
+                            spin: inputs.spin[i],
+                        };
+                        *wf = wall_law.force(&geometry, h, &info);
+                    }
+                    (NO_CONTACT, start.elapsed().as_secs_f64())
                 }
             },
+            |a, b| (max_ratio(a.0, b.0), a.1 + b.1),
         );
-        self.worst_overlap = max_ratio(interior_worst, boundary_worst);
-        let g = &self.grains;
-        let domain = &self.domain;
-        let t1 = Instant::now();
-        // 2. every wall candidate, into its wall slot
-        let walls: &[Wall] = &domain.walls;
-        let wall_law = &self.wall_law;
-        self.wall_candidates
-            .par_iter()
-            .zip(self.wall_history.par_iter_mut())
-            .zip(self.wall_forces.par_iter_mut())
-            .with_min_len(MIN_PARALLEL_LEN)
-            .for_each(|((candidate, h), wf)| {
-                let i = candidate.grain as usize;
-                let wall = &walls[candidate.wall as usize];
-                let distance = wall.signed_distance(g.position[i].z).abs();
-                let overlap = g.radius[i] - distance;
-                if overlap <= 0.0 {
-                    *h = W::History::default();
-                    *wf = WallForce::ZERO;
-                    return;
-                }
-                let geometry = WallGeometry {
-                    normal: wall.normal(),
-                    distance,
-                    overlap,
-                    radius: g.radius[i],
-                    mass: g.mass[i],
-                    relative_velocity: g.velocity[i] - wall.velocity,
-                    spin: g.spin[i],
-                };
-                *wf = wall_law.force(&geometry, h, &info);
-            });
+        self.worst_overlap = worst;
+        self.times.wall += wall_seconds;
         let t2 = Instant::now();
         // 3. every grain gathers its pairs and walls in a fixed order, adds damping,
         //    and takes the second half kick
@@ -1493,53 +1602,80 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         } = &mut self.grains;
         let (mass, inverse_inertia) = (&*mass, &*inverse_inertia);
         let finite = |x: &Vec3| x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
-        self.first_non_finite = force
-            .par_iter_mut()
-            .zip(torque.par_iter_mut())
-            .zip(velocity.par_iter_mut())
-            .zip(spin.par_iter_mut())
-            .enumerate()
-            .with_min_len(MIN_PARALLEL_LEN)
-            .map(|(i, (((force, torque), v), w))| {
-                // the interior pairs' sum, then the boundary pairs in list order
-                let mut f = *force;
-                let mut t = *torque;
-                let start = incidence.offsets[i] as usize;
-                let end = incidence.offsets[i + 1] as usize;
-                for &entry in &incidence.entries[start..end] {
-                    // branch-free (the side is random): −F is F × (−1) exactly, and
-                    // f + (−F) is f − F bit for bit
-                    let k = (entry >> 1) as usize;
-                    let side = (entry & 1) as usize;
-                    let sign = 1.0 - 2.0 * side as f64;
-                    let slot = &boundary_slots[k];
-                    f += slot.force * sign;
-                    t += slot.torque[side];
+        let c = GRAIN_CHUNK;
+        let items = force.len().div_ceil(c);
+        let members = force.len().div_ceil(MIN_GRAINS_PER_MEMBER);
+        let (mut force, mut torque) = (&mut force[..], &mut torque[..]);
+        let (mut velocity, mut spin) = (&mut velocity[..], &mut spin[..]);
+        let mut first = 0;
+        let split_off = |count: usize| {
+            let grains = (count * c).min(force.len());
+            let (f, rest) = std::mem::take(&mut force).split_at_mut(grains);
+            force = rest;
+            let (t, rest) = std::mem::take(&mut torque).split_at_mut(grains);
+            torque = rest;
+            let (v, rest) = std::mem::take(&mut velocity).split_at_mut(grains);
+            velocity = rest;
+            let (w, rest) = std::mem::take(&mut spin).split_at_mut(grains);
+            spin = rest;
+            let base = first;
+            first += count;
+            f.chunks_mut(c)
+                .zip(t.chunks_mut(c))
+                .zip(v.chunks_mut(c))
+                .zip(w.chunks_mut(c))
+                .enumerate()
+                .map(move |(k, item)| (base + k, item))
+        };
+        self.first_non_finite = self.team.fold_parts(
+            members,
+            items,
+            split_off,
+            usize::MAX,
+            |(b, (((force, torque), velocity), spin))| {
+                let mut first = usize::MAX;
+                let grains = force.iter_mut().zip(torque).zip(velocity).zip(spin);
+                for (k, (((force, torque), v), w)) in grains.enumerate() {
+                    let i = b * c + k;
+                    // the interior pairs' sum, then the boundary pairs in list order
+                    let mut f = *force;
+                    let mut t = *torque;
+                    let start = incidence.offsets[i] as usize;
+                    let end = incidence.offsets[i + 1] as usize;
+                    for &entry in &incidence.entries[start..end] {
+                        // branch-free (the side is random): −F is F × (−1) exactly,
+                        // and f + (−F) is f − F bit for bit
+                        let k = (entry >> 1) as usize;
+                        let side = (entry & 1) as usize;
+                        let sign = 1.0 - 2.0 * side as f64;
+                        let slot = &boundary_slots[k];
+                        f += slot.force * sign;
+                        t += slot.torque[side];
+                    }
+                    let (ws, we) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
+                    for wf in &wall_forces[ws..we] {
+                        f += wf.total();
+                        t += wf.torque;
+                    }
+                    if damping != 0.0 {
+                        f -= *v * damping;
+                    }
+                    *force = f;
+                    *torque = t;
+                    if kick {
+                        *v += velocity_kick(f, half_dt, mass[i]);
+                        *w += spin_kick(t, half_dt, inverse_inertia[i]);
+                    }
+                    if !(finite(&f) && finite(&t) && finite(v) && finite(w)) {
+                        first = first.min(i);
+                    }
                 }
-                let (ws, we) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
-                for wf in &wall_forces[ws..we] {
-                    f += wf.total();
-                    t += wf.torque;
-                }
-                if damping != 0.0 {
-                    f -= *v * damping;
-                }
-                *force = f;
-                *torque = t;
-                if kick {
-                    *v += velocity_kick(f, half_dt, mass[i]);
-                    *w += spin_kick(t, half_dt, inverse_inertia[i]);
-                }
-                if finite(&f) && finite(&t) && finite(v) && finite(w) {
-                    usize::MAX
-                } else {
-                    i
-                }
-            })
-            .reduce(|| usize::MAX, usize::min);
+                first
+            },
+            usize::min,
+        );
         let t3 = Instant::now();
-        self.times.pair += (t1 - t0).as_secs_f64();
-        self.times.wall += (t2 - t1).as_secs_f64();
+        self.times.pair += (t2 - t0).as_secs_f64();
         self.times.gather += (t3 - t2).as_secs_f64();
     }
 

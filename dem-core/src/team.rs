@@ -1,0 +1,477 @@
+//! A team of worker threads for the phases of a step: they wait for the next phase by
+//! spinning for a short while instead of going to sleep.
+//!
+//! A step has three parallel phases (kick and drift, forces, gather) a few hundred
+//! microseconds each, separated by microseconds of serial work. A fork-join pool whose
+//! idle threads sleep pays a wake-up at each phase and at each wait for a stolen task;
+//! on the 2-core virtual machines this project is measured on that costs 15–50 µs per
+//! fork-join (measured: `rayon::join` of two 100 µs tasks took 148 µs, of two spinning
+//! team members 110 µs). The team's members wait actively while a new phase is likely
+//! to come soon (a few microseconds of spin-loop hints, then yielding the core, which
+//! costs nothing when no other thread wants it), and park after
+//! [`SPIN_BEFORE_PARKING`] without work, so that they do not hold a core during
+//! neighbor rebuilds (which use rayon), output or anything else between steps.
+//!
+//! Work is handed out item by item from a shared iterator (the member that is free
+//! takes the next item), so each item is processed by exactly one member, in an order
+//! that does not change what the item computes. Results that combine items use an
+//! exactly associative and commutative `combine` (a maximum with a fixed tie-break, an
+//! integer minimum): they do not depend on which member took which item, so the
+//! engine stays bitwise deterministic across thread counts.
+//!
+//! ```
+//! use dem_core::team::Team;
+//! let team = Team::new(2);
+//! let data: Vec<u64> = (0..10_000).collect();
+//! let largest = team.fold(team.threads(), data.chunks(1000), 0, |c| *c.iter().max().unwrap(), u64::max);
+//! assert_eq!(largest, 9_999);
+//! ```
+
+// The one unsafe operation of the engine: a member calls the caller's closure through a
+// pointer whose lifetime was erased. `Team::run` does not return, nor unwind, before
+// every member has finished with the closure (see `Finish`), so the closure outlives
+// every use of the pointer — the argument of `std::thread::scope`, kept across calls so
+// that no thread is spawned per phase.
+#![allow(unsafe_code)]
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long a member without work spins before it parks (long enough to cover the
+/// serial work between the phases of a step, short enough not to hold a core through
+/// a neighbor rebuild).
+pub const SPIN_BEFORE_PARKING: Duration = Duration::from_micros(200);
+
+/// How long a waiting thread spins on the CPU before it waits by yielding its core
+/// (to whatever else is runnable on the machine: other processes, or other tests).
+const SPIN_BEFORE_YIELDING: Duration = Duration::from_micros(10);
+
+/// One round of waiting, `waited` into the wait: a spin-loop hint at first, then a
+/// yield (which returns at once when nothing else wants the core, so the wait stays
+/// short on a free machine and does not starve the others on a busy one).
+#[inline]
+fn pause(waited: Duration) {
+    if waited < SPIN_BEFORE_YIELDING {
+        std::hint::spin_loop();
+    } else {
+        std::thread::yield_now();
+    }
+}
+
+/// Low bits of the generation word: how many members the generation wants.
+const MEMBER_BITS: u32 = 8;
+const MEMBER_MASK: u64 = (1 << MEMBER_BITS) - 1;
+
+/// Most members of a team (the count must fit in [`MEMBER_BITS`]).
+pub const MAX_THREADS: usize = MEMBER_MASK as usize;
+
+/// The job of one `run`: the caller's closure with its lifetime erased.
+#[derive(Clone, Copy)]
+struct Job(*const (dyn Fn(usize) + Sync + 'static));
+
+// SAFETY: the pointee is `Sync` (a shared reference to it may be used from any
+// thread), and it is only dereferenced while `Team::run` keeps it alive.
+unsafe impl Send for Job {}
+
+/// What the caller and the members share.
+struct Shared {
+    /// Bumped by every `run` (and by the drop, with `stop`).
+    generation: AtomicU64,
+    /// The job of the current generation.
+    job: Mutex<Option<Job>>,
+    /// Members (other than the caller) that finished the current generation.
+    finished: AtomicUsize,
+    /// Whether a member's call of the job panicked.
+    panicked: AtomicBool,
+    /// Set when the team is dropped.
+    stop: AtomicBool,
+    /// Parked members, and the condition they wait on.
+    parked: AtomicUsize,
+    lock: Mutex<()>,
+    wake: Condvar,
+}
+
+/// Locks a mutex whether or not a panicking thread poisoned it (the data guarded here
+/// stays consistent: a job pointer, or nothing).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A fixed team of threads: the caller of [`run`](Self::run) and `threads − 1` workers.
+pub struct Team {
+    shared: Arc<Shared>,
+    workers: Vec<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for Team {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Team")
+            .field("threads", &self.threads())
+            .finish()
+    }
+}
+
+impl Team {
+    /// A team of `threads` members (at least 1, at most [`MAX_THREADS`]; the caller of
+    /// each `run` is member 0,
+    /// so `threads − 1` worker threads are started). If a worker thread cannot be
+    /// started, the team works with the members it has.
+    pub fn new(threads: usize) -> Self {
+        let shared = Arc::new(Shared {
+            generation: AtomicU64::new(0),
+            job: Mutex::new(None),
+            finished: AtomicUsize::new(0),
+            panicked: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            parked: AtomicUsize::new(0),
+            lock: Mutex::new(()),
+            wake: Condvar::new(),
+        });
+        let mut workers = Vec::new();
+        for member in 1..threads.clamp(1, MAX_THREADS) {
+            let s = Arc::clone(&shared);
+            let spawned = std::thread::Builder::new()
+                .name(format!("dem-team-{member}"))
+                .spawn(move || work(&s, member));
+            match spawned {
+                Ok(handle) => workers.push(handle),
+                Err(_) => break,
+            }
+        }
+        Self { shared, workers }
+    }
+
+    /// Members, the caller included.
+    pub fn threads(&self) -> usize {
+        self.workers.len() + 1
+    }
+
+    /// Calls `job(member)` once on each of the first `members` members (at least 1, at
+    /// most [`threads`](Self::threads); the caller is member 0) and returns when all
+    /// calls have returned. The other members are not involved (a small job need not
+    /// wait for a thread to be scheduled). A panic in any call is raised again here,
+    /// after every member has finished.
+    pub fn run(&self, members: usize, job: &(dyn Fn(usize) + Sync)) {
+        let members = members.clamp(1, self.threads());
+        if members == 1 {
+            job(0);
+            return;
+        }
+        let s = &*self.shared;
+        // SAFETY: only the lifetime is changed. The pointer is used by the members
+        // between the generation bump below and their `finished` increment, and
+        // `Finish` (dropped on return and on unwind) waits for every increment and
+        // clears the job before this borrow of `job` ends.
+        let erased: &'static (dyn Fn(usize) + Sync + 'static) = unsafe {
+            std::mem::transmute::<&(dyn Fn(usize) + Sync), &'static (dyn Fn(usize) + Sync)>(job)
+        };
+        *lock(&s.job) = Some(Job(erased));
+        s.finished.store(0, Ordering::SeqCst);
+        // the next generation and how many members it wants, in one word (only the
+        // caller of `run` writes it, one `run` at a time: `&self` is not re-entered
+        // while a job runs because members do not call `run`)
+        let generation = (s.generation.load(Ordering::SeqCst) >> MEMBER_BITS) + 1;
+        s.generation
+            .store(generation << MEMBER_BITS | members as u64, Ordering::SeqCst);
+        if s.parked.load(Ordering::SeqCst) > 0 {
+            let _guard = lock(&s.lock);
+            s.wake.notify_all();
+        }
+        let finish = Finish {
+            shared: s,
+            members: members - 1,
+        };
+        job(0);
+        drop(finish);
+        if s.panicked.swap(false, Ordering::SeqCst) {
+            panic!("a worker of the engine's thread team panicked");
+        }
+    }
+
+    /// Hands the items of `items` out one at a time to whichever of the first
+    /// `members` members is free,
+    /// folds each member's results with `combine` starting from `identity`, and
+    /// combines the members' folds. `combine` must be exactly associative and
+    /// commutative (the result must not depend on which member took which item).
+    pub fn fold<T, R, I>(
+        &self,
+        members: usize,
+        items: I,
+        identity: R,
+        map: impl Fn(T) -> R + Sync,
+        combine: impl Fn(R, R) -> R + Sync,
+    ) -> R
+    where
+        I: Iterator<Item = T> + Send,
+        R: Copy + Send + Sync,
+    {
+        let items = Mutex::new(items);
+        let total = Mutex::new(identity);
+        self.run(members, &|_member| {
+            let mut local = identity;
+            loop {
+                // the lock is released before the item is processed
+                let next = lock(&items).next();
+                match next {
+                    Some(item) => local = combine(local, map(item)),
+                    None => break,
+                }
+            }
+            let mut t = lock(&total);
+            *t = combine(*t, local);
+        });
+        total.into_inner().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Like [`fold`](Self::fold), with the items cut into one contiguous part per
+    /// member (`members`, at most [`MAX_PARTS`]): `split_off(count)` is called once per part, in
+    /// order, and returns an iterator over the next `count` of the `items` items. Each
+    /// member first works through its own part, then helps with the others' (so a
+    /// member keeps to the same items from one call to the next, and their data stays
+    /// in its core's cache, while the load still balances).
+    pub fn fold_parts<T, R, I>(
+        &self,
+        members: usize,
+        items: usize,
+        mut split_off: impl FnMut(usize) -> I,
+        identity: R,
+        map: impl Fn(T) -> R + Sync,
+        combine: impl Fn(R, R) -> R + Sync,
+    ) -> R
+    where
+        I: Iterator<Item = T> + Send,
+        R: Copy + Send + Sync,
+    {
+        let parts = members.clamp(1, self.threads()).min(MAX_PARTS);
+        let mut cut = 0;
+        let slots: [Mutex<Option<I>>; MAX_PARTS] = std::array::from_fn(|p| {
+            if p < parts {
+                let end = items * (p + 1) / parts;
+                let part = split_off(end - cut);
+                cut = end;
+                Mutex::new(Some(part))
+            } else {
+                Mutex::new(None)
+            }
+        });
+        let total = Mutex::new(identity);
+        self.run(parts, &|member| {
+            let mut local = identity;
+            for k in 0..parts {
+                let slot = &slots[(member + k) % parts];
+                loop {
+                    // the lock is released before the item is processed
+                    let next = lock(slot).as_mut().and_then(Iterator::next);
+                    match next {
+                        Some(item) => local = combine(local, map(item)),
+                        None => break,
+                    }
+                }
+            }
+            let mut t = lock(&total);
+            *t = combine(*t, local);
+        });
+        total.into_inner().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// Most parts [`Team::fold_parts`] cuts the items into (members beyond it start on the
+/// part of member `m mod MAX_PARTS`).
+pub const MAX_PARTS: usize = 16;
+
+/// Waits (on drop) for every member to finish the current job, then clears it.
+struct Finish<'a> {
+    shared: &'a Shared,
+    members: usize,
+}
+
+impl Drop for Finish<'_> {
+    fn drop(&mut self) {
+        let s = self.shared;
+        let start = Instant::now();
+        while s.finished.load(Ordering::SeqCst) < self.members {
+            pause(start.elapsed());
+        }
+        *lock(&s.job) = None;
+    }
+}
+
+impl Drop for Team {
+    fn drop(&mut self) {
+        let s = &*self.shared;
+        s.stop.store(true, Ordering::SeqCst);
+        s.generation.fetch_add(1 << MEMBER_BITS, Ordering::SeqCst);
+        {
+            let _guard = lock(&s.lock);
+            s.wake.notify_all();
+        }
+        for w in self.workers.drain(..) {
+            let _ = w.join();
+        }
+    }
+}
+
+/// A worker's loop: wait for a new generation (spinning, then parked), call the job,
+/// report.
+fn work(s: &Shared, member: usize) {
+    let mut seen = 0;
+    loop {
+        let start = Instant::now();
+        while s.generation.load(Ordering::SeqCst) == seen {
+            let waited = start.elapsed();
+            if waited >= SPIN_BEFORE_PARKING {
+                break;
+            }
+            pause(waited);
+        }
+        if s.generation.load(Ordering::SeqCst) == seen {
+            let mut guard = lock(&s.lock);
+            s.parked.fetch_add(1, Ordering::SeqCst);
+            while s.generation.load(Ordering::SeqCst) == seen {
+                guard = s.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
+            }
+            s.parked.fetch_sub(1, Ordering::SeqCst);
+        }
+        seen = s.generation.load(Ordering::SeqCst);
+        if s.stop.load(Ordering::SeqCst) {
+            return;
+        }
+        if member >= (seen & MEMBER_MASK) as usize {
+            // not wanted this time: the caller does not wait for this member
+            continue;
+        }
+        let job = *lock(&s.job);
+        if let Some(Job(f)) = job {
+            // SAFETY: the caller's `Finish` keeps the closure alive until this member
+            // has incremented `finished` below.
+            let f = unsafe { &*f };
+            if catch_unwind(AssertUnwindSafe(|| f(member))).is_err() {
+                s.panicked.store(true, Ordering::SeqCst);
+            }
+        }
+        s.finished.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_member_runs_once_per_call() {
+        for threads in 1..=4 {
+            let team = Team::new(threads);
+            for _ in 0..200 {
+                let calls = AtomicUsize::new(0);
+                let seen = Mutex::new(vec![false; threads]);
+                team.run(team.threads(), &|m| {
+                    calls.fetch_add(1, Ordering::SeqCst);
+                    lock(&seen)[m] = true;
+                });
+                assert_eq!(calls.load(Ordering::SeqCst), team.threads());
+                assert!(lock(&seen).iter().take(team.threads()).all(|&s| s));
+            }
+        }
+    }
+
+    #[test]
+    fn only_the_wanted_members_run() {
+        let team = Team::new(4);
+        for round in 0..300 {
+            let wanted = 1 + round % 4;
+            let calls: Vec<AtomicUsize> = (0..4).map(|_| AtomicUsize::new(0)).collect();
+            team.run(wanted, &|m| {
+                calls[m].fetch_add(1, Ordering::SeqCst);
+            });
+            for (m, c) in calls.iter().enumerate() {
+                assert_eq!(
+                    c.load(Ordering::SeqCst),
+                    usize::from(m < wanted),
+                    "round {round}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn fold_takes_every_item_once() {
+        let team = Team::new(3);
+        let n = 10_007u64;
+        let data: Vec<u64> = (0..n).collect();
+        for _ in 0..50 {
+            let sum = team.fold(
+                team.threads(),
+                data.chunks(97),
+                0,
+                |c| c.iter().sum::<u64>(),
+                |a, b| a + b,
+            );
+            assert_eq!(sum, n * (n - 1) / 2);
+        }
+    }
+
+    #[test]
+    fn fold_parts_takes_every_item_once() {
+        for threads in [1, 2, 3, 5] {
+            let team = Team::new(threads);
+            let data: Vec<u64> = (0..1000).collect();
+            for items in [0usize, 1, 2, 7, 100] {
+                let chunk = data.len().div_ceil(items.max(1));
+                let mut rest: &[u64] = if items == 0 { &[] } else { &data };
+                let sum = team.fold_parts(
+                    threads,
+                    items,
+                    |count| {
+                        let (part, tail) = rest.split_at((count * chunk).min(rest.len()));
+                        rest = tail;
+                        part.chunks(chunk)
+                    },
+                    0,
+                    |c| c.iter().sum::<u64>(),
+                    |a, b| a + b,
+                );
+                let expected = if items == 0 { 0 } else { 999 * 1000 / 2 };
+                assert_eq!(sum, expected, "threads {threads}, items {items}");
+            }
+        }
+    }
+
+    #[test]
+    fn members_wake_after_parking() {
+        let team = Team::new(2);
+        for _ in 0..3 {
+            std::thread::sleep(SPIN_BEFORE_PARKING * 5);
+            let calls = AtomicUsize::new(0);
+            team.run(team.threads(), &|_| {
+                calls.fetch_add(1, Ordering::SeqCst);
+            });
+            assert_eq!(calls.load(Ordering::SeqCst), 2);
+        }
+    }
+
+    #[test]
+    fn a_panicking_member_is_reported_after_all_finish() {
+        let team = Team::new(2);
+        let finished = AtomicUsize::new(0);
+        let result = catch_unwind(AssertUnwindSafe(|| {
+            team.run(team.threads(), &|m| {
+                if m == 1 {
+                    panic!("member 1 fails");
+                }
+                std::thread::sleep(Duration::from_millis(5));
+                finished.fetch_add(1, Ordering::SeqCst);
+            })
+        }));
+        assert!(result.is_err());
+        assert_eq!(finished.load(Ordering::SeqCst), 1);
+        // the team still works
+        let calls = AtomicUsize::new(0);
+        team.run(team.threads(), &|_| {
+            calls.fetch_add(1, Ordering::SeqCst);
+        });
+        assert_eq!(calls.load(Ordering::SeqCst), 2);
+    }
+}
