@@ -29,7 +29,7 @@ use crate::law::{
 };
 use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
-use crate::team::Team;
+use crate::team::{Team, part_len};
 use crate::vector::{Vec3, ZERO};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -560,6 +560,70 @@ struct WorkItems<'a, H, WH> {
     wall_candidates: &'a [WallCandidate],
     wall_history: &'a mut [WH],
     wall_forces: &'a mut [WallForce],
+}
+
+impl<'a, H, WH> WorkItems<'a, H, WH> {
+    /// Splits off the front: the blocks up to `end_block`, the next `chunks` boundary
+    /// chunks and the next `wall_chunks` wall chunks.
+    fn split_front(&mut self, end_block: usize, chunks: usize, wall_chunks: usize) -> Self {
+        let pairs = (self.offsets[end_block] - self.offsets[self.block]) as usize;
+        let (interior_pairs, rest) = self.interior_pairs.split_at(pairs);
+        self.interior_pairs = rest;
+        let (interior_out, rest) = split_outputs(self.interior_out.take(), pairs);
+        self.interior_out = rest;
+        let grains = ((end_block - self.block) * FORCE_BLOCK).min(self.force.len());
+        let (force, rest) = std::mem::take(&mut self.force).split_at_mut(grains);
+        self.force = rest;
+        let (torque, rest) = std::mem::take(&mut self.torque).split_at_mut(grains);
+        self.torque = rest;
+        let len = (chunks * PAIR_CHUNK).min(self.boundary_pairs.len());
+        let (boundary_pairs, rest) = self.boundary_pairs.split_at(len);
+        self.boundary_pairs = rest;
+        let (boundary_out, rest) = split_outputs(self.boundary_out.take(), len);
+        self.boundary_out = rest;
+        let (slots, rest) = std::mem::take(&mut self.slots).split_at_mut(len);
+        self.slots = rest;
+        let len = (wall_chunks * MIN_PARALLEL_LEN).min(self.wall_candidates.len());
+        let (wall_candidates, rest) = self.wall_candidates.split_at(len);
+        self.wall_candidates = rest;
+        let (wall_history, rest) = std::mem::take(&mut self.wall_history).split_at_mut(len);
+        self.wall_history = rest;
+        let (wall_forces, rest) = std::mem::take(&mut self.wall_forces).split_at_mut(len);
+        self.wall_forces = rest;
+        let front = Self {
+            offsets: self.offsets,
+            block: self.block,
+            blocks: end_block,
+            interior_pairs,
+            interior_out,
+            force,
+            torque,
+            chunk: self.chunk,
+            boundary_pairs,
+            boundary_out,
+            slots,
+            wall_candidates,
+            wall_history,
+            wall_forces,
+        };
+        self.block = end_block;
+        self.chunk += chunks;
+        front
+    }
+}
+
+/// Both parts of optional outputs split at `k`.
+fn split_outputs<H>(
+    out: Option<PairOutputs<'_, H>>,
+    k: usize,
+) -> (Option<PairOutputs<'_, H>>, Option<PairOutputs<'_, H>>) {
+    match out {
+        Some(out) => {
+            let (a, b) = out.split_at(k);
+            (Some(a), Some(b))
+        }
+        None => (None, None),
+    }
 }
 
 impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
@@ -1109,7 +1173,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let (mut position, mut velocity, mut spin) =
             (&mut position[..], &mut velocity[..], &mut spin[..]);
         let mut first = 0;
-        let split_off = |count: usize| {
+        let split_off = |part: usize, parts: usize| {
+            let count = part_len(items, part, parts);
             let grains = (count * c).min(position.len());
             let (x, rest) = std::mem::take(&mut position).split_at_mut(grains);
             position = rest;
@@ -1127,7 +1192,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         };
         self.team.fold_parts(
             members,
-            items,
             split_off,
             0.0,
             |(b, ((position, velocity), spin))| {
@@ -1510,9 +1574,23 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         };
         let walls: &[Wall] = &self.domain.walls;
         let wall_law = &self.wall_law;
-        let (worst, wall_seconds) = self.team.fold(
+        // one part per member: its share of the blocks (whose grains are about those
+        // it kicks, drifts and gathers), of the boundary chunks and of the wall chunks
+        let mut items = items;
+        let boundary_chunks = boundary_pairs.len().div_ceil(PAIR_CHUNK);
+        let wall_chunks = self.wall_candidates.len().div_ceil(MIN_PARALLEL_LEN);
+        let mut end_block = 0;
+        let split_off = |part: usize, parts: usize| {
+            end_block += part_len(blocks, part, parts);
+            items.split_front(
+                end_block,
+                part_len(boundary_chunks, part, parts),
+                part_len(wall_chunks, part, parts),
+            )
+        };
+        let (worst, wall_seconds) = self.team.fold_parts(
             members,
-            items,
+            split_off,
             (NO_CONTACT, 0.0),
             |item| match item {
                 Work::Block {
@@ -1608,7 +1686,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let (mut force, mut torque) = (&mut force[..], &mut torque[..]);
         let (mut velocity, mut spin) = (&mut velocity[..], &mut spin[..]);
         let mut first = 0;
-        let split_off = |count: usize| {
+        let split_off = |part: usize, parts: usize| {
+            let count = part_len(items, part, parts);
             let grains = (count * c).min(force.len());
             let (f, rest) = std::mem::take(&mut force).split_at_mut(grains);
             force = rest;
@@ -1629,7 +1708,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         };
         self.first_non_finite = self.team.fold_parts(
             members,
-            items,
             split_off,
             usize::MAX,
             |(b, (((force, torque), velocity), spin))| {

@@ -226,17 +226,17 @@ impl Team {
         total.into_inner().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Like [`fold`](Self::fold), with the items cut into one contiguous part per
-    /// member (`members`, at most [`MAX_PARTS`]): `split_off(count)` is called once per part, in
-    /// order, and returns an iterator over the next `count` of the `items` items. Each
+    /// Like [`fold`](Self::fold), with the items cut into one part per member
+    /// (`members`, at most [`MAX_PARTS`]): `split_off(part, parts)` is called for
+    /// `part = 0, 1, …, parts − 1` in order and returns an iterator over that part's
+    /// items (typically the next contiguous stretch of the items). Each
     /// member first works through its own part, then helps with the others' (so a
     /// member keeps to the same items from one call to the next, and their data stays
     /// in its core's cache, while the load still balances).
     pub fn fold_parts<T, R, I>(
         &self,
         members: usize,
-        items: usize,
-        mut split_off: impl FnMut(usize) -> I,
+        mut split_off: impl FnMut(usize, usize) -> I,
         identity: R,
         map: impl Fn(T) -> R + Sync,
         combine: impl Fn(R, R) -> R + Sync,
@@ -246,17 +246,8 @@ impl Team {
         R: Copy + Send + Sync,
     {
         let parts = members.clamp(1, self.threads()).min(MAX_PARTS);
-        let mut cut = 0;
-        let slots: [Mutex<Option<I>>; MAX_PARTS] = std::array::from_fn(|p| {
-            if p < parts {
-                let end = items * (p + 1) / parts;
-                let part = split_off(end - cut);
-                cut = end;
-                Mutex::new(Some(part))
-            } else {
-                Mutex::new(None)
-            }
-        });
+        let slots: [Mutex<Option<I>>; MAX_PARTS] =
+            std::array::from_fn(|p| Mutex::new((p < parts).then(|| split_off(p, parts))));
         let total = Mutex::new(identity);
         self.run(parts, &|member| {
             let mut local = identity;
@@ -276,6 +267,12 @@ impl Team {
         });
         total.into_inner().unwrap_or_else(|e| e.into_inner())
     }
+}
+
+/// The number of items of part `part` of `parts` when `items` items are cut into
+/// nearly equal contiguous parts (the first parts get the smaller shares).
+pub fn part_len(items: usize, part: usize, parts: usize) -> usize {
+    items * (part + 1) / parts - items * part / parts
 }
 
 /// Most parts [`Team::fold_parts`] cuts the items into (members beyond it start on the
@@ -423,8 +420,8 @@ mod tests {
                 let mut rest: &[u64] = if items == 0 { &[] } else { &data };
                 let sum = team.fold_parts(
                     threads,
-                    items,
-                    |count| {
+                    |p, parts| {
+                        let count = items * (p + 1) / parts - items * p / parts;
                         let (part, tail) = rest.split_at((count * chunk).min(rest.len()));
                         rest = tail;
                         part.chunks(chunk)
