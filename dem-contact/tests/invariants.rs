@@ -179,9 +179,9 @@ fn history_erased_when_contact_breaks() {
     );
 }
 
-/// 1 and 2 rayon threads give bitwise identical states after 500 steps, on a system
-/// large enough (about 4500 grains: five force blocks of 1024, with cross-block
-/// pairs) that the work really splits.
+/// 1, 2 and 3 threads give bitwise identical states after 500 steps, on a system large
+/// enough (about 4500 grains: five force blocks of 1024, with cross-block pairs; the
+/// step's team uses up to three members for it) that the work really splits.
 #[test]
 fn thread_count_does_not_change_results() {
     let grains = dense_cluster(7, 4500, 6, 0.01, 0.5, 2.0, Vec3::zeros());
@@ -201,6 +201,10 @@ fn thread_count_does_not_change_results() {
     let two = run(2);
     assert!(one.0 == two.0, "states differ between 1 and 2 threads");
     assert!(one.1 == two.1, "histories differ between 1 and 2 threads");
+    // three members: three parts of the items, none of them a half
+    let three = run(3);
+    assert!(one.0 == three.0, "states differ between 1 and 3 threads");
+    assert!(one.1 == three.1, "histories differ between 1 and 3 threads");
 }
 
 /// On a system of several force blocks (about 3000 grains in an unordered cluster, so

@@ -104,6 +104,10 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 pub struct Team {
     shared: Arc<Shared>,
     workers: Vec<JoinHandle<()>>,
+    /// Held by a `run` for its whole length: two threads calling `run` on one team at
+    /// once take turns (one job at a time is what makes the lifetime erasure sound).
+    /// A job that calls `run` on its own team would wait for itself: it must not.
+    running: Mutex<()>,
 }
 
 impl std::fmt::Debug for Team {
@@ -141,7 +145,11 @@ impl Team {
                 Err(_) => break,
             }
         }
-        Self { shared, workers }
+        Self {
+            shared,
+            workers,
+            running: Mutex::new(()),
+        }
     }
 
     /// Members, the caller included.
@@ -160,7 +168,9 @@ impl Team {
             job(0);
             return;
         }
+        let _running = lock(&self.running);
         let s = &*self.shared;
+        s.panicked.store(false, Ordering::SeqCst);
         // SAFETY: only the lifetime is changed. The pointer is used by the members
         // between the generation bump below and their `finished` increment, and
         // `Finish` (dropped on return and on unwind) waits for every increment and
@@ -171,8 +181,7 @@ impl Team {
         *lock(&s.job) = Some(Job(erased));
         s.finished.store(0, Ordering::SeqCst);
         // the next generation and how many members it wants, in one word (only the
-        // caller of `run` writes it, one `run` at a time: `&self` is not re-entered
-        // while a job runs because members do not call `run`)
+        // caller of `run` writes it, one `run` at a time under `running`)
         let generation = (s.generation.load(Ordering::SeqCst) >> MEMBER_BITS) + 1;
         s.generation
             .store(generation << MEMBER_BITS | members as u64, Ordering::SeqCst);
@@ -391,6 +400,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn callers_from_two_threads_take_turns() {
+        let team = Team::new(2);
+        let calls = AtomicUsize::new(0);
+        std::thread::scope(|scope| {
+            for _ in 0..2 {
+                scope.spawn(|| {
+                    for _ in 0..500 {
+                        let mine = AtomicUsize::new(0);
+                        team.run(2, &|_| {
+                            mine.fetch_add(1, Ordering::SeqCst);
+                            calls.fetch_add(1, Ordering::SeqCst);
+                        });
+                        assert_eq!(mine.load(Ordering::SeqCst), 2);
+                    }
+                });
+            }
+        });
+        assert_eq!(calls.load(Ordering::SeqCst), 2000);
     }
 
     #[test]
