@@ -12,7 +12,10 @@
 //!   the same result for any number of threads;
 //! - [`Snapshot`]: what analysis reads (grains, box, contacts with branch vectors and
 //!   forces);
-//! - [`Powder`]: the paper's Table I and the count rule.
+//! - [`Powder`]: the paper's Table I and the count rule;
+//! - [`team::Team`]: the threads of a step's parallel phases (as many as the rayon pool
+//!   the simulation is stepped in), which wait for the next phase actively for a short
+//!   while instead of sleeping.
 //!
 //! Concrete contact laws live in `dem-contact`, neighbor structures in `dem-neighbor`.
 //!
