@@ -571,25 +571,20 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         self.interior_pairs = rest;
         let (interior_out, rest) = split_outputs(self.interior_out.take(), pairs);
         self.interior_out = rest;
-        let grains = ((end_block - self.block) * FORCE_BLOCK).min(self.force.len());
-        let (force, rest) = std::mem::take(&mut self.force).split_at_mut(grains);
-        self.force = rest;
-        let (torque, rest) = std::mem::take(&mut self.torque).split_at_mut(grains);
-        self.torque = rest;
+        let grains = (end_block - self.block) * FORCE_BLOCK;
+        let force = take_front(&mut self.force, grains);
+        let torque = take_front(&mut self.torque, grains);
         let len = (chunks * PAIR_CHUNK).min(self.boundary_pairs.len());
         let (boundary_pairs, rest) = self.boundary_pairs.split_at(len);
         self.boundary_pairs = rest;
         let (boundary_out, rest) = split_outputs(self.boundary_out.take(), len);
         self.boundary_out = rest;
-        let (slots, rest) = std::mem::take(&mut self.slots).split_at_mut(len);
-        self.slots = rest;
+        let slots = take_front(&mut self.slots, len);
         let len = (wall_chunks * MIN_PARALLEL_LEN).min(self.wall_candidates.len());
         let (wall_candidates, rest) = self.wall_candidates.split_at(len);
         self.wall_candidates = rest;
-        let (wall_history, rest) = std::mem::take(&mut self.wall_history).split_at_mut(len);
-        self.wall_history = rest;
-        let (wall_forces, rest) = std::mem::take(&mut self.wall_forces).split_at_mut(len);
-        self.wall_forces = rest;
+        let wall_history = take_front(&mut self.wall_history, len);
+        let wall_forces = take_front(&mut self.wall_forces, len);
         let front = Self {
             offsets: self.offsets,
             block: self.block,
@@ -610,6 +605,14 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         self.chunk += chunks;
         front
     }
+}
+
+/// The first `n` elements (at most all) of `rest`, split off its front.
+fn take_front<'a, T>(rest: &mut &'a mut [T], n: usize) -> &'a mut [T] {
+    let all = std::mem::take(rest);
+    let (front, tail) = all.split_at_mut(n.min(all.len()));
+    *rest = tail;
+    front
 }
 
 /// Both parts of optional outputs split at `k`.
@@ -638,11 +641,8 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             self.interior_pairs = rest;
             let (out, rest) = self.interior_out.take()?.split_at(len);
             self.interior_out = Some(rest);
-            let grains = self.force.len().min(FORCE_BLOCK);
-            let (force, rest) = std::mem::take(&mut self.force).split_at_mut(grains);
-            self.force = rest;
-            let (torque, rest) = std::mem::take(&mut self.torque).split_at_mut(grains);
-            self.torque = rest;
+            let force = take_front(&mut self.force, FORCE_BLOCK);
+            let torque = take_front(&mut self.torque, FORCE_BLOCK);
             return Some(Work::Block {
                 block,
                 pairs,
@@ -659,8 +659,7 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             self.boundary_pairs = rest;
             let (out, rest) = self.boundary_out.take()?.split_at(len);
             self.boundary_out = Some(rest);
-            let (slots, rest) = std::mem::take(&mut self.slots).split_at_mut(len);
-            self.slots = rest;
+            let slots = take_front(&mut self.slots, len);
             return Some(Work::Boundary {
                 chunk,
                 pairs,
@@ -672,10 +671,8 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             let len = self.wall_candidates.len().min(MIN_PARALLEL_LEN);
             let (candidates, rest) = self.wall_candidates.split_at(len);
             self.wall_candidates = rest;
-            let (histories, rest) = std::mem::take(&mut self.wall_history).split_at_mut(len);
-            self.wall_history = rest;
-            let (forces, rest) = std::mem::take(&mut self.wall_forces).split_at_mut(len);
-            self.wall_forces = rest;
+            let histories = take_front(&mut self.wall_history, len);
+            let forces = take_front(&mut self.wall_forces, len);
             return Some(Work::Walls {
                 candidates,
                 histories,
@@ -1175,13 +1172,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let mut first = 0;
         let split_off = |part: usize, parts: usize| {
             let count = part_len(items, part, parts);
-            let grains = (count * c).min(position.len());
-            let (x, rest) = std::mem::take(&mut position).split_at_mut(grains);
-            position = rest;
-            let (v, rest) = std::mem::take(&mut velocity).split_at_mut(grains);
-            velocity = rest;
-            let (w, rest) = std::mem::take(&mut spin).split_at_mut(grains);
-            spin = rest;
+            let grains = count * c;
+            let x = take_front(&mut position, grains);
+            let v = take_front(&mut velocity, grains);
+            let w = take_front(&mut spin, grains);
             let base = first;
             first += count;
             x.chunks_mut(c)
@@ -1688,15 +1682,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let mut first = 0;
         let split_off = |part: usize, parts: usize| {
             let count = part_len(items, part, parts);
-            let grains = (count * c).min(force.len());
-            let (f, rest) = std::mem::take(&mut force).split_at_mut(grains);
-            force = rest;
-            let (t, rest) = std::mem::take(&mut torque).split_at_mut(grains);
-            torque = rest;
-            let (v, rest) = std::mem::take(&mut velocity).split_at_mut(grains);
-            velocity = rest;
-            let (w, rest) = std::mem::take(&mut spin).split_at_mut(grains);
-            spin = rest;
+            let grains = count * c;
+            let f = take_front(&mut force, grains);
+            let t = take_front(&mut torque, grains);
+            let v = take_front(&mut velocity, grains);
+            let w = take_front(&mut spin, grains);
             let base = first;
             first += count;
             f.chunks_mut(c)

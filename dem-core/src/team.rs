@@ -12,8 +12,9 @@
 //! [`SPIN_BEFORE_PARKING`] without work, so that they do not hold a core during
 //! neighbor rebuilds (which use rayon), output or anything else between steps.
 //!
-//! Work is handed out item by item from a shared iterator (the member that is free
-//! takes the next item), so each item is processed by exactly one member, in an order
+//! Work is handed out item by item from one iterator per member (a member takes the
+//! next item of its own part, then of the others'), so each item is processed by
+//! exactly one member, in an order
 //! that does not change what the item computes. Results that combine items use an
 //! exactly associative and commutative `combine` (a maximum with a fixed tie-break, an
 //! integer minimum): they do not depend on which member took which item, so the
@@ -21,9 +22,17 @@
 //!
 //! ```
 //! use dem_core::team::Team;
+//! use dem_core::team::part_len;
 //! let team = Team::new(2);
 //! let data: Vec<u64> = (0..10_000).collect();
-//! let largest = team.fold(team.threads(), data.chunks(1000), 0, |c| *c.iter().max().unwrap(), u64::max);
+//! // ten chunks of 1000, cut into one contiguous part per member
+//! let mut rest: &[u64] = &data;
+//! let split_off = |part, parts| {
+//!     let (mine, tail) = rest.split_at(1000 * part_len(10, part, parts));
+//!     rest = tail;
+//!     mine.chunks(1000)
+//! };
+//! let largest = team.fold_parts(2, split_off, 0, |c| c.iter().copied().max().unwrap_or(0), u64::max);
 //! assert_eq!(largest, 9_999);
 //! ```
 
@@ -200,48 +209,16 @@ impl Team {
         }
     }
 
-    /// Hands the items of `items` out one at a time to whichever of the first
-    /// `members` members is free,
-    /// folds each member's results with `combine` starting from `identity`, and
-    /// combines the members' folds. `combine` must be exactly associative and
+    /// Processes items on the first `members` members (at most [`MAX_PARTS`]) and
+    /// folds the results: the items are cut into one part per member —
+    /// `split_off(part, parts)` is called for `part = 0, 1, …, parts − 1` in order
+    /// and returns an iterator over that part's items (typically the next contiguous
+    /// stretch of them). Each member takes the items of its own part one at a time,
+    /// then helps with the others' (so a member keeps to the same items from one call
+    /// to the next, and their data stays in its core's cache, while the load still
+    /// balances). Each member folds its results with `combine` from `identity`, and
+    /// the members' folds are combined: `combine` must be exactly associative and
     /// commutative (the result must not depend on which member took which item).
-    pub fn fold<T, R, I>(
-        &self,
-        members: usize,
-        items: I,
-        identity: R,
-        map: impl Fn(T) -> R + Sync,
-        combine: impl Fn(R, R) -> R + Sync,
-    ) -> R
-    where
-        I: Iterator<Item = T> + Send,
-        R: Copy + Send + Sync,
-    {
-        let items = Mutex::new(items);
-        let total = Mutex::new(identity);
-        self.run(members, &|_member| {
-            let mut local = identity;
-            loop {
-                // the lock is released before the item is processed
-                let next = lock(&items).next();
-                match next {
-                    Some(item) => local = combine(local, map(item)),
-                    None => break,
-                }
-            }
-            let mut t = lock(&total);
-            *t = combine(*t, local);
-        });
-        total.into_inner().unwrap_or_else(|e| e.into_inner())
-    }
-
-    /// Like [`fold`](Self::fold), with the items cut into one part per member
-    /// (`members`, at most [`MAX_PARTS`]): `split_off(part, parts)` is called for
-    /// `part = 0, 1, …, parts − 1` in order and returns an iterator over that part's
-    /// items (typically the next contiguous stretch of the items). Each
-    /// member first works through its own part, then helps with the others' (so a
-    /// member keeps to the same items from one call to the next, and their data stays
-    /// in its core's cache, while the load still balances).
     pub fn fold_parts<T, R, I>(
         &self,
         members: usize,
@@ -421,23 +398,6 @@ mod tests {
             }
         });
         assert_eq!(calls.load(Ordering::SeqCst), 2000);
-    }
-
-    #[test]
-    fn fold_takes_every_item_once() {
-        let team = Team::new(3);
-        let n = 10_007u64;
-        let data: Vec<u64> = (0..n).collect();
-        for _ in 0..50 {
-            let sum = team.fold(
-                team.threads(),
-                data.chunks(97),
-                0,
-                |c| c.iter().sum::<u64>(),
-                |a, b| a + b,
-            );
-            assert_eq!(sum, n * (n - 1) / 2);
-        }
     }
 
     #[test]
