@@ -74,7 +74,7 @@ fn pause(waited: Duration) {
 const MEMBER_BITS: u32 = 8;
 const MEMBER_MASK: u64 = (1 << MEMBER_BITS) - 1;
 
-/// Most members of a team (the count must fit in [`MEMBER_BITS`]).
+/// Most members of a team (the count travels in the low 8 bits of the generation word).
 pub const MAX_THREADS: usize = MEMBER_MASK as usize;
 
 /// The job of one `run`: the caller's closure with its lifetime erased.
