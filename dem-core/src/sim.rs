@@ -35,8 +35,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-/// Smallest number of items a parallel task takes (keeps small systems serial-ish).
-const MIN_PARALLEL_LEN: usize = 512;
+/// Wall candidates per work item of the force pass.
+const WALL_CHUNK: usize = 512;
 /// Candidate pairs per work item of the pass over boundary pairs (fixed, so that the
 /// work split does not depend on the thread count).
 const PAIR_CHUNK: usize = 1024;
@@ -580,7 +580,7 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         let (boundary_out, rest) = split_outputs(self.boundary_out.take(), len);
         self.boundary_out = rest;
         let slots = take_front(&mut self.slots, len);
-        let len = (wall_chunks * MIN_PARALLEL_LEN).min(self.wall_candidates.len());
+        let len = (wall_chunks * WALL_CHUNK).min(self.wall_candidates.len());
         let (wall_candidates, rest) = self.wall_candidates.split_at(len);
         self.wall_candidates = rest;
         let wall_history = take_front(&mut self.wall_history, len);
@@ -668,7 +668,7 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             });
         }
         if !self.wall_candidates.is_empty() {
-            let len = self.wall_candidates.len().min(MIN_PARALLEL_LEN);
+            let len = self.wall_candidates.len().min(WALL_CHUNK);
             let (candidates, rest) = self.wall_candidates.split_at(len);
             self.wall_candidates = rest;
             let histories = take_front(&mut self.wall_history, len);
@@ -1572,7 +1572,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         // it kicks, drifts and gathers), of the boundary chunks and of the wall chunks
         let mut items = items;
         let boundary_chunks = boundary_pairs.len().div_ceil(PAIR_CHUNK);
-        let wall_chunks = self.wall_candidates.len().div_ceil(MIN_PARALLEL_LEN);
+        let wall_chunks = self.wall_candidates.len().div_ceil(WALL_CHUNK);
         let mut end_block = 0;
         let split_off = |part: usize, parts: usize| {
             end_block += part_len(blocks, part, parts);
