@@ -46,6 +46,11 @@ const GRAIN_CHUNK: usize = 512;
 /// Grains per member of the step's team: smaller systems use fewer members (their
 /// phases are too short to gain from a thread that first has to be scheduled).
 const MIN_GRAINS_PER_MEMBER: usize = 2048;
+
+/// How many team members a phase over `grains` grains asks for.
+fn team_members(grains: usize) -> usize {
+    grains.div_ceil(MIN_GRAINS_PER_MEMBER)
+}
 /// Grains per force block: a pair whose two grains lie in the same block of
 /// consecutive indices is an interior pair, summed straight into its block's grains by
 /// the task owning the block; the others are boundary pairs, gathered per grain after.
@@ -229,10 +234,10 @@ struct PendingPairs<H> {
     pair: [usize; PAIR_LANES],
     grain_i: [usize; PAIR_LANES],
     grain_j: [usize; PAIR_LANES],
-    /// Minimum-image separations `r_i − r_j`, their squared lengths and `R_i + R_j`.
+    /// Minimum-image separations `r_i − r_j` and their squared lengths (the radii are
+    /// in the batch).
     separation: [[f64; PAIR_LANES]; 3],
     distance_sq: [f64; PAIR_LANES],
-    radius_sum: [f64; PAIR_LANES],
     history: [H; PAIR_LANES],
     batch: PairBatch,
     out: PairBatchForces,
@@ -248,7 +253,6 @@ impl<H: ContactHistory> PendingPairs<H> {
             // a harmless separation in the lanes never written (finite geometry)
             separation: [[1.0; PAIR_LANES], [0.0; PAIR_LANES], [0.0; PAIR_LANES]],
             distance_sq: [1.0; PAIR_LANES],
-            radius_sum: [0.0; PAIR_LANES],
             history: [H::default(); PAIR_LANES],
             batch: PairBatch::default(),
             out: PairBatchForces::default(),
@@ -277,7 +281,6 @@ impl<H: ContactHistory> PendingPairs<H> {
             self.separation[a][l] = d[a];
         }
         self.distance_sq[l] = distance_sq;
-        self.radius_sum[l] = radius_i + radius_j;
         self.batch.radius_i[l] = radius_i;
         self.batch.radius_j[l] = radius_j;
         self.history[l] = history;
@@ -327,11 +330,12 @@ impl<H: ContactHistory> PendingPairs<H> {
             for a in 0..3 {
                 b.normal[a][l] = self.separation[a][l] * inverse;
             }
-            let overlap = self.radius_sum[l] - distance;
+            let radius_sum = b.radius_i[l] + b.radius_j[l];
+            let overlap = radius_sum - distance;
             b.distance[l] = distance;
             b.overlap[l] = overlap;
             // δ/R* = δ (R_i + R_j) / (R_i R_j)
-            ratio[l] = overlap * (self.radius_sum[l] / (b.radius_i[l] * b.radius_j[l]));
+            ratio[l] = overlap * (radius_sum / (b.radius_i[l] * b.radius_j[l]));
         }
         // the kinematics of the lanes in use
         for l in 0..used {
@@ -1166,7 +1170,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let has_reference = reference.len() == position.len();
         let c = GRAIN_CHUNK;
         let items = position.len().div_ceil(c);
-        let members = position.len().div_ceil(MIN_GRAINS_PER_MEMBER);
+        let members = team_members(position.len());
         let (mut position, mut velocity, mut spin) =
             (&mut position[..], &mut velocity[..], &mut spin[..]);
         let mut first = 0;
@@ -1502,7 +1506,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             advance_history,
         };
         self.ensure_team();
-        let members = self.grains.len().div_ceil(MIN_GRAINS_PER_MEMBER);
+        let members = team_members(self.grains.len());
         let t0 = Instant::now();
         // the lists (blocks, incidence, slots) come from a rebuild for these grains
         debug_assert_eq!(
@@ -1676,7 +1680,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let finite = |x: &Vec3| x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
         let c = GRAIN_CHUNK;
         let items = force.len().div_ceil(c);
-        let members = force.len().div_ceil(MIN_GRAINS_PER_MEMBER);
+        let members = team_members(force.len());
         let (mut force, mut torque) = (&mut force[..], &mut torque[..]);
         let (mut velocity, mut spin) = (&mut velocity[..], &mut spin[..]);
         let mut first = 0;
