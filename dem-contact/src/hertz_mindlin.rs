@@ -119,6 +119,18 @@ impl HertzMindlin {
     }
 }
 
+/// Reduced radius `R* = R_i R_j/(R_i + R_j)` and mass `m* = m_i m_j/(m_i + m_j)` with
+/// one division: `x = 1/((R_i + R_j)(m_i + m_j))`, `R* = R_i R_j (m_i + m_j) x`,
+/// `m* = m_i m_j (R_i + R_j) x` (each within a few ulps of its own quotient; a division
+/// costs as much as several multiplications). The scalar and batched laws both use it,
+/// so they agree bit for bit.
+#[inline(always)]
+fn reduced_radius_and_mass(ri: f64, rj: f64, mi: f64, mj: f64) -> (f64, f64) {
+    let (radius_sum, mass_sum) = (ri + rj, mi + mj);
+    let x = 1.0 / (radius_sum * mass_sum);
+    (ri * rj * (mass_sum * x), mi * mj * (radius_sum * x))
+}
+
 impl PairLaw for HertzMindlin {
     type History = TangentialDisplacement;
 
@@ -131,11 +143,13 @@ impl PairLaw for HertzMindlin {
     ) -> PairForce {
         let n = g.normal;
         let delta = g.overlap;
-        let contact_radius = (g.reduced_radius() * delta).sqrt();
+        let (reduced_radius, reduced_mass) =
+            reduced_radius_and_mass(g.radius_i, g.radius_j, g.mass_i, g.mass_j);
+        let contact_radius = (reduced_radius * delta).sqrt();
         let normal_stiffness = self.normal_stiffness * contact_radius;
         let elastic = normal_stiffness * delta;
         let normal_speed = g.relative_velocity.dot(&n);
-        let eta_n = self.damping_alpha * (g.reduced_mass() * normal_stiffness).sqrt();
+        let eta_n = self.damping_alpha * (reduced_mass * normal_stiffness).sqrt();
         let normal_magnitude = elastic - eta_n * normal_speed;
         let normal = n * normal_magnitude;
 
@@ -150,11 +164,12 @@ impl PairLaw for HertzMindlin {
             let xi_normal = xi.dot(&n);
             if xi_normal.abs() * tangential_stiffness > self.frame_update_tolerance * coulomb_limit
             {
-                let length = xi.norm();
+                let length_sq = xi.norm_squared();
                 *xi -= n * xi_normal;
-                let projected = xi.norm();
-                let scale = if projected > 0.0 {
-                    length / projected
+                let projected_sq = xi.norm_squared();
+                // |ξ|/|ξ − (ξ·n̂)n̂| as one square root of the squares' quotient
+                let scale = if projected_sq > 0.0 {
+                    (length_sq / projected_sq).sqrt()
                 } else {
                     0.0
                 };
@@ -163,11 +178,12 @@ impl PairLaw for HertzMindlin {
             *xi += slip_velocity * step.dt;
         }
         let mut tangential = -(*xi * tangential_stiffness) - slip_velocity * eta_t;
-        let magnitude = tangential.norm();
+        // |F_t| > μ|F_n| compared squared: the square root only for a sliding contact
+        let magnitude_sq = tangential.norm_squared();
         let mut sliding = false;
-        if magnitude > coulomb_limit {
+        if magnitude_sq > coulomb_limit * coulomb_limit {
             if xi.norm_squared() != 0.0 {
-                let scale = coulomb_limit / magnitude;
+                let scale = coulomb_limit / magnitude_sq.sqrt();
                 tangential *= scale;
                 if tangential_stiffness > 0.0 {
                     // LAMMPS's form: ξ = (−1/k_t a)(F_t + η_t v_t)
@@ -234,8 +250,7 @@ impl PairLaw for HertzMindlin {
             let (ri, rj) = (b.radius_i[l], b.radius_j[l]);
             let (mi, mj) = (b.mass_i[l], b.mass_j[l]);
             let delta = b.overlap[l];
-            let reduced_radius = ri * rj / (ri + rj);
-            let reduced_mass = mi * mj / (mi + mj);
+            let (reduced_radius, reduced_mass) = reduced_radius_and_mass(ri, rj, mi, mj);
             let contact_radius = (reduced_radius * delta).sqrt();
             let normal_stiffness = kn * contact_radius;
             let elastic = normal_stiffness * delta;
@@ -265,11 +280,11 @@ impl PairLaw for HertzMindlin {
                 let (nx, ny, nz) = (b.normal[0][l], b.normal[1][l], b.normal[2][l]);
                 let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
                 let xi_normal = x * nx + y * ny + z * nz;
-                let length = (x * x + y * y + z * z).sqrt();
+                let length_sq = x * x + y * y + z * z;
                 let (px, py, pz) = (x - nx * xi_normal, y - ny * xi_normal, z - nz * xi_normal);
-                let projected = (px * px + py * py + pz * pz).sqrt();
-                let quotient = length / projected;
-                let scale = if projected > 0.0 { quotient } else { 0.0 };
+                let projected_sq = px * px + py * py + pz * pz;
+                let quotient = (length_sq / projected_sq).sqrt();
+                let scale = if projected_sq > 0.0 { quotient } else { 0.0 };
                 let r = rotate[l];
                 xi[0][l] = if r { px * scale } else { x } + slip[0][l] * dt;
                 xi[1][l] = if r { py * scale } else { y } + slip[1][l] * dt;
@@ -277,7 +292,8 @@ impl PairLaw for HertzMindlin {
             }
         }
         // stage 3: the trial tangential force and whether it exceeds the Coulomb limit
-        let mut magnitude = [0.0; L];
+        // (compared squared)
+        let mut magnitude_sq = [0.0; L];
         for l in 0..L {
             let tx = -(xi[0][l] * stiffness_t[l]) - slip[0][l] * damping_t[l];
             let ty = -(xi[1][l] * stiffness_t[l]) - slip[1][l] * damping_t[l];
@@ -285,22 +301,23 @@ impl PairLaw for HertzMindlin {
             out.tangential[0][l] = tx;
             out.tangential[1][l] = ty;
             out.tangential[2][l] = tz;
-            magnitude[l] = (tx * tx + ty * ty + tz * tz).sqrt();
+            magnitude_sq[l] = tx * tx + ty * ty + tz * tz;
         }
         // stage 4: the Coulomb cap (both sides computed, one selected), skipped when no
-        // lane in use is above the limit (its two divisions are the costly part)
-        let any_over = magnitude[..used]
+        // lane in use is above the limit (its square root and two divisions are the
+        // costly part)
+        let any_over = magnitude_sq[..used]
             .iter()
             .zip(&limit[..used])
-            .fold(false, |a, (m, c)| a | (m > c));
+            .fold(false, |a, (m, c)| a | (*m > c * c));
         out.sliding = [false; L];
         for l in 0..if any_over { L } else { 0 } {
             let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
             let spring = x * x + y * y + z * z != 0.0;
-            let over = magnitude[l] > limit[l];
+            let over = magnitude_sq[l] > limit[l] * limit[l];
             let slide = over & spring;
             let drop = over & !spring;
-            let scale = limit[l] / magnitude[l];
+            let scale = limit[l] / magnitude_sq[l].sqrt();
             let reset = slide & (stiffness_t[l] > 0.0);
             let inverse = -1.0 / stiffness_t[l];
             let eta = damping_t[l];

@@ -55,6 +55,30 @@ impl Wall {
     }
 }
 
+/// The minimum-image rule of a [`Domain`] ([`Domain::minimum_image_rule`]): per axis,
+/// the box length and half of it (an axis that is not periodic has half-length
+/// infinity, so nothing is ever shifted along it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MinimumImage {
+    length: [f64; 3],
+    half: [f64; 3],
+}
+
+impl MinimumImage {
+    /// Minimum-image form of a separation `d` less than one box length from it along
+    /// each periodic axis (as [`Domain::minimum_image`], with selects instead of
+    /// branches).
+    #[inline(always)]
+    pub fn apply(&self, mut d: Vec3) -> Vec3 {
+        for k in 0..3 {
+            let (l, half, x) = (self.length[k], self.half[k], d[k]);
+            let shifted = if x > half { x - l } else { x + l };
+            d[k] = if x > half || x < -half { shifted } else { x };
+        }
+        d
+    }
+}
+
 /// The simulation box `[lo, hi)`, periodic or bounded per axis, with walls normal to z.
 ///
 /// Pair vectors use the minimum image along periodic axes ([`Domain::minimum_image`]).
@@ -142,6 +166,24 @@ impl Domain {
             }
         }
         d
+    }
+
+    /// The minimum-image rule of this box as a small value for a hot loop: the same
+    /// result as [`minimum_image`](Self::minimum_image), bit for bit, without reading
+    /// the box again for every pair.
+    pub fn minimum_image_rule(&self) -> MinimumImage {
+        let mut rule = MinimumImage {
+            length: [0.0; 3],
+            half: [f64::INFINITY; 3],
+        };
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.hi[k] - self.lo[k];
+                rule.length[k] = l;
+                rule.half[k] = 0.5 * l;
+            }
+        }
+        rule
     }
 
     /// Minimum-image form of any separation vector, however many box lengths apart.
@@ -254,6 +296,35 @@ mod tests {
             d.minimum_image_any(Vec3::new(25.0, 0.0, 0.0)),
             Vec3::new(-5.0, 0.0, 0.0)
         );
+    }
+
+    #[test]
+    fn minimum_image_rule_is_minimum_image() {
+        let boxes = [
+            Domain::shear_cell(10.0, 7.5, 8.0, ZERO),
+            Domain::fully_periodic(Vec3::new(-1.0, 0.5, 2.0), Vec3::new(3.0, 9.0, 4.5)),
+            Domain::open(Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 1.0)),
+        ];
+        for domain in &boxes {
+            let rule = domain.minimum_image_rule();
+            for k in 0..2000 {
+                let t = k as f64;
+                // separations within one box length, the half-lengths themselves, NaN
+                let d = Vec3::new(
+                    9.9 * (t * 0.37).sin(),
+                    7.4 * (t * 0.71).cos(),
+                    8.0 * (t * 0.13).sin(),
+                );
+                assert_eq!(rule.apply(d), domain.minimum_image(d));
+            }
+            let half = (domain.hi - domain.lo) * 0.5;
+            for d in [half, -half, Vec3::new(f64::NAN, 0.0, f64::INFINITY)] {
+                let (a, b) = (rule.apply(d), domain.minimum_image(d));
+                for k in 0..3 {
+                    assert!(a[k] == b[k] || (a[k].is_nan() && b[k].is_nan()), "{d:?}");
+                }
+            }
+        }
     }
 
     #[test]

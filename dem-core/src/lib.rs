@@ -81,7 +81,7 @@ pub mod snapshot;
 pub mod team;
 pub mod vector;
 
-pub use domain::{Domain, Wall, WallSide};
+pub use domain::{Domain, MinimumImage, Wall, WallSide};
 pub use error::{CoreError, NeighborError};
 pub use grains::{Grain, Grains};
 pub use history::PairHistoryStore;

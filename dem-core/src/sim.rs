@@ -227,9 +227,11 @@ impl PairSlot {
 /// the lane as used only when the pair touches (no branch on the contact test, which
 /// is about as often true as false); the flush then computes the lanes' geometry side
 /// by side, gathers their kinematics and calls the law.
+///
+/// The count of lanes in use lives in the candidate loop (a local the compiler keeps in
+/// a register: as a field beside the lanes it was stored and reloaded around every
+/// indexed lane write, a store-to-load chain through all candidates).
 struct PendingPairs<H> {
-    /// Lanes in use.
-    len: usize,
     /// Each lane's pair (index in the work item) and grains.
     pair: [usize; PAIR_LANES],
     grain_i: [usize; PAIR_LANES],
@@ -246,7 +248,6 @@ struct PendingPairs<H> {
 impl<H: ContactHistory> PendingPairs<H> {
     fn new() -> Self {
         Self {
-            len: 0,
             pair: [0; PAIR_LANES],
             grain_i: [0; PAIR_LANES],
             grain_j: [0; PAIR_LANES],
@@ -259,12 +260,13 @@ impl<H: ContactHistory> PendingPairs<H> {
         }
     }
 
-    /// Writes candidate `k` into the next free lane (call only while a lane is free)
-    /// and takes the lane when `touching`.
+    /// Writes candidate `k` into lane `l`, the next free one of the `l` in use (call only
+    /// while a lane is free); returns the lanes in use after, `l + 1` when `touching`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn offer(
         &mut self,
+        l: usize,
         k: usize,
         (i, j): (usize, usize),
         d: Vec3,
@@ -272,8 +274,7 @@ impl<H: ContactHistory> PendingPairs<H> {
         (radius_i, radius_j): (f64, f64),
         history: H,
         touching: bool,
-    ) {
-        let l = self.len;
+    ) -> usize {
         self.pair[l] = k;
         self.grain_i[l] = i;
         self.grain_j[l] = j;
@@ -284,15 +285,14 @@ impl<H: ContactHistory> PendingPairs<H> {
         self.batch.radius_i[l] = radius_i;
         self.batch.radius_j[l] = radius_j;
         self.history[l] = history;
-        self.len = l + touching as usize;
+        l + touching as usize
     }
 
-    /// Makes the next free lane harmless again (after a non-finite candidate was
-    /// written there), so that every lane's geometry stays finite.
+    /// Makes lane `l`, the next free one, harmless again (after a non-finite candidate
+    /// was written there), so that every lane's geometry stays finite.
     #[cold]
-    fn clear_free_lane(&mut self) {
-        if self.len < PAIR_LANES {
-            let l = self.len;
+    fn clear_free_lane(&mut self, l: usize) {
+        if l < PAIR_LANES {
             self.separation[0][l] = 1.0;
             self.separation[1][l] = 0.0;
             self.separation[2][l] = 0.0;
@@ -300,33 +300,32 @@ impl<H: ContactHistory> PendingPairs<H> {
         }
     }
 
-    fn is_full(&self) -> bool {
-        self.len == PAIR_LANES
-    }
-
-    /// Evaluates the pending lanes, writes their histories, (when kept) total forces on
+    /// Evaluates the `used` pending lanes, writes their histories, (when kept) total forces on
     /// `i` and (when recorded) details, and hands each lane's pair, force and torques to
     /// `sink` in lane order; returns the largest overlap relative to R* among them with
-    /// its pair index (from `base`). The batch is empty after.
+    /// its pair index (from `base`).
     // (lanes are indexed across several structure-of-arrays fields at once)
     #[allow(clippy::needless_range_loop)]
     fn flush<P: PairLaw<History = H>>(
         &mut self,
+        used: usize,
         inputs: &PairInputs<'_, P>,
         base: usize,
         out_pairs: PairOutputs<'_, H>,
         sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
     ) -> (f64, usize) {
-        let used = self.len;
         if used == 0 {
             return NO_CONTACT;
         }
-        // the geometry of every lane side by side (LAMMPS's form: n̂ = d (1/r))
+        // the geometry of every lane side by side (n̂ = d (1/r), as LAMMPS)
         let b = &mut self.batch;
         let mut ratio = [0.0; PAIR_LANES];
         for l in 0..PAIR_LANES {
             let distance = self.distance_sq[l].sqrt();
-            let inverse = 1.0 / distance;
+            // one division for 1/r and 1/(R_i R_j): x = 1/(r R_i R_j)
+            let radius_product = b.radius_i[l] * b.radius_j[l];
+            let x = 1.0 / (distance * radius_product);
+            let inverse = radius_product * x;
             for a in 0..3 {
                 b.normal[a][l] = self.separation[a][l] * inverse;
             }
@@ -335,7 +334,7 @@ impl<H: ContactHistory> PendingPairs<H> {
             b.distance[l] = distance;
             b.overlap[l] = overlap;
             // δ/R* = δ (R_i + R_j) / (R_i R_j)
-            ratio[l] = overlap * (radius_sum / (b.radius_i[l] * b.radius_j[l]));
+            ratio[l] = overlap * (radius_sum * (distance * x));
         }
         // the kinematics of the lanes in use
         for l in 0..used {
@@ -381,7 +380,6 @@ impl<H: ContactHistory> PendingPairs<H> {
             }
             sink(k, f, ti, tj);
         }
-        self.len = 0;
         worst
     }
 }
@@ -461,12 +459,16 @@ impl<P: PairLaw> PairInputs<'_, P> {
     ) -> (f64, usize) {
         let mut worst = NO_CONTACT;
         let mut pending = PendingPairs::<P::History>::new();
+        let mut used = 0;
+        // (locals the loop keeps in registers; the radii cut to the positions' length,
+        // so that one bounds check covers both)
+        let image = self.domain.minimum_image_rule();
+        let position = self.position;
+        let radius = &self.radius[..position.len()];
         for (k, pair) in pairs.iter().enumerate() {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let d = self
-                .domain
-                .minimum_image(self.position[i] - self.position[j]);
-            let (radius_i, radius_j) = (self.radius[i], self.radius[j]);
+            let d = image.apply(position[i] - position[j]);
+            let (radius_i, radius_j) = (radius[i], radius[j]);
             let radius_sum = radius_i + radius_j;
             let r_sq = d.norm_squared();
             // false for a non-finite separation
@@ -480,17 +482,28 @@ impl<P: PairLaw> PairInputs<'_, P> {
             if let Some(dt) = out.details.as_deref_mut() {
                 dt[k] = PairForce::ZERO;
             }
-            pending.offer(k, (i, j), d, r_sq, (radius_i, radius_j), history, touching);
+            used = pending.offer(
+                used,
+                k,
+                (i, j),
+                d,
+                r_sq,
+                (radius_i, radius_j),
+                history,
+                touching,
+            );
             if r_sq.is_nan() {
                 // a non-finite separation is reported as an infinite overlap
                 worst = max_ratio(worst, (f64::INFINITY, base + k));
-                pending.clear_free_lane();
+                pending.clear_free_lane(used);
             }
-            if pending.is_full() {
-                worst = max_ratio(worst, pending.flush(self, base, out.reborrow(), sink));
+            if used == PAIR_LANES {
+                let batch = pending.flush(used, self, base, out.reborrow(), sink);
+                worst = max_ratio(worst, batch);
+                used = 0;
             }
         }
-        max_ratio(worst, pending.flush(self, base, out.reborrow(), sink))
+        max_ratio(worst, pending.flush(used, self, base, out.reborrow(), sink))
     }
 
     /// The interior pairs of one force block (global pair indices from `pair_lo`),
