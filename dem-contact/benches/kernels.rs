@@ -1,8 +1,8 @@
 //! Criterion benches of the contact kernels: ns per pair contact (Hertz–Mindlin–Tsuji
-//! with history, sticking and sliding), one by one and in batches of 8 lanes, and per
-//! wall contact.
+//! with history, about one contact in five sliding, near the 17% of the sheared
+//! benchmark state), one by one and in batches of 8 lanes, and per wall contact.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
 use dem_core::{
     PAIR_LANES, PairBatch, PairBatchForces, PairGeometry, PairLaw, StepInfo, Vec3, WallGeometry,
@@ -35,23 +35,86 @@ fn pair_geometries(n: usize) -> Vec<PairGeometry> {
         .collect()
 }
 
+/// Largest spring force of [`histories_like_shear`] over the Coulomb limit.
+const U_MAX: f64 = 0.9;
+
+/// Tangential displacements for `geometries` such that about one contact in five
+/// slides (21.6%; 17% of the sheared benchmark state's contacts slide): `ξ` in the
+/// tangent plane with `k_t a |ξ| = u μ|F_n|`, `u` spread evenly over `[0, U_MAX)`
+/// (the damping force adds to the spring's, so some with `u < 1` slide too).
+fn histories_like_shear(
+    law: &HertzMindlin,
+    geometries: &[PairGeometry],
+) -> Vec<TangentialDisplacement> {
+    let probe = StepInfo {
+        dt: 0.0,
+        advance_history: false,
+    };
+    geometries
+        .iter()
+        .enumerate()
+        .map(|(k, g)| {
+            let normal_force = law
+                .force(g, &mut TangentialDisplacement::default(), &probe)
+                .normal
+                .norm();
+            let a = (g.reduced_radius() * g.overlap).sqrt();
+            let u = U_MAX * ((k as f64 * 0.618_034) % 1.0);
+            let any = if g.normal.x.abs() < 0.9 {
+                Vec3::x()
+            } else {
+                Vec3::y()
+            };
+            let tangent = g.normal.cross(&any).normalize();
+            TangentialDisplacement(
+                tangent * (u * law.friction * normal_force / (law.tangential_stiffness * a)),
+            )
+        })
+        .collect()
+}
+
+/// The fraction of the contacts that slide in one evaluation from `histories`.
+fn sliding_fraction(
+    law: &HertzMindlin,
+    geometries: &[PairGeometry],
+    histories: &[TangentialDisplacement],
+    info: &StepInfo,
+) -> f64 {
+    let sliding = geometries
+        .iter()
+        .zip(histories)
+        .filter(|(g, h)| law.force(g, &mut (**h).clone(), info).sliding)
+        .count();
+    sliding as f64 / geometries.len() as f64
+}
+
+/// Each iteration starts from the same histories (copied outside the timing), so
+/// that the sliding fraction stays that of the sheared state.
 fn bench_pair(c: &mut Criterion) {
     let law = HertzMindlin::paper();
     let geometries = pair_geometries(4096);
-    let mut histories = vec![TangentialDisplacement(Vec3::new(1e-5, -2e-5, 0.0)); geometries.len()];
+    let start = histories_like_shear(&law, &geometries);
     let info = StepInfo {
         dt: 1e-5,
         advance_history: true,
     };
+    eprintln!(
+        "pair kernel benches: {:.1}% of the contacts slide",
+        100.0 * sliding_fraction(&law, &geometries, &start, &info)
+    );
     c.bench_function("pair kernel: 4096 contacts (Hertz-Mindlin-Tsuji)", |b| {
-        b.iter(|| {
-            let mut sum = Vec3::zeros();
-            for (g, h) in geometries.iter().zip(histories.iter_mut()) {
-                let f = law.force(black_box(g), h, &info);
-                sum += f.normal + f.tangential;
-            }
-            black_box(sum)
-        })
+        b.iter_batched_ref(
+            || start.clone(),
+            |histories| {
+                let mut sum = Vec3::zeros();
+                for (g, h) in geometries.iter().zip(histories.iter_mut()) {
+                    let f = law.force(black_box(g), h, &info);
+                    sum += f.normal + f.tangential;
+                }
+                black_box(sum)
+            },
+            BatchSize::SmallInput,
+        )
     });
 }
 
@@ -60,18 +123,20 @@ fn bench_pair(c: &mut Criterion) {
 fn bench_pair_batch(c: &mut Criterion) {
     let law = HertzMindlin::paper();
     let geometries = pair_geometries(4096);
-    let mut batches: Vec<(PairBatch, [TangentialDisplacement; PAIR_LANES])> = geometries
+    let start = histories_like_shear(&law, &geometries);
+    let batches: Vec<PairBatch> = geometries
         .chunks(PAIR_LANES)
         .map(|chunk| {
             let mut batch = PairBatch::default();
             for g in chunk {
                 batch.push(g);
             }
-            (
-                batch,
-                [TangentialDisplacement(Vec3::new(1e-5, -2e-5, 0.0)); PAIR_LANES],
-            )
+            batch
         })
+        .collect();
+    let start: Vec<[TangentialDisplacement; PAIR_LANES]> = start
+        .chunks(PAIR_LANES)
+        .map(|chunk| std::array::from_fn(|l| chunk.get(l).copied().unwrap_or_default()))
         .collect();
     let info = StepInfo {
         dt: 1e-5,
@@ -81,14 +146,18 @@ fn bench_pair_batch(c: &mut Criterion) {
     c.bench_function(
         "pair kernel, batched: 4096 contacts in batches of 8 (Hertz-Mindlin-Tsuji)",
         |b| {
-            b.iter(|| {
-                let mut sum = 0.0;
-                for (batch, histories) in batches.iter_mut() {
-                    law.force_batch(black_box(batch), histories, &info, &mut out);
-                    sum += out.normal[2][0] + out.tangential[0][1];
-                }
-                black_box(sum)
-            })
+            b.iter_batched_ref(
+                || start.clone(),
+                |histories| {
+                    let mut sum = 0.0;
+                    for (batch, h) in batches.iter().zip(histories.iter_mut()) {
+                        law.force_batch(black_box(batch), h, &info, &mut out);
+                        sum += out.normal[2][0] + out.tangential[0][1];
+                    }
+                    black_box(sum)
+                },
+                BatchSize::SmallInput,
+            )
         },
     );
 }

@@ -206,9 +206,10 @@ impl PairLaw for HertzMindlin {
     }
 
     /// The lanes side by side, in stages over all lanes (normal force and slip; frame
-    /// update of `ξ`; trial tangential force; Coulomb cap; torques), each branch of
+    /// update of `ξ`; trial tangential force; torques), each branch of
     /// [`force`](Self::force) computed on both sides and one selected, so the compiler
-    /// keeps the lanes in vector registers. Each lane performs the operations of
+    /// keeps the lanes in vector registers; the Coulomb cap lane by lane for the lanes
+    /// above the limit only. Each lane performs the operations of
     /// [`force`](Self::force) in the same order: lane by lane the result is bitwise that
     /// of `force` (tested in `tests/batch.rs`).
     fn force_batch(
@@ -303,51 +304,39 @@ impl PairLaw for HertzMindlin {
             out.tangential[2][l] = tz;
             magnitude_sq[l] = tx * tx + ty * ty + tz * tz;
         }
-        // stage 4: the Coulomb cap (both sides computed, one selected), skipped when no
-        // lane in use is above the limit (its square root and two divisions are the
-        // costly part)
-        let any_over = magnitude_sq[..used]
-            .iter()
-            .zip(&limit[..used])
-            .fold(false, |a, (m, c)| a | (*m > c * c));
+        // stage 4: the Coulomb cap, lane by lane for the lanes in use above the limit
+        // only (17% of the contacts in the sheared benchmark state, in 70% of the
+        // batches: computing all 8 lanes' square root and two divisions whenever one
+        // lane slides cost more than these few lanes one at a time)
+        let mut over = 0u32;
+        for l in 0..used {
+            over |= ((magnitude_sq[l] > limit[l] * limit[l]) as u32) << l;
+        }
         out.sliding = [false; L];
-        for l in 0..if any_over { L } else { 0 } {
+        while over != 0 {
+            let l = over.trailing_zeros() as usize;
+            over &= over - 1;
             let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
-            let spring = x * x + y * y + z * z != 0.0;
-            let over = magnitude_sq[l] > limit[l] * limit[l];
-            let slide = over & spring;
-            let drop = over & !spring;
-            let scale = limit[l] / magnitude_sq[l].sqrt();
-            let reset = slide & (stiffness_t[l] > 0.0);
-            let inverse = -1.0 / stiffness_t[l];
-            let eta = damping_t[l];
-            let (tx, ty, tz) = (
-                out.tangential[0][l],
-                out.tangential[1][l],
-                out.tangential[2][l],
-            );
-            let (cx, cy, cz) = (tx * scale, ty * scale, tz * scale);
-            let (rx, ry, rz) = (
-                (cx + slip[0][l] * eta) * inverse,
-                (cy + slip[1][l] * eta) * inverse,
-                (cz + slip[2][l] * eta) * inverse,
-            );
-            let keep = |capped: f64, t: f64| {
-                if drop {
-                    0.0
-                } else if slide {
-                    capped
-                } else {
-                    t
+            if x * x + y * y + z * z != 0.0 {
+                let scale = limit[l] / magnitude_sq[l].sqrt();
+                let eta = damping_t[l];
+                for t in out.tangential.iter_mut() {
+                    t[l] *= scale;
                 }
-            };
-            out.tangential[0][l] = keep(cx, tx);
-            out.tangential[1][l] = keep(cy, ty);
-            out.tangential[2][l] = keep(cz, tz);
-            xi[0][l] = if reset { rx } else { x };
-            xi[1][l] = if reset { ry } else { y };
-            xi[2][l] = if reset { rz } else { z };
-            out.sliding[l] = slide;
+                if stiffness_t[l] > 0.0 {
+                    // LAMMPS's form: ξ = (−1/k_t a)(F_t + η_t v_t)
+                    let inverse = -1.0 / stiffness_t[l];
+                    for a in 0..3 {
+                        xi[a][l] = (out.tangential[a][l] + slip[a][l] * eta) * inverse;
+                    }
+                }
+                out.sliding[l] = true;
+            } else {
+                // LAMMPS: with no stored spring, a damping force above the limit is dropped
+                for t in out.tangential.iter_mut() {
+                    t[l] = 0.0;
+                }
+            }
         }
         // stage 5: torques (F_t × n̂) times the levers
         for l in 0..L {
