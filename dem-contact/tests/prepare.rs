@@ -148,3 +148,39 @@ fn a_stopped_preparation_continues_exactly() {
     assert_eq!(parts.grains(), whole.grains());
     assert_eq!(parts.settings(), whole.settings());
 }
+
+/// FIRE's power sum and velocity mixing run in parallel over fixed chunks of grains:
+/// a preparation of more grains than one chunk (4096) gives the same packing, bit for
+/// bit, on 1 and on 2 threads. (The power enters only through its sign, so a sum in a
+/// thread-dependent order would rarely show here; the test guards the update as a
+/// whole, and the engine's steps in it.)
+#[test]
+fn fire_does_not_depend_on_the_thread_count() {
+    let l = 38.0;
+    let settings = PreparationSettings {
+        shrink_steps: 2000,
+        max_relax_steps: 200,
+        check_interval: 100,
+        ..Default::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = placed_sim(l);
+            prepare(&mut sim, l, &settings, &mut |_| {}).unwrap();
+            sim.grains().clone()
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(
+        one.len() > 4096,
+        "{} grains: more than one chunk",
+        one.len()
+    );
+    assert_eq!(one.position, two.position);
+    assert_eq!(one.velocity, two.velocity);
+    assert_eq!(one.spin, two.spin);
+}

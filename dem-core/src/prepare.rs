@@ -14,7 +14,12 @@ use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
 use crate::vector::Vec3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// Grains per chunk of FIRE's parallel update: the power is summed chunk by chunk and
+/// the chunks' sums in chunk order, the same for every thread count.
+const FIRE_CHUNK: usize = 4096;
 
 /// Settings of the FIRE minimizer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -236,16 +241,17 @@ impl Fire<'_> {
         velocity: &mut [Vec3],
         spin: &mut [Vec3],
     ) -> f64 {
-        let power: f64 = force
-            .iter()
-            .zip(velocity.iter())
-            .map(|(f, v)| f.dot(v))
-            .sum::<f64>()
-            + torque
-                .iter()
-                .zip(spin.iter())
-                .map(|(t, w)| t.dot(w))
-                .sum::<f64>();
+        // P = Σ F·v + Σ τ·ω, each sum chunk by chunk (parallel) and then over the
+        // chunks in order (deterministic)
+        let chunk_sums = |a: &[Vec3], b: &[Vec3]| -> f64 {
+            let sums: Vec<f64> = a
+                .par_chunks(FIRE_CHUNK)
+                .zip(b.par_chunks(FIRE_CHUNK))
+                .map(|(a, b)| a.iter().zip(b).map(|(x, y)| x.dot(y)).sum::<f64>())
+                .collect();
+            sums.iter().sum()
+        };
+        let power = chunk_sums(force, velocity) + chunk_sums(torque, spin);
         let state = &mut *self.state;
         if power > 0.0 {
             let a = state.alpha;
@@ -255,12 +261,13 @@ impl Fire<'_> {
                     *v = *v * (1.0 - a) + f * (a * v.norm() / fn_);
                 }
             };
-            for (v, f) in velocity.iter_mut().zip(force) {
-                mix(v, f);
-            }
-            for (w, t) in spin.iter_mut().zip(torque) {
-                mix(w, t);
-            }
+            velocity
+                .par_chunks_mut(FIRE_CHUNK)
+                .zip(force.par_chunks(FIRE_CHUNK))
+                .for_each(|(v, f)| v.iter_mut().zip(f).for_each(|(v, f)| mix(v, f)));
+            spin.par_chunks_mut(FIRE_CHUNK)
+                .zip(torque.par_chunks(FIRE_CHUNK))
+                .for_each(|(w, t)| w.iter_mut().zip(t).for_each(|(w, t)| mix(w, t)));
             state.positive_steps += 1;
             if state.positive_steps > self.settings.min_steps_before_increase {
                 state.time_step =
@@ -268,8 +275,8 @@ impl Fire<'_> {
                 state.alpha *= self.settings.alpha_decay;
             }
         } else {
-            velocity.iter_mut().for_each(|v| *v = Vec3::zeros());
-            spin.iter_mut().for_each(|w| *w = Vec3::zeros());
+            velocity.par_iter_mut().for_each(|v| *v = Vec3::zeros());
+            spin.par_iter_mut().for_each(|w| *w = Vec3::zeros());
             state.time_step *= self.settings.time_step_decrease;
             state.alpha = self.settings.alpha_start;
             state.positive_steps = 0;
@@ -474,15 +481,13 @@ pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder>(
         match settings.relaxation {
             RelaxationMethod::Fire => {
                 sim.step()?;
-                let force = sim.grains().force.clone();
-                let torque = sim.grains().torque.clone();
-                let (v, w) = sim.kinematics_mut();
+                let (force, torque, v, w) = sim.forces_and_kinematics_mut();
                 let dt = Fire {
                     settings: &settings.fire,
                     state: &mut state.fire,
                     max_time_step,
                 }
-                .update(&force, &torque, v, w);
+                .update(force, torque, v, w);
                 set_dt(sim, dt)?;
             }
             RelaxationMethod::Damped => damped_step(sim)?,

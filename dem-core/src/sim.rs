@@ -1233,6 +1233,14 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         (&mut self.grains.velocity, &mut self.grains.spin)
     }
 
+    /// Forces and torques of the last evaluation with the velocities and spins to
+    /// change, for minimizers that steer the velocities by the forces between steps
+    /// (as [`kinematics_mut`](Self::kinematics_mut), without copying the forces).
+    pub fn forces_and_kinematics_mut(&mut self) -> (&[Vec3], &[Vec3], &mut [Vec3], &mut [Vec3]) {
+        let g = &mut self.grains;
+        (&g.force, &g.torque, &mut g.velocity, &mut g.spin)
+    }
+
     /// Scales the box about its lower corner by `scale` per axis and remaps every
     /// position affinely (as LAMMPS `fix deform … remap x`); walls move with the z
     /// bounds. Velocities are not changed. The neighbor list is kept while the affine
