@@ -187,11 +187,7 @@ fn thread_count_does_not_change_results() {
     let grains = dense_cluster(7, 4500, 6, 0.01, 0.5, 2.0, Vec3::zeros());
     assert!(grains.len() > 4200, "{} grains", grains.len());
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut sim = cell_list_sim(grains.clone());
             sim.run(500).unwrap();
             (sim.grains().clone(), sim.pair_histories())

@@ -2,6 +2,8 @@
 //! types 1–6 (the 21.39 grain would not fit a box this small) in a cube of side 16 at
 //! φ = 0.6, about 400 grains, unmixed start.
 
+mod common;
+
 use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::setup::solid_volume;
 use dem_core::{EngineSettings, Powder, PreparationSettings, Simulation, SlabPlacement, prepare};
@@ -164,11 +166,7 @@ fn fire_does_not_depend_on_the_thread_count() {
         ..Default::default()
     };
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        common::on_threads(threads, || {
             let mut sim = placed_sim(l);
             prepare(&mut sim, l, &settings, &mut |_| {}).unwrap();
             sim.grains().clone()

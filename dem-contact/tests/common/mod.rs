@@ -259,3 +259,13 @@ pub fn prepared_small() -> (Grains, Domain) {
     prepare(&mut sim, l, &settings, &mut |_| {}).expect("preparation");
     (sim.grains().clone(), sim.domain().clone())
 }
+
+/// `f` run on a rayon pool of `threads` threads (the engine's team takes its size from
+/// the pool it is stepped in).
+pub fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool")
+        .install(f)
+}
