@@ -118,7 +118,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "pairs/grain {:.2} ({:.1}% across force blocks of {}), contacts/grain {:.2}, wall contacts {}, rebuilds {}",
             sim.pair_list().len() as f64 / n,
             100.0 * sim.boundary_pairs() as f64 / sim.pair_list().len().max(1) as f64,
-            dem_core::FORCE_BLOCK,
+            sim.force_block(),
             contacts.pairs.len() as f64 / n,
             contacts.walls.len(),
             sim.counters().rebuilds - rebuilds0

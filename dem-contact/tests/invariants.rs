@@ -28,7 +28,11 @@ fn cell_list_sim(grains: dem_core::Grains) -> CellSim {
         HertzMindlin::paper(),
         HertzWall::paper(),
         CellList::new(),
-        undamped_settings(0.4),
+        // small force blocks, so that a few thousand grains make several blocks
+        dem_core::EngineSettings {
+            force_block_grains: 1024,
+            ..undamped_settings(0.4)
+        },
     )
     .unwrap()
 }
@@ -180,7 +184,7 @@ fn history_erased_when_contact_breaks() {
 }
 
 /// 1, 2 and 3 threads give bitwise identical states after 500 steps, on a system large
-/// enough (about 4500 grains: five force blocks of 1024, with cross-block pairs; the
+/// enough (about 4500 grains: four force blocks of 1125, with cross-block pairs; the
 /// step's team uses up to three members for it) that the work really splits.
 #[test]
 fn thread_count_does_not_change_results() {
@@ -238,7 +242,7 @@ fn block_sums_equal_a_serial_sum_over_pairs() {
             continue;
         }
         touching += 1;
-        cross_block += usize::from(i / 1024 != j / 1024);
+        cross_block += usize::from(i / sim.force_block() != j / sim.force_block());
         let geometry = PairGeometry {
             normal: d * (1.0 / r),
             distance: r,

@@ -97,6 +97,6 @@ pub use prepare::{
     PreparationState, RelaxationMethod, prepare, prepare_from,
 };
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
-pub use sim::{EngineCounters, EngineSettings, FORCE_BLOCK, PhaseTimes, Simulation};
+pub use sim::{EngineCounters, EngineSettings, PhaseTimes, Simulation, force_block_size};
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

@@ -11,13 +11,13 @@
 //!
 //! The very first force evaluation (before step 1) does not advance contact histories.
 //!
-//! The force pass splits the grains into blocks of [`FORCE_BLOCK`] consecutive indices
-//! (grains are kept in space-filling-curve order, so a block is a compact region). A
-//! pair inside one block is summed straight into its two grains by the task that owns
-//! the block, in pair order; a pair across blocks (about a fifth on the paper's
-//! packing) leaves its force and torques in a slot, which each grain adds afterwards in
-//! a fixed order with its walls. Neither the blocks nor any order of summation depends
-//! on the number of threads.
+//! The force pass splits the grains into an even number of equal blocks of consecutive
+//! indices ([`force_block_size`]; grains are kept in space-filling-curve order, so a
+//! block is a compact region). A pair inside one block is summed straight into its two
+//! grains by the task that owns the block, in pair order; a pair across blocks (8% on
+//! the paper's sheared packing in 4 blocks, 18% in blocks of 1024) leaves its force and
+//! torques in a slot, which each grain adds afterwards in a fixed order with its walls.
+//! Neither the blocks nor any order of summation depends on the number of threads.
 
 use crate::domain::{Domain, Wall, WallSide};
 use crate::error::CoreError;
@@ -51,11 +51,19 @@ const MIN_GRAINS_PER_MEMBER: usize = 2048;
 fn team_members(grains: usize) -> usize {
     grains.div_ceil(MIN_GRAINS_PER_MEMBER)
 }
-/// Grains per force block: a pair whose two grains lie in the same block of
-/// consecutive indices is an interior pair, summed straight into its block's grains by
-/// the task owning the block; the others are boundary pairs, gathered per grain after.
-/// Fixed (not a function of the thread count), so every grain's sum has one order.
-pub const FORCE_BLOCK: usize = 1024;
+/// Grains per force block for `grains` grains and a target of `target` grains per
+/// block: the grains split into an even number of blocks of at most about `target`
+/// consecutive indices, all of one size (the last may be shorter). A pair whose two
+/// grains lie in the same block is an interior pair, summed straight into its block's
+/// grains by the task owning the block; the others are boundary pairs, whose forces
+/// each grain gathers after, which costs about twice an interior pair. Larger blocks
+/// have fewer boundary pairs; more blocks share out among more threads (an even
+/// count shares out evenly between two). A function of the grain count and the
+/// setting only, never of the thread count, so every grain's sum has one order.
+pub fn force_block_size(grains: usize, target: usize) -> usize {
+    let blocks = 2 * grains.div_ceil(2 * target.max(1)).max(1);
+    grains.div_ceil(blocks).max(1)
+}
 
 /// Settings of the stepping engine, with the paper's values as `Default`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -69,6 +77,12 @@ pub struct EngineSettings {
     /// Re-order grains along the spatial order every this many neighbor rebuilds
     /// (0: never). Needs a [`SpatialOrder`] set with [`Simulation::set_spatial_order`].
     pub reorder_every: u32,
+    /// Target grains per force block ([`force_block_size`]; default 4096: the paper's
+    /// 13147 grains in 4 blocks). Results are bitwise the same for every thread count
+    /// at a given value; another value sums forces in another order (the same to
+    /// round-off).
+    #[serde(default = "default_force_block_grains")]
+    pub force_block_grains: usize,
     /// Blow-up guard: a step fails with [`CoreError::BlowUp`] when a pair overlap
     /// exceeds this fraction of its reduced radius `R*`, or when any force, velocity or
     /// position is not finite. A packing at the paper's pressures stays below ~0.3; a
@@ -83,6 +97,10 @@ fn default_max_overlap_ratio() -> f64 {
     1.5
 }
 
+fn default_force_block_grains() -> usize {
+    4096
+}
+
 impl Default for EngineSettings {
     fn default() -> Self {
         Self {
@@ -90,6 +108,7 @@ impl Default for EngineSettings {
             global_damping: 0.01,
             skin: 0.4,
             reorder_every: 20,
+            force_block_grains: default_force_block_grains(),
             max_overlap_ratio: default_max_overlap_ratio(),
         }
     }
@@ -117,6 +136,13 @@ impl EngineSettings {
                 key: "max_overlap_ratio",
                 value: self.max_overlap_ratio,
                 allowed: "a value > 0 (infinity disables the overlap guard)",
+            });
+        }
+        if self.force_block_grains == 0 {
+            return Err(CoreError::InvalidSetting {
+                key: "force_block_grains",
+                value: 0.0,
+                allowed: "an integer >= 1",
             });
         }
         if !(self.skin.is_finite() && self.skin >= 0.0) {
@@ -563,6 +589,8 @@ enum Work<'a, H, WH> {
 /// first), the boundary chunks, the wall chunks; each item owns its part of the
 /// outputs.
 struct WorkItems<'a, H, WH> {
+    /// Grains per force block.
+    block_size: usize,
     offsets: &'a [u32],
     block: usize,
     blocks: usize,
@@ -588,7 +616,7 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         self.interior_pairs = rest;
         let (interior_out, rest) = split_outputs(self.interior_out.take(), pairs);
         self.interior_out = rest;
-        let grains = (end_block - self.block) * FORCE_BLOCK;
+        let grains = (end_block - self.block) * self.block_size;
         let force = take_front(&mut self.force, grains);
         let torque = take_front(&mut self.torque, grains);
         let len = (chunks * PAIR_CHUNK).min(self.boundary_pairs.len());
@@ -603,6 +631,7 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         let wall_history = take_front(&mut self.wall_history, len);
         let wall_forces = take_front(&mut self.wall_forces, len);
         let front = Self {
+            block_size: self.block_size,
             offsets: self.offsets,
             block: self.block,
             blocks: end_block,
@@ -658,8 +687,8 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             self.interior_pairs = rest;
             let (out, rest) = self.interior_out.take()?.split_at(len);
             self.interior_out = Some(rest);
-            let force = take_front(&mut self.force, FORCE_BLOCK);
-            let torque = take_front(&mut self.torque, FORCE_BLOCK);
+            let force = take_front(&mut self.force, self.block_size);
+            let torque = take_front(&mut self.torque, self.block_size);
             return Some(Work::Block {
                 block,
                 pairs,
@@ -777,6 +806,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     affine_strain: f64,
     /// Largest pair search distance `2 R_max + skin` at the last rebuild.
     max_search_distance: f64,
+    /// Grains per force block of the current lists.
+    block_size: usize,
     times: PhaseTimes,
     /// Largest overlap over R* at the last evaluation, with its pair index.
     worst_overlap: (f64, usize),
@@ -841,6 +872,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             counters: EngineCounters::default(),
             affine_strain: 0.0,
             max_search_distance: 0.0,
+            block_size: 1,
             times: PhaseTimes::default(),
             worst_overlap: (f64::NEG_INFINITY, usize::MAX),
             first_non_finite: usize::MAX,
@@ -1003,11 +1035,18 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         &self.pairs
     }
 
-    /// Candidate pairs whose grains lie in different force blocks of
-    /// [`FORCE_BLOCK`] consecutive grains (their forces are gathered per grain after
-    /// the pair pass; the others are summed by the task owning their block).
+    /// Candidate pairs whose grains lie in different force blocks
+    /// ([`force_block`](Self::force_block) consecutive grains: their forces are
+    /// gathered per grain after the pair pass; the others are summed by the task owning
+    /// their block).
     pub fn boundary_pairs(&self) -> usize {
         self.pairs.len() - self.interior_pairs()
+    }
+
+    /// Grains per force block of the current lists ([`force_block_size`] of the grain
+    /// count and `force_block_grains` at the last rebuild).
+    pub fn force_block(&self) -> usize {
+        self.block_size
     }
 
     /// Pairs inside one force block: they come first in the pair list.
@@ -1395,9 +1434,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// of block 1, …, then the boundary pairs, each group in the finder's order; sets
     /// `block_offsets`.
     fn partition_pairs(&mut self, n: usize) {
-        let blocks = n.div_ceil(FORCE_BLOCK).max(1);
+        let size = force_block_size(n, self.settings.force_block_grains);
+        self.block_size = size;
+        let blocks = n.div_ceil(size).max(1);
         let key = |p: &[u32; 2]| {
-            let (a, b) = (p[0] as usize / FORCE_BLOCK, p[1] as usize / FORCE_BLOCK);
+            let (a, b) = (p[0] as usize / size, p[1] as usize / size);
             if a == b { a } else { blocks }
         };
         let mut offsets = std::mem::take(&mut self.block_offsets);
@@ -1532,7 +1573,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         // the lists (blocks, incidence, slots) come from a rebuild for these grains
         debug_assert_eq!(
             self.block_offsets.len(),
-            self.grains.len().div_ceil(FORCE_BLOCK).max(1) + 1
+            self.grains.len().div_ceil(self.block_size).max(1) + 1
         );
         // 1. every candidate pair once and every wall candidate once, as work items
         //    handed to the team's members as they become free: the force blocks'
@@ -1571,7 +1612,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             details: self.record_details.then_some(&mut self.details[..]),
         }
         .split_at(boundary);
+        let block_size = self.block_size;
         let items = WorkItems {
+            block_size,
             offsets: &self.block_offsets,
             block: 0,
             blocks,
@@ -1621,7 +1664,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 } => {
                     let pair_lo = self.block_offsets[block] as usize;
                     (
-                        inputs.block(pairs, pair_lo, out, force, torque, block * FORCE_BLOCK),
+                        inputs.block(pairs, pair_lo, out, force, torque, block * block_size),
                         0.0,
                     )
                 }

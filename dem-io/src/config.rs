@@ -214,6 +214,10 @@ pub struct EngineConfig {
     pub neighbor: NeighborKind,
     /// Re-order grains along a space-filling curve every this many rebuilds (0: never).
     pub reorder_every: u32,
+    /// Target grains per force block (dem-core `force_block_size`): fewer, larger
+    /// blocks have fewer cross-block pairs, more blocks share out among more threads.
+    /// Results are bitwise the same for every thread count at a given value.
+    pub force_block_grains: u32,
     /// Worker threads (0: all cores).
     pub threads: u32,
     /// Stability bound: `δt` must not exceed this fraction of
@@ -233,6 +237,7 @@ impl Default for EngineConfig {
             skin: core.skin,
             neighbor: NeighborKind::Hierarchical,
             reorder_every: core.reorder_every,
+            force_block_grains: core.force_block_grains as u32,
             threads: 0,
             max_step_fraction: 0.1,
             max_overlap_ratio: core.max_overlap_ratio,
@@ -694,6 +699,7 @@ impl Config {
             global_damping: self.engine.global_damping,
             skin: self.engine.skin,
             reorder_every: self.engine.reorder_every,
+            force_block_grains: self.engine.force_block_grains.max(1) as usize,
             max_overlap_ratio: self.engine.max_overlap_ratio,
         }
     }
@@ -895,6 +901,12 @@ impl Config {
             NONNEG,
         );
         c.check("engine.skin", nonneg(e.skin), e.skin, NONNEG);
+        c.check(
+            "engine.force_block_grains",
+            e.force_block_grains >= 1,
+            e.force_block_grains,
+            "must be an integer >= 1",
+        );
         c.check(
             "engine.max_step_fraction",
             pos(e.max_step_fraction),
@@ -1452,6 +1464,11 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "engine",
         "reorder_every",
         "re-order grains along a space-filling curve every this many neighbor rebuilds (0: never)",
+    ),
+    (
+        "engine",
+        "force_block_grains",
+        "target grains per force block: larger blocks have fewer cross-block pairs (faster on few cores), more blocks share out among more threads; results are bitwise the same for any thread count at one value",
     ),
     ("engine", "threads", "worker threads (0: all cores)"),
     (
