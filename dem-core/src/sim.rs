@@ -60,6 +60,16 @@ fn team_members(grains: usize) -> usize {
 /// have fewer boundary pairs; more blocks share out among more threads (an even
 /// count shares out evenly between two). A function of the grain count and the
 /// setting only, never of the thread count, so every grain's sum has one order.
+///
+/// ```
+/// use dem_core::force_block_size;
+/// // the paper's 13147 grains: 4 blocks of 3287 (the last of 3286)
+/// assert_eq!(force_block_size(13147, 4096), 3287);
+/// // 1314942 grains: 322 blocks of 4084
+/// assert_eq!(force_block_size(1314942, 4096), 4084);
+/// // never fewer than two blocks for two grains or more
+/// assert_eq!(force_block_size(100, 4096), 50);
+/// ```
 pub fn force_block_size(grains: usize, target: usize) -> usize {
     let blocks = 2 * grains.div_ceil(2 * target.max(1)).max(1);
     grains.div_ceil(blocks).max(1)
