@@ -56,7 +56,9 @@ fn team_members(grains: usize) -> usize {
 /// consecutive indices, all of one size (the last may be shorter). A pair whose two
 /// grains lie in the same block is an interior pair, summed straight into its block's
 /// grains by the task owning the block; the others are boundary pairs, whose forces
-/// each grain gathers after, which costs about twice an interior pair. Larger blocks
+/// each grain gathers after, which costs more (a slot written, then read by both
+/// grains; on the paper's system the gather took about 14 ns per boundary pair, the
+/// pair pass about 21 ns per candidate). Larger blocks
 /// have fewer boundary pairs; more blocks share out among more threads (an even
 /// count shares out evenly between two). A function of the grain count and the
 /// setting only, never of the thread count, so every grain's sum has one order.
@@ -264,9 +266,7 @@ impl PairSlot {
 /// is about as often true as false); the flush then computes the lanes' geometry side
 /// by side, gathers their kinematics and calls the law.
 ///
-/// The count of lanes in use lives in the candidate loop (a local the compiler keeps in
-/// a register: as a field beside the lanes it was stored and reloaded around every
-/// indexed lane write, a store-to-load chain through all candidates).
+/// The count of lanes in use is the candidate loop's (passed to `offer` and `flush`).
 struct PendingPairs<H> {
     /// Each lane's pair (index in the work item) and grains.
     pair: [usize; PAIR_LANES],
