@@ -94,3 +94,18 @@ fn non_finite_velocity_is_caught_within_one_step() {
         other => panic!("expected a blow-up report, got {other:?}"),
     }
 }
+
+/// An infinite spin is caught too (the gather's test of a grain's state is a sum of
+/// its components times zero, NaN for an infinite component as for a NaN one).
+#[test]
+fn infinite_spin_is_caught_within_one_step() {
+    let grains = dense_cluster(5, 30, 6, 0.01, 0.5, 0.5, Vec3::zeros());
+    let mut sim = paper_sim(grains, open_box(), undamped_settings(0.4));
+    sim.run(10).unwrap();
+    let id = sim.grains().id[11];
+    sim.grains_mut().spin[11].z = f64::NEG_INFINITY;
+    match sim.step() {
+        Err(CoreError::BlowUp { grains, .. }) => assert!(grains.contains(&id), "{grains:?}"),
+        other => panic!("expected a blow-up report, got {other:?}"),
+    }
+}

@@ -1751,7 +1751,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             ..
         } = &mut self.grains;
         let (mass, inverse_inertia) = (&*mass, &*inverse_inertia);
-        let finite = |x: &Vec3| x.x.is_finite() && x.y.is_finite() && x.z.is_finite();
+        // x · 0 is 0 for a finite x and NaN otherwise: one sum of twelve such products
+        // tells whether a grain's force, torque, velocity and spin are all finite,
+        // without a branch per component
+        let finite = |a: &Vec3, b: &Vec3, c: &Vec3, d: &Vec3| {
+            let zero = |x: &Vec3| x.x * 0.0 + x.y * 0.0 + x.z * 0.0;
+            zero(a) + zero(b) + zero(c) + zero(d) == 0.0
+        };
         let c = GRAIN_CHUNK;
         let items = force.len().div_ceil(c);
         let members = team_members(force.len());
@@ -1812,7 +1818,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                         *v += velocity_kick(f, half_dt, mass[i]);
                         *w += spin_kick(t, half_dt, inverse_inertia[i]);
                     }
-                    if !(finite(&f) && finite(&t) && finite(v) && finite(w)) {
+                    if !finite(&f, &t, v, w) {
                         first = first.min(i);
                     }
                 }
