@@ -131,6 +131,32 @@ fn reduced_radius_and_mass(ri: f64, rj: f64, mi: f64, mj: f64) -> (f64, f64) {
     (ri * rj * (mass_sum * x), mi * mj * (radius_sum * x))
 }
 
+/// The Coulomb cap of a trial tangential force `F_t = −k_t a ξ − η_t v_t` above the
+/// limit (`|F_t|² = magnitude_sq > limit²`), shared by the scalar and the batched law:
+/// with a stored spring, `F_t` scaled to the limit and (for `k_t a > 0`) `ξ` reset to
+/// LAMMPS's `ξ = (−1/k_t a)(F_t + η_t v_t)`, returning true (sliding); without one
+/// (LAMMPS) the damping force is dropped, returning false.
+#[inline(always)]
+fn coulomb_cap(
+    tangential: &mut Vec3,
+    xi: &mut Vec3,
+    slip: Vec3,
+    magnitude_sq: f64,
+    limit: f64,
+    stiffness: f64,
+    damping: f64,
+) -> bool {
+    if xi.norm_squared() == 0.0 {
+        *tangential = Vec3::zeros();
+        return false;
+    }
+    *tangential *= limit / magnitude_sq.sqrt();
+    if stiffness > 0.0 {
+        *xi = (*tangential + slip * damping) * (-1.0 / stiffness);
+    }
+    true
+}
+
 impl PairLaw for HertzMindlin {
     type History = TangentialDisplacement;
 
@@ -180,21 +206,16 @@ impl PairLaw for HertzMindlin {
         let mut tangential = -(*xi * tangential_stiffness) - slip_velocity * eta_t;
         // |F_t| > μ|F_n| compared squared: the square root only for a sliding contact
         let magnitude_sq = tangential.norm_squared();
-        let mut sliding = false;
-        if magnitude_sq > coulomb_limit * coulomb_limit {
-            if xi.norm_squared() != 0.0 {
-                let scale = coulomb_limit / magnitude_sq.sqrt();
-                tangential *= scale;
-                if tangential_stiffness > 0.0 {
-                    // LAMMPS's form: ξ = (−1/k_t a)(F_t + η_t v_t)
-                    *xi = (tangential + slip_velocity * eta_t) * (-1.0 / tangential_stiffness);
-                }
-                sliding = true;
-            } else {
-                // LAMMPS: with no stored spring, a damping force above the limit is dropped.
-                tangential = Vec3::zeros();
-            }
-        }
+        let sliding = magnitude_sq > coulomb_limit * coulomb_limit
+            && coulomb_cap(
+                &mut tangential,
+                xi,
+                slip_velocity,
+                magnitude_sq,
+                coulomb_limit,
+                tangential_stiffness,
+                eta_t,
+            );
         let torque_direction = tangential.cross(&n);
         PairForce {
             normal,
@@ -313,29 +334,23 @@ impl PairLaw for HertzMindlin {
             over |= ((magnitude_sq[l] > limit[l] * limit[l]) as u32) << l;
         }
         out.sliding = [false; L];
+        let lane = |v: &[[f64; L]; 3], l: usize| Vec3::new(v[0][l], v[1][l], v[2][l]);
         while over != 0 {
             let l = over.trailing_zeros() as usize;
             over &= over - 1;
-            let (x, y, z) = (xi[0][l], xi[1][l], xi[2][l]);
-            if x * x + y * y + z * z != 0.0 {
-                let scale = limit[l] / magnitude_sq[l].sqrt();
-                let eta = damping_t[l];
-                for t in out.tangential.iter_mut() {
-                    t[l] *= scale;
-                }
-                if stiffness_t[l] > 0.0 {
-                    // LAMMPS's form: ξ = (−1/k_t a)(F_t + η_t v_t)
-                    let inverse = -1.0 / stiffness_t[l];
-                    for a in 0..3 {
-                        xi[a][l] = (out.tangential[a][l] + slip[a][l] * eta) * inverse;
-                    }
-                }
-                out.sliding[l] = true;
-            } else {
-                // LAMMPS: with no stored spring, a damping force above the limit is dropped
-                for t in out.tangential.iter_mut() {
-                    t[l] = 0.0;
-                }
+            let (mut tangential, mut spring) = (lane(&out.tangential, l), lane(&xi, l));
+            out.sliding[l] = coulomb_cap(
+                &mut tangential,
+                &mut spring,
+                lane(&slip, l),
+                magnitude_sq[l],
+                limit[l],
+                stiffness_t[l],
+                damping_t[l],
+            );
+            for a in 0..3 {
+                out.tangential[a][l] = tangential[a];
+                xi[a][l] = spring[a];
             }
         }
         // stage 5: torques (F_t × n̂) times the levers
