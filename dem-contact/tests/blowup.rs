@@ -82,30 +82,28 @@ fn time_step_100_times_too_large_is_caught() {
     assert!(ratio < fine.settings().max_overlap_ratio);
 }
 
-#[test]
-fn non_finite_velocity_is_caught_within_one_step() {
+/// Ten quiet steps of a small cluster, then `corrupt` on grain `k`: the next step must
+/// fail with a blow-up report that names grain `k`.
+fn caught_within_one_step(k: usize, corrupt: impl FnOnce(&mut dem_core::Grains)) {
     let grains = dense_cluster(5, 30, 6, 0.01, 0.5, 0.5, Vec3::zeros());
     let mut sim = paper_sim(grains, open_box(), undamped_settings(0.4));
     sim.run(10).unwrap();
-    let id = sim.grains().id[7];
-    sim.grains_mut().velocity[7].x = f64::NAN;
+    let id = sim.grains().id[k];
+    corrupt(sim.grains_mut());
     match sim.step() {
         Err(CoreError::BlowUp { grains, .. }) => assert!(grains.contains(&id), "{grains:?}"),
         other => panic!("expected a blow-up report, got {other:?}"),
     }
 }
 
+#[test]
+fn non_finite_velocity_is_caught_within_one_step() {
+    caught_within_one_step(7, |g| g.velocity[7].x = f64::NAN);
+}
+
 /// An infinite spin is caught too (the gather's test of a grain's state is a sum of
 /// its components times zero, NaN for an infinite component as for a NaN one).
 #[test]
 fn infinite_spin_is_caught_within_one_step() {
-    let grains = dense_cluster(5, 30, 6, 0.01, 0.5, 0.5, Vec3::zeros());
-    let mut sim = paper_sim(grains, open_box(), undamped_settings(0.4));
-    sim.run(10).unwrap();
-    let id = sim.grains().id[11];
-    sim.grains_mut().spin[11].z = f64::NEG_INFINITY;
-    match sim.step() {
-        Err(CoreError::BlowUp { grains, .. }) => assert!(grains.contains(&id), "{grains:?}"),
-        other => panic!("expected a blow-up report, got {other:?}"),
-    }
+    caught_within_one_step(11, |g| g.spin[11].z = f64::NEG_INFINITY);
 }
