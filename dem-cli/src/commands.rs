@@ -461,6 +461,7 @@ fn bench(
         reorderer.after_step(&mut sim)?;
     }
     let rebuilds = sim.counters().rebuilds;
+    let inner_lists = sim.counters().inner_lists;
     sim.reset_phase_times();
     let start = Instant::now();
     for _ in 0..steps {
@@ -470,8 +471,9 @@ fn bench(
     let t = start.elapsed().as_secs_f64();
     let rate = steps as f64 / t.max(1e-12);
     println!(
-        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} candidate pairs ({} across force blocks), {} contacts",
+        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} candidate pairs ({} across force blocks), {} contacts",
         sim.counters().rebuilds - rebuilds,
+        sim.counters().inner_lists - inner_lists,
         sim.pair_list().len(),
         sim.boundary_pairs(),
         sim.contacts().pairs.len()

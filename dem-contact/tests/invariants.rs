@@ -155,6 +155,96 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 8, .. ProptestConfig::default() })]
+
+    /// The inner list is invisible: with any inner skin the trajectory, every contact
+    /// history and every force are bitwise those of evaluating every candidate each
+    /// step (inner skin 0), on clusters in several force blocks with fast grains,
+    /// through an affine deformation midway. The inner list must also have been used:
+    /// noted again on fewer steps than were run.
+    #[test]
+    fn inner_list_changes_nothing(
+        seed in 0u64..1_000_000,
+        n in 300usize..1200,
+        inner in 0.02f64..0.39,
+        speed in 1.0f64..100.0,
+    ) {
+        let grains = dense_cluster(seed, n, 6, 0.01, speed, 2.0, Vec3::zeros());
+        let build = |inner_skin: f64| {
+            let mut sim = cell_list_sim(grains.clone());
+            sim.set_settings(dem_core::EngineSettings {
+                force_block_grains: 256,
+                inner_skin,
+                ..*sim.settings()
+            })
+            .unwrap();
+            sim
+        };
+        let mut every = build(0.0);
+        let mut screened = build(inner);
+        for step in 0..400 {
+            if step == 200 {
+                let scale = Vec3::new(1.0 + 1e-3, 1.0 - 2e-3, 1.0);
+                every.deform(scale).unwrap();
+                screened.deform(scale).unwrap();
+            }
+            every.step().unwrap();
+            screened.step().unwrap();
+        }
+        prop_assert!(every.grains() == screened.grains(), "states differ");
+        prop_assert!(every.pair_histories() == screened.pair_histories(), "histories differ");
+        prop_assert!(every.pair_forces() == screened.pair_forces(), "pair forces differ");
+        prop_assert_eq!(every.counters().inner_lists, 0);
+        let noted = screened.counters().inner_lists;
+        prop_assert!(noted >= every.counters().rebuilds, "{noted} notes");
+        prop_assert!(noted < 400, "noted on every step: the list was never used");
+    }
+}
+
+/// On the small prepared shear cell (periodic along x and y, walls, the top one moving
+/// at the paper's rate: grains wrap across the periodic faces and slide along walls),
+/// the default inner list gives bitwise the states and histories of evaluating every
+/// candidate, over 3000 steps of several neighbor rebuilds, and is noted again only
+/// every few steps.
+#[test]
+fn inner_list_is_exact_in_the_shear_cell() {
+    use dem_core::WallSide;
+    let (grains, domain) = prepared_small();
+    let speed = 2.4e-3 * 17e6_f64.sqrt() * domain.lengths().z;
+    let build = |inner_skin: f64| {
+        let mut sim = paper_sim(
+            grains.clone(),
+            domain.clone(),
+            dem_core::EngineSettings {
+                inner_skin,
+                ..Default::default()
+            },
+        );
+        sim.set_wall_velocity(WallSide::Top, Vec3::new(speed, 0.0, 0.0));
+        sim
+    };
+    let mut every = build(0.0);
+    let mut screened = build(dem_core::EngineSettings::default().inner_skin);
+    every.run(3000).unwrap();
+    screened.run(3000).unwrap();
+    assert!(every.grains() == screened.grains(), "states differ");
+    assert!(every.pair_histories() == screened.pair_histories());
+    assert!(every.wall_histories() == screened.wall_histories());
+    let (rebuilds, noted) = (
+        screened.counters().rebuilds,
+        screened.counters().inner_lists,
+    );
+    assert!(
+        rebuilds >= 3,
+        "{rebuilds} rebuilds: the test exercised little"
+    );
+    assert!(
+        noted > rebuilds && noted < 3000 / 3,
+        "{noted} notes, {rebuilds} rebuilds"
+    );
+}
+
 /// A contact's history is erased when it breaks: two grains touch, slide past each
 /// other and separate while still neighbor candidates; no history remains.
 #[test]

@@ -18,6 +18,12 @@
 //! the paper's sheared packing in 4 blocks, 18% in blocks of 1024) leaves its force and
 //! torques in a slot, which each grain adds afterwards in a fixed order with its walls.
 //! Neither the blocks nor any order of summation depends on the number of threads.
+//!
+//! Between neighbor rebuilds an inner list ([`EngineSettings::inner_skin`]) keeps the
+//! pair pass to the candidates within a small gap of touching: a pass over every
+//! candidate notes them, and the following steps evaluate only those until the
+//! fastest grain's drift since could have closed that gap. Pairs are still visited in
+//! list order, so forces, histories and sums are bitwise those without it.
 
 use crate::domain::{Domain, Wall, WallSide};
 use crate::error::CoreError;
@@ -95,6 +101,16 @@ pub struct EngineSettings {
     /// round-off).
     #[serde(default = "default_force_block_grains")]
     pub force_block_grains: usize,
+    /// Inner skin of the screened list (length unit d; 0 turns it off): between neighbor
+    /// rebuilds, every few steps the candidates within `R_i + R_j + inner_skin` are
+    /// noted, and the steps until the grains could have closed that gap (half the
+    /// inner skin travelled by the fastest grain) evaluate only those. The others
+    /// cannot touch before then, so the forces, histories and every sum are bitwise
+    /// those of evaluating every candidate. A value at or above `skin` turns it off
+    /// too. Default 0.1: on the paper's sheared packing 41 of its 56 thousand
+    /// candidates at skin 0.4.
+    #[serde(default = "default_inner_skin")]
+    pub inner_skin: f64,
     /// Blow-up guard: a step fails with [`CoreError::BlowUp`] when a pair overlap
     /// exceeds this fraction of its reduced radius `R*`, or when any force, velocity or
     /// position is not finite. A packing at the paper's pressures stays below ~0.3; a
@@ -113,6 +129,10 @@ fn default_force_block_grains() -> usize {
     4096
 }
 
+fn default_inner_skin() -> f64 {
+    0.1
+}
+
 impl Default for EngineSettings {
     fn default() -> Self {
         Self {
@@ -121,6 +141,7 @@ impl Default for EngineSettings {
             skin: 0.4,
             reorder_every: 20,
             force_block_grains: default_force_block_grains(),
+            inner_skin: default_inner_skin(),
             max_overlap_ratio: default_max_overlap_ratio(),
         }
     }
@@ -164,6 +185,13 @@ impl EngineSettings {
                 allowed: "a finite value >= 0",
             });
         }
+        if !(self.inner_skin.is_finite() && self.inner_skin >= 0.0) {
+            return Err(CoreError::InvalidSetting {
+                key: "inner_skin",
+                value: self.inner_skin,
+                allowed: "a finite value >= 0 (0, or at least the skin, turns it off)",
+            });
+        }
         Ok(())
     }
 }
@@ -202,6 +230,10 @@ pub struct EngineCounters {
     pub reorders: u64,
     /// Histories dropped at rebuilds because their pair was no longer a candidate.
     pub histories_dropped: u64,
+    /// Force evaluations that noted the inner list again
+    /// ([`EngineSettings::inner_skin`]), rebuilds included.
+    #[serde(default)]
+    pub inner_lists: u64,
 }
 
 /// Incident pairs of every grain, in a fixed order (compressed rows).
@@ -242,6 +274,37 @@ impl Incidence {
     fn heap_bytes(&self) -> usize {
         (self.offsets.capacity() + self.entries.capacity() + self.cursor.capacity())
             * std::mem::size_of::<u32>()
+    }
+}
+
+/// The inner list: which candidates of each force block and boundary chunk lie within
+/// `R_i + R_j + inner_skin` ([`EngineSettings::inner_skin`]), noted by a pair pass
+/// over every candidate, and how far the fastest grain may have travelled since.
+#[derive(Debug, Clone, Default)]
+struct InnerList {
+    /// The noted candidates of each item, from the item's first pair (indices in the
+    /// item, increasing), aligned with the pair list.
+    keys: Vec<u32>,
+    /// How many each block, then each boundary chunk, noted.
+    counts: Vec<u32>,
+    /// Whether the notes are of the current pair list.
+    noted: bool,
+    /// Upper bound on any grain's displacement since the notes: the sum over the
+    /// steps since of the fastest grain's drift, plus round-off (NaN when some
+    /// velocity was not finite).
+    travel: f64,
+}
+
+impl InnerList {
+    /// Whether the notes still hold: no two grains can have closed a gap of the inner
+    /// skin (each travelled less than half of it), with room for round-off in the
+    /// positions of a box of coordinates up to `scale`.
+    fn holds(&self, inner_skin: f64, scale: f64) -> bool {
+        self.noted && 2.0 * self.travel + 64.0 * f64::EPSILON * scale < inner_skin
+    }
+
+    fn heap_bytes(&self) -> usize {
+        (self.keys.capacity() + self.counts.capacity()) * std::mem::size_of::<u32>()
     }
 }
 
@@ -480,15 +543,119 @@ struct PairInputs<'a, P> {
     mass: &'a [f64],
 }
 
+/// How a work item of the pair pass picks the candidates it evaluates (see
+/// [`EngineSettings::inner_skin`]).
+enum ItemScreen<'s> {
+    /// Every candidate (the inner list is off).
+    All,
+    /// Every candidate, noting in `keys[..*count]` (indices in the item, increasing)
+    /// those within `R_i + R_j + reach`, and those with a non-finite separation.
+    Note {
+        keys: &'s mut [u32],
+        count: &'s mut u32,
+        reach: f64,
+    },
+    /// Only the candidates noted last (the others are apart, with reset histories and
+    /// zero forces, since then).
+    Noted(&'s [u32]),
+}
+
+/// How every work item of one pair pass picks its candidates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ScreenMode {
+    /// Every candidate (the inner list is off).
+    All,
+    /// Every candidate, noting the inner list of inner skin `.0`.
+    Note(f64),
+    /// The inner list's candidates only.
+    Noted,
+}
+
+impl ScreenMode {
+    /// The screen of one item, with its keys (as many as its pairs when the inner
+    /// list is on) and its count.
+    fn screen<'s>(self, keys: &'s mut [u32], count: &'s mut u32) -> ItemScreen<'s> {
+        match self {
+            ScreenMode::All => ItemScreen::All,
+            ScreenMode::Note(reach) => ItemScreen::Note { keys, count, reach },
+            ScreenMode::Noted => ItemScreen::Noted(&keys[..*count as usize]),
+        }
+    }
+}
+
+/// Notes the candidates of the inner list while the candidate loop passes them.
+trait Noter {
+    /// Candidate `k` at squared distance `r_sq`, radii summing to `radius_sum`.
+    fn note(&mut self, k: usize, r_sq: f64, radius_sum: f64);
+}
+
+/// Notes nothing.
+struct NoNotes;
+
+impl Noter for NoNotes {
+    #[inline(always)]
+    fn note(&mut self, _: usize, _: f64, _: f64) {}
+}
+
+/// Notes the candidates within `R_i + R_j + reach` (branch-free: every candidate is
+/// written at the next place, which advances only for a noted one).
+struct Notes<'s> {
+    keys: &'s mut [u32],
+    count: usize,
+    reach: f64,
+}
+
+impl Noter for Notes<'_> {
+    #[inline(always)]
+    fn note(&mut self, k: usize, r_sq: f64, radius_sum: f64) {
+        let reach = radius_sum + self.reach;
+        self.keys[self.count] = k as u32;
+        // true for a non-finite separation too, so that the pass still sees it
+        let noted = r_sq < reach * reach || r_sq.is_nan();
+        self.count += noted as usize;
+    }
+}
+
 impl<P: PairLaw> PairInputs<'_, P> {
-    /// Every pair of `pairs` (global pair indices from `base`) once: pairs apart get a
-    /// zero force and a reset history; touching pairs go to the law in batches of
-    /// [`PAIR_LANES`] (lanes are independent, so a pair's force does not depend on its
-    /// batch) and then to `sink` in pair order. Returns the largest overlap relative to
-    /// R* with its pair index (ties to the lower index).
+    /// The pairs of `pairs` (global pair indices from `base`) that `screen` picks, each
+    /// once: pairs apart get a zero force and a reset history; touching pairs go to the
+    /// law in batches of [`PAIR_LANES`] (lanes are independent, so a pair's force does
+    /// not depend on its batch) and then to `sink` in pair order. Returns the largest
+    /// overlap relative to R* with its pair index (ties to the lower index).
     fn run(
         &self,
         pairs: &[[u32; 2]],
+        screen: ItemScreen<'_>,
+        base: usize,
+        out: PairOutputs<'_, P::History>,
+        sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
+    ) -> (f64, usize) {
+        match screen {
+            ItemScreen::All => self.run_keys(pairs, 0..pairs.len(), &mut NoNotes, base, out, sink),
+            ItemScreen::Note { keys, count, reach } => {
+                let mut notes = Notes {
+                    keys: &mut keys[..pairs.len()],
+                    count: 0,
+                    reach,
+                };
+                let worst = self.run_keys(pairs, 0..pairs.len(), &mut notes, base, out, sink);
+                *count = notes.count as u32;
+                worst
+            }
+            ItemScreen::Noted(keys) => {
+                let keys = keys.iter().map(|&k| k as usize);
+                self.run_keys(pairs, keys, &mut NoNotes, base, out, sink)
+            }
+        }
+    }
+
+    /// [`run`](Self::run) over the candidates `keys` (increasing), passing each to
+    /// `noter`.
+    fn run_keys(
+        &self,
+        pairs: &[[u32; 2]],
+        keys: impl Iterator<Item = usize>,
+        noter: &mut impl Noter,
         base: usize,
         mut out: PairOutputs<'_, P::History>,
         sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
@@ -501,12 +668,14 @@ impl<P: PairLaw> PairInputs<'_, P> {
         let image = self.domain.minimum_image_rule();
         let position = self.position;
         let radius = &self.radius[..position.len()];
-        for (k, pair) in pairs.iter().enumerate() {
+        for k in keys {
+            let pair = pairs[k];
             let (i, j) = (pair[0] as usize, pair[1] as usize);
             let d = image.apply(position[i] - position[j]);
             let (radius_i, radius_j) = (radius[i], radius[j]);
             let radius_sum = radius_i + radius_j;
             let r_sq = d.norm_squared();
+            noter.note(k, r_sq, radius_sum);
             // false for a non-finite separation
             let touching = r_sq < radius_sum * radius_sum;
             // every candidate starts apart (a reset history, no force); a touching
@@ -545,9 +714,11 @@ impl<P: PairLaw> PairInputs<'_, P> {
     /// The interior pairs of one force block (global pair indices from `pair_lo`),
     /// summed in pair order into the block's grains (the first at `grain_lo`), which
     /// start from zero.
+    #[allow(clippy::too_many_arguments)]
     fn block(
         &self,
         pairs: &[[u32; 2]],
+        screen: ItemScreen<'_>,
         pair_lo: usize,
         out: PairOutputs<'_, P::History>,
         force: &mut [Vec3],
@@ -556,7 +727,7 @@ impl<P: PairLaw> PairInputs<'_, P> {
     ) -> (f64, usize) {
         force.fill(ZERO);
         torque.fill(ZERO);
-        self.run(pairs, pair_lo, out, &mut |k, f, ti, tj| {
+        self.run(pairs, screen, pair_lo, out, &mut |k, f, ti, tj| {
             let (i, j) = (
                 pairs[k][0] as usize - grain_lo,
                 pairs[k][1] as usize - grain_lo,
@@ -575,6 +746,7 @@ enum Work<'a, H, WH> {
     Block {
         block: usize,
         pairs: &'a [[u32; 2]],
+        screen: ItemScreen<'a>,
         out: PairOutputs<'a, H>,
         force: &'a mut [Vec3],
         torque: &'a mut [Vec3],
@@ -584,6 +756,7 @@ enum Work<'a, H, WH> {
     Boundary {
         chunk: usize,
         pairs: &'a [[u32; 2]],
+        screen: ItemScreen<'a>,
         out: PairOutputs<'a, H>,
         slots: &'a mut [PairSlot],
     },
@@ -606,6 +779,13 @@ struct WorkItems<'a, H, WH> {
     blocks: usize,
     interior_pairs: &'a [[u32; 2]],
     interior_out: Option<PairOutputs<'a, H>>,
+    /// How the items pick their candidates, with the inner list's keys (aligned with
+    /// the pairs) and the count of each block's and each boundary chunk's.
+    mode: ScreenMode,
+    interior_keys: &'a mut [u32],
+    boundary_keys: &'a mut [u32],
+    block_counts: &'a mut [u32],
+    chunk_counts: &'a mut [u32],
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
     chunk: usize,
@@ -626,6 +806,8 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         self.interior_pairs = rest;
         let (interior_out, rest) = split_outputs(self.interior_out.take(), pairs);
         self.interior_out = rest;
+        let interior_keys = take_front(&mut self.interior_keys, pairs);
+        let block_counts = take_front(&mut self.block_counts, end_block - self.block);
         let grains = (end_block - self.block) * self.block_size;
         let force = take_front(&mut self.force, grains);
         let torque = take_front(&mut self.torque, grains);
@@ -634,6 +816,8 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
         self.boundary_pairs = rest;
         let (boundary_out, rest) = split_outputs(self.boundary_out.take(), len);
         self.boundary_out = rest;
+        let boundary_keys = take_front(&mut self.boundary_keys, len);
+        let chunk_counts = take_front(&mut self.chunk_counts, chunks);
         let slots = take_front(&mut self.slots, len);
         let len = (wall_chunks * WALL_CHUNK).min(self.wall_candidates.len());
         let (wall_candidates, rest) = self.wall_candidates.split_at(len);
@@ -647,6 +831,11 @@ impl<'a, H, WH> WorkItems<'a, H, WH> {
             blocks: end_block,
             interior_pairs,
             interior_out,
+            mode: self.mode,
+            interior_keys,
+            boundary_keys,
+            block_counts,
+            chunk_counts,
             force,
             torque,
             chunk: self.chunk,
@@ -697,11 +886,14 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             self.interior_pairs = rest;
             let (out, rest) = self.interior_out.take()?.split_at(len);
             self.interior_out = Some(rest);
+            let keys = take_front(&mut self.interior_keys, len);
+            let count = take_front(&mut self.block_counts, 1).first_mut()?;
             let force = take_front(&mut self.force, self.block_size);
             let torque = take_front(&mut self.torque, self.block_size);
             return Some(Work::Block {
                 block,
                 pairs,
+                screen: self.mode.screen(keys, count),
                 out,
                 force,
                 torque,
@@ -715,10 +907,13 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
             self.boundary_pairs = rest;
             let (out, rest) = self.boundary_out.take()?.split_at(len);
             self.boundary_out = Some(rest);
+            let keys = take_front(&mut self.boundary_keys, len);
+            let count = take_front(&mut self.chunk_counts, 1).first_mut()?;
             let slots = take_front(&mut self.slots, len);
             return Some(Work::Boundary {
                 chunk,
                 pairs,
+                screen: self.mode.screen(keys, count),
                 out,
                 slots,
             });
@@ -798,6 +993,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     details: Vec<PairForce>,
     /// Incident boundary pairs of every grain.
     incidence: Incidence,
+    /// The inner list ([`EngineSettings::inner_skin`]).
+    inner: InnerList,
     wall_candidates: Vec<WallCandidate>,
     wall_history: Vec<W::History>,
     wall_forces: Vec<WallForce>,
@@ -870,6 +1067,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             record_details: false,
             details: Vec::new(),
             incidence: Incidence::default(),
+            inner: InnerList::default(),
             wall_candidates: Vec::new(),
             wall_history: Vec::new(),
             wall_forces: Vec::new(),
@@ -965,6 +1163,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         settings.validate()?;
         if settings.skin != self.settings.skin {
             self.needs_rebuild = true;
+        }
+        if settings.inner_skin != self.settings.inner_skin {
+            self.inner.noted = false;
         }
         self.settings = settings;
         Ok(())
@@ -1099,9 +1300,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             self.setup()?;
         }
         let t0 = Instant::now();
-        let moved_sq = self.kick_and_drift();
+        let (moved_sq, fastest_sq) = self.kick_and_drift();
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();
+        // no grain moved farther than the fastest one's drift (plus the round-off of a
+        // position update and a wrap)
+        self.inner.travel += fastest_sq.sqrt() * self.settings.time_step
+            + 8.0 * f64::EPSILON * self.coordinate_scale();
         let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
         let limit = 0.5 * skin_left;
         if self.needs_rebuild || skin_left <= 0.0 || moved_sq > limit * limit {
@@ -1201,8 +1406,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         Ok(())
     }
 
-    /// First half kick and drift, fused with the skin check: returns the largest
-    /// squared displacement since the last rebuild.
     /// Makes the team as large as the rayon pool the simulation is used in now (the
     /// thread count is set by the caller's pool, e.g. `dem --threads`).
     fn ensure_team(&mut self) {
@@ -1212,7 +1415,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
     }
 
-    fn kick_and_drift(&mut self) -> f64 {
+    /// First half kick and drift, fused with the skin check: returns the largest
+    /// squared displacement since the last rebuild and the largest squared speed of
+    /// the drift (NaN when some velocity is not finite).
+    fn kick_and_drift(&mut self) -> (f64, f64) {
         self.ensure_team();
         let dt = self.settings.time_step;
         let half_dt = 0.5 * dt;
@@ -1253,13 +1459,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.team.fold_parts(
             members,
             split_off,
-            0.0,
+            (0.0, 0.0),
             |(b, ((position, velocity), spin))| {
                 let mut moved_sq: f64 = 0.0;
+                let mut fastest_sq: f64 = 0.0;
                 for (k, ((x, v), w)) in position.iter_mut().zip(velocity).zip(spin).enumerate() {
                     let i = b * c + k;
                     *v += velocity_kick(force[i], half_dt, mass[i]);
                     *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
+                    fastest_sq = nan_max(fastest_sq, v.norm_squared());
                     *x += *v * dt;
                     domain.wrap(x);
                     let d = if has_reference {
@@ -1269,9 +1477,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                     };
                     moved_sq = moved_sq.max(d);
                 }
-                moved_sq
+                (moved_sq, fastest_sq)
             },
-            f64::max,
+            |a, b| (a.0.max(b.0), nan_max(a.1, b.1)),
         )
     }
 
@@ -1327,6 +1535,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.domain = domain;
         let strain = scale.iter().map(|s| (s - 1.0).abs()).fold(0.0, f64::max);
         self.affine_strain += strain;
+        // gaps changed by the remap: the inner list is noted again
+        self.inner.noted = false;
         if scale.z != 1.0 {
             self.needs_rebuild = true;
         }
@@ -1506,6 +1716,16 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.boundary_slots.clear();
         self.boundary_slots
             .resize(self.pairs.len() - boundary, PairSlot::ZERO);
+        let items =
+            self.block_offsets.len() - 1 + (self.pairs.len() - boundary).div_ceil(PAIR_CHUNK);
+        self.inner.counts.clear();
+        self.inner.counts.resize(items, 0);
+        self.inner.keys.clear();
+        if self.inner_list_on() {
+            self.inner.keys.resize(self.pairs.len(), 0);
+        }
+        trim(&mut self.inner.keys);
+        self.inner.noted = false;
         trim(&mut self.pairs.pairs);
         trim(&mut self.pair_force);
         trim(&mut self.boundary_slots);
@@ -1580,6 +1800,19 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.ensure_team();
         let members = team_members(self.grains.len());
         let t0 = Instant::now();
+        // the inner list: noted again (in this pass over every candidate) when the
+        // grains may have closed its gap since the last notes
+        let mode = if !self.inner_list_on() {
+            ScreenMode::All
+        } else if self
+            .inner
+            .holds(self.settings.inner_skin, self.coordinate_scale())
+        {
+            ScreenMode::Noted
+        } else {
+            self.inner.keys.resize(self.pairs.len(), 0);
+            ScreenMode::Note(self.settings.inner_skin)
+        };
         // the lists (blocks, incidence, slots) come from a rebuild for these grains
         debug_assert_eq!(
             self.block_offsets.len(),
@@ -1623,6 +1856,16 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
         .split_at(boundary);
         let block_size = self.block_size;
+        let (interior_keys, boundary_keys) = if mode == ScreenMode::All {
+            (&mut [][..], &mut [][..])
+        } else {
+            self.inner.keys.split_at_mut(boundary)
+        };
+        let (block_counts, chunk_counts) = self.inner.counts.split_at_mut(blocks);
+        debug_assert_eq!(
+            chunk_counts.len(),
+            boundary_pairs.len().div_ceil(PAIR_CHUNK)
+        );
         let items = WorkItems {
             block_size,
             offsets: &self.block_offsets,
@@ -1630,6 +1873,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             blocks,
             interior_pairs,
             interior_out: Some(interior_out),
+            mode,
+            interior_keys,
+            boundary_keys,
+            block_counts,
+            chunk_counts,
             force: &mut force[..],
             torque: &mut torque[..],
             chunk: 0,
@@ -1668,25 +1916,36 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 Work::Block {
                     block,
                     pairs,
+                    screen,
                     out,
                     force,
                     torque,
                 } => {
                     let pair_lo = self.block_offsets[block] as usize;
                     (
-                        inputs.block(pairs, pair_lo, out, force, torque, block * block_size),
+                        inputs.block(
+                            pairs,
+                            screen,
+                            pair_lo,
+                            out,
+                            force,
+                            torque,
+                            block * block_size,
+                        ),
                         0.0,
                     )
                 }
                 Work::Boundary {
                     chunk,
                     pairs,
+                    screen,
                     out,
                     slots,
                 } => {
                     slots.fill(PairSlot::ZERO);
                     let worst = inputs.run(
                         pairs,
+                        screen,
                         boundary + chunk * PAIR_CHUNK,
                         out,
                         &mut |k, force, ti, tj| {
@@ -1732,6 +1991,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         );
         self.worst_overlap = worst;
         self.times.wall += wall_seconds;
+        if let ScreenMode::Note(_) = mode {
+            self.inner.noted = true;
+            self.inner.travel = 0.0;
+            self.counters.inner_lists += 1;
+        }
         let t2 = Instant::now();
         // 3. every grain gathers its pairs and walls in a fixed order, adds damping,
         //    and takes the second half kick
@@ -2025,6 +2289,19 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         Ok(())
     }
 
+    /// Whether the inner list is in use (an inner skin above 0 and below the skin).
+    fn inner_list_on(&self) -> bool {
+        let s = &self.settings;
+        s.inner_skin > 0.0 && s.inner_skin < s.skin
+    }
+
+    /// The largest magnitude of a coordinate in the box (the scale of the round-off
+    /// of a position).
+    fn coordinate_scale(&self) -> f64 {
+        let (lo, hi) = (self.domain.lo, self.domain.hi);
+        (0..3).fold(0.0, |m: f64, k| m.max(lo[k].abs()).max(hi[k].abs()))
+    }
+
     /// Heap bytes held by the engine: grains, neighbor structure, pair list,
     /// histories, pair forces, boundary torques, incidence, wall candidates and
     /// reference positions.
@@ -2039,6 +2316,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             + self.block_offsets.capacity() * size_of::<u32>()
             + self.details.capacity() * size_of::<PairForce>()
             + self.incidence.heap_bytes()
+            + self.inner.heap_bytes()
             + self.wall_candidates.capacity() * size_of::<WallCandidate>()
             + self.wall_history.capacity() * size_of::<W::History>()
             + self.wall_forces.capacity() * size_of::<WallForce>()
@@ -2056,6 +2334,12 @@ fn trim<T>(v: &mut Vec<T>) {
     if v.capacity() > len + len / 16 + 256 {
         v.shrink_to(len + len / 32);
     }
+}
+
+/// The larger of two values, NaN when either is (exactly associative and commutative).
+#[inline(always)]
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a > b || a.is_nan() { a } else { b }
 }
 
 /// Larger overlap ratio; ties go to the lower pair index (deterministic reduction).

@@ -218,6 +218,12 @@ pub struct EngineConfig {
     /// blocks have fewer cross-block pairs, more blocks share out among more threads.
     /// Results are bitwise the same for every thread count at a given value.
     pub force_block_grains: u32,
+    /// Inner skin of the screened list (length unit d; dem-core
+    /// `EngineSettings::inner_skin`): between rebuilds only the candidates within
+    /// `R_i + R_j + inner_skin` are evaluated until the grains could have closed that
+    /// gap. Results are bitwise the same at any value; 0 (or a value at or above the
+    /// skin) turns it off.
+    pub inner_skin: f64,
     /// Worker threads (0: all cores).
     pub threads: u32,
     /// Stability bound: `δt` must not exceed this fraction of
@@ -238,6 +244,7 @@ impl Default for EngineConfig {
             neighbor: NeighborKind::Hierarchical,
             reorder_every: core.reorder_every,
             force_block_grains: core.force_block_grains as u32,
+            inner_skin: core.inner_skin,
             threads: 0,
             max_step_fraction: 0.1,
             max_overlap_ratio: core.max_overlap_ratio,
@@ -700,6 +707,7 @@ impl Config {
             skin: self.engine.skin,
             reorder_every: self.engine.reorder_every,
             force_block_grains: self.engine.force_block_grains.max(1) as usize,
+            inner_skin: self.engine.inner_skin,
             max_overlap_ratio: self.engine.max_overlap_ratio,
         }
     }
@@ -906,6 +914,12 @@ impl Config {
             e.force_block_grains >= 1,
             e.force_block_grains,
             "must be an integer >= 1",
+        );
+        c.check(
+            "engine.inner_skin",
+            nonneg(e.inner_skin),
+            e.inner_skin,
+            "must be a finite number >= 0 (0, or at least engine.skin, turns the inner list off)",
         );
         c.check(
             "engine.max_step_fraction",
@@ -1470,6 +1484,11 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "force_block_grains",
         "target grains per force block: larger blocks have fewer cross-block pairs (faster on few cores), more blocks share out among more threads; results are bitwise the same for any thread count at one value",
     ),
+    (
+        "engine",
+        "inner_skin",
+        "inner skin (unit d) of the screened list: between rebuilds only candidates within R_i + R_j + inner_skin are evaluated until grains could have closed that gap; bitwise the same results at any value; 0 or >= skin: off",
+    ),
     ("engine", "threads", "worker threads (0: all cores)"),
     (
         "engine",
@@ -1900,6 +1919,7 @@ mod tests {
             ("[engine]\ntime_step = 0.0", "engine.time_step"),
             ("[engine]\nglobal_damping = -0.01", "engine.global_damping"),
             ("[engine]\nskin = -0.4", "engine.skin"),
+            ("[engine]\ninner_skin = -0.1", "engine.inner_skin"),
             (
                 "[engine]\nmax_step_fraction = 0",
                 "engine.max_step_fraction",

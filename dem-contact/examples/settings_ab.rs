@@ -1,0 +1,130 @@
+//! Two engine settings compared on the same state, finely interleaved: both engines
+//! start from the cached benchmark state of `shear_bench` (the paper's 13147 grains
+//! sheared to strain 1) and take turns of `chunk` steps, each turn timed, so that a
+//! shared machine's drift in speed falls on both alike. Prints each one's median
+//! time per step over the turns and their ratio, and checks that both reach the same
+//! state bit for bit (the settings compared must not change the results).
+//!
+//! `cargo run --release -p dem-contact --example settings_ab -- KEY=VALUE KEY=VALUE
+//! [turns] [chunk] [threads]` with KEY one of `inner_skin`, `skin`,
+//! `force_block_grains` (A gets the first value, B the second), e.g.
+//! `settings_ab inner_skin=0 inner_skin=0.1 40 100 2`.
+
+use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
+use dem_core::{EngineSettings, Simulation, Vec3, WallSide};
+use dem_io::checkpoint::{Checkpoint, read_file};
+use dem_neighbor::{HierarchicalGrid, MortonOrder};
+use std::time::Instant;
+
+type Sim = Simulation<HertzMindlin, HertzWall, HierarchicalGrid>;
+type Ckpt = Checkpoint<TangentialDisplacement, WallDisplacement>;
+
+/// The settings with `key=value` applied.
+fn with(settings: EngineSettings, spec: &str) -> Result<EngineSettings, String> {
+    let (key, value) = spec
+        .split_once('=')
+        .ok_or_else(|| format!("{spec:?}: expected KEY=VALUE"))?;
+    let number: f64 = value
+        .parse()
+        .map_err(|e| format!("{spec:?}: {value:?} is not a number ({e})"))?;
+    let mut s = settings;
+    match key {
+        "inner_skin" => s.inner_skin = number,
+        "skin" => s.skin = number,
+        "force_block_grains" => s.force_block_grains = number as usize,
+        other => return Err(format!("unknown key {other:?}")),
+    }
+    s.validate().map_err(|e| e.to_string())?;
+    Ok(s)
+}
+
+fn engine(ckpt: &Ckpt, settings: EngineSettings) -> Result<Sim, Box<dyn std::error::Error>> {
+    let mut sim = Simulation::new(
+        ckpt.state.grains.clone(),
+        ckpt.state.domain.clone(),
+        HertzMindlin::paper(),
+        HertzWall::paper(),
+        HierarchicalGrid::new(),
+        settings,
+    )?;
+    sim.set_spatial_order(Some(Box::new(MortonOrder)));
+    ckpt.restore_into(&mut sim)?;
+    // as the shear stage of `dem run` does: contacts evaluated when asked
+    sim.set_keep_pair_forces(false);
+    let t_col = (1.0 / 17e6_f64).sqrt();
+    let speed = 2.4e-3 / t_col * sim.domain().lengths().z;
+    sim.set_wall_velocity(WallSide::Top, Vec3::new(speed, 0.0, 0.0));
+    Ok(sim)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 2 {
+        return Err("usage: settings_ab KEY=A KEY=B [turns] [chunk] [threads]".into());
+    }
+    let number = |k: usize, default: usize| -> Result<usize, Box<dyn std::error::Error>> {
+        Ok(args
+            .get(k)
+            .map(|s| s.parse())
+            .transpose()?
+            .unwrap_or(default))
+    };
+    let (turns, chunk, threads) = (number(2, 40)?, number(3, 100)?, number(4, 2)?);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/bench-state/sheared13147.ckpt");
+    let ckpt: Ckpt = read_file(&path)
+        .map_err(|e| format!("{}: {e} (run the shear_bench example once)", path.display()))?;
+    let base = ckpt.state.settings;
+    let (a, b) = (with(base, &args[0])?, with(base, &args[1])?);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| -> Result<(), String> {
+        let mut sims = [
+            engine(&ckpt, a).map_err(|e| e.to_string())?,
+            engine(&ckpt, b).map_err(|e| e.to_string())?,
+        ];
+        let mut times = [Vec::new(), Vec::new()];
+        for sim in sims.iter_mut() {
+            sim.run(chunk as u64).map_err(|e| e.to_string())?;
+        }
+        for turn in 0..turns {
+            // alternate which goes first, so that neither always follows the other
+            for k in [turn % 2, 1 - turn % 2] {
+                let t = Instant::now();
+                sims[k].run(chunk as u64).map_err(|e| e.to_string())?;
+                times[k].push(t.elapsed().as_secs_f64() / chunk as f64);
+            }
+        }
+        let (ta, tb) = (median(&mut times[0]), median(&mut times[1]));
+        println!(
+            "A {}: {:.1} us/step ({:.1} steps/s), {} rebuilds, {} inner lists",
+            args[0],
+            1e6 * ta,
+            1.0 / ta,
+            sims[0].counters().rebuilds,
+            sims[0].counters().inner_lists
+        );
+        println!(
+            "B {}: {:.1} us/step ({:.1} steps/s), {} rebuilds, {} inner lists",
+            args[1],
+            1e6 * tb,
+            1.0 / tb,
+            sims[1].counters().rebuilds,
+            sims[1].counters().inner_lists
+        );
+        println!(
+            "B/A speed: {:.4} (medians over {turns} turns of {chunk} steps, {threads} threads)",
+            ta / tb
+        );
+        let same = sims[0].grains() == sims[1].grains();
+        println!("states bitwise equal: {same}");
+        Ok(())
+    })?;
+    Ok(())
+}
