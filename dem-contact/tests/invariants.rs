@@ -202,6 +202,58 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, .. ProptestConfig::default() })]
+
+    /// The neighbor list is rebuilt exactly at the steps where some grain has moved
+    /// more than half the skin from where it was at the last rebuild (minimum image in
+    /// a periodic box), measured here from the positions after each step: the engine
+    /// measures displacements only once a bound on them (the fastest grain's drifts)
+    /// could reach the limit, and must still decide as if it always measured. Fast
+    /// clusters that collide (speeds change sharply from step to step) in a box small
+    /// enough that grains cross its faces.
+    #[test]
+    fn rebuilds_exactly_when_a_grain_moved_half_the_skin(
+        seed in 0u64..1_000_000,
+        n in 20usize..200,
+        skin in 0.02f64..0.4,
+        speed in 30.0f64..200.0,
+    ) {
+        let grains = dense_cluster(seed, n, 6, 0.01, speed, 2.0, Vec3::new(1.0, 1.0, 1.0));
+        let domain = Domain::fully_periodic(Vec3::zeros(), Vec3::new(60.0, 60.0, 60.0));
+        let mut sim = paper_sim(grains, domain, undamped_settings(skin));
+        sim.setup().unwrap();
+        let mut reference = sim.grains().position.clone();
+        let mut rebuilds = sim.counters().rebuilds;
+        let mut seen = 0;
+        for step in 0..1000 {
+            sim.step().unwrap();
+            let moved = sim
+                .grains()
+                .position
+                .iter()
+                .zip(&reference)
+                .map(|(x, r)| sim.domain().minimum_image(*x - *r).norm())
+                .fold(0.0, f64::max);
+            let rebuilt = sim.counters().rebuilds > rebuilds;
+            prop_assert_eq!(
+                rebuilt,
+                moved > 0.5 * skin,
+                "step {}: moved {} of half skin {}",
+                step,
+                moved,
+                0.5 * skin
+            );
+            if rebuilt {
+                seen += 1;
+                reference = sim.grains().position.clone();
+                rebuilds = sim.counters().rebuilds;
+            }
+        }
+        prop_assert!(seen > 0, "no rebuild: the test exercised nothing");
+    }
+}
+
 /// On the small prepared shear cell (periodic along x and y, walls, the top one moving
 /// at the paper's rate: grains wrap across the periodic faces and slide along walls),
 /// the default inner list gives bitwise the states and histories of evaluating every

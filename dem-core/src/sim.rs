@@ -1002,6 +1002,12 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder> {
     wall_offsets: Vec<u32>,
     wall_detached: Vec<(u32, u8, W::History)>,
     reference_positions: Vec<Vec3>,
+    /// Upper bound on any grain's displacement from its reference position: the
+    /// fastest grain's drifts since the last rebuild summed, plus round-off (infinity
+    /// when not known, NaN after a non-finite velocity).
+    travel: f64,
+    /// Speed of the fastest grain at the last drift.
+    last_speed: f64,
     needs_rebuild: bool,
     forces_current: bool,
     /// Whether the second half kick followed the last force evaluation.
@@ -1074,6 +1080,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             wall_offsets: Vec::new(),
             wall_detached: Vec::new(),
             reference_positions: Vec::new(),
+            travel: f64::INFINITY,
+            last_speed: 0.0,
             needs_rebuild: true,
             forces_current: false,
             kicked: false,
@@ -1300,16 +1308,33 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             self.setup()?;
         }
         let t0 = Instant::now();
-        let (moved_sq, fastest_sq) = self.kick_and_drift();
+        let dt = self.settings.time_step;
+        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
+        let limit = 0.5 * skin_left;
+        // The skin check needs every grain's displacement from its reference position
+        // only once the bound on them, the fastest grain's drifts summed, could reach
+        // the limit: this step's drift is taken as at most twice the last one's (when
+        // it is not, a separate pass measures them).
+        let slack = 8.0 * f64::EPSILON * self.coordinate_scale();
+        let predicted = self.travel + 2.0 * self.last_speed * dt + slack;
+        let exact = predicted >= limit || predicted.is_nan();
+        let (moved_sq, fastest_sq) = self.kick_and_drift(exact);
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();
         // no grain moved farther than the fastest one's drift (plus the round-off of a
         // position update and a wrap)
-        self.inner.travel += fastest_sq.sqrt() * self.settings.time_step
-            + 8.0 * f64::EPSILON * self.coordinate_scale();
-        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
-        let limit = 0.5 * skin_left;
-        if self.needs_rebuild || skin_left <= 0.0 || moved_sq > limit * limit {
+        self.last_speed = fastest_sq.sqrt();
+        let drift = self.last_speed * dt + slack;
+        self.inner.travel += drift;
+        self.travel += drift;
+        let moved_too_far = if self.travel < limit {
+            false
+        } else if exact {
+            moved_sq > limit * limit
+        } else {
+            self.largest_displacement_sq() > limit * limit
+        };
+        if self.needs_rebuild || skin_left <= 0.0 || moved_too_far {
             self.rebuild_now()?;
         }
         self.times.neighbor += t1.elapsed().as_secs_f64();
@@ -1415,10 +1440,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
     }
 
-    /// First half kick and drift, fused with the skin check: returns the largest
-    /// squared displacement since the last rebuild and the largest squared speed of
-    /// the drift (NaN when some velocity is not finite).
-    fn kick_and_drift(&mut self) -> (f64, f64) {
+    /// First half kick and drift, fused with the skin check when `exact`: returns the
+    /// largest squared displacement since the last rebuild (0 when not `exact`) and the
+    /// largest squared speed of the drift (NaN when some velocity is not finite).
+    fn kick_and_drift(&mut self, exact: bool) -> (f64, f64) {
         self.ensure_team();
         let dt = self.settings.time_step;
         let half_dt = 0.5 * dt;
@@ -1436,6 +1461,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let (force, torque, mass, inverse_inertia) = (&*force, &*torque, &*mass, &*inverse_inertia);
         let reference = &self.reference_positions;
         let has_reference = reference.len() == position.len();
+        let exact = exact || !has_reference;
         let c = GRAIN_CHUNK;
         let items = position.len().div_ceil(c);
         let members = team_members(position.len());
@@ -1463,19 +1489,31 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             |(b, ((position, velocity), spin))| {
                 let mut moved_sq: f64 = 0.0;
                 let mut fastest_sq: f64 = 0.0;
-                for (k, ((x, v), w)) in position.iter_mut().zip(velocity).zip(spin).enumerate() {
-                    let i = b * c + k;
-                    *v += velocity_kick(force[i], half_dt, mass[i]);
-                    *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
-                    fastest_sq = nan_max(fastest_sq, v.norm_squared());
-                    *x += *v * dt;
-                    domain.wrap(x);
-                    let d = if has_reference {
-                        domain.minimum_image(*x - reference[i]).norm_squared()
-                    } else {
-                        f64::INFINITY
-                    };
-                    moved_sq = moved_sq.max(d);
+                let grains = position.iter_mut().zip(velocity).zip(spin).enumerate();
+                if exact {
+                    for (k, ((x, v), w)) in grains {
+                        let i = b * c + k;
+                        *v += velocity_kick(force[i], half_dt, mass[i]);
+                        *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
+                        fastest_sq = nan_max(fastest_sq, v.norm_squared());
+                        *x += *v * dt;
+                        domain.wrap(x);
+                        let d = if has_reference {
+                            domain.minimum_image(*x - reference[i]).norm_squared()
+                        } else {
+                            f64::INFINITY
+                        };
+                        moved_sq = moved_sq.max(d);
+                    }
+                } else {
+                    for (k, ((x, v), w)) in grains {
+                        let i = b * c + k;
+                        *v += velocity_kick(force[i], half_dt, mass[i]);
+                        *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
+                        fastest_sq = nan_max(fastest_sq, v.norm_squared());
+                        *x += *v * dt;
+                        domain.wrap(x);
+                    }
                 }
                 (moved_sq, fastest_sq)
             },
@@ -1535,8 +1573,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.domain = domain;
         let strain = scale.iter().map(|s| (s - 1.0).abs()).fold(0.0, f64::max);
         self.affine_strain += strain;
-        // gaps changed by the remap: the inner list is noted again
+        // gaps changed by the remap: the inner list is noted again, and displacements
+        // from the (remapped) reference positions are measured until the next rebuild
         self.inner.noted = false;
+        self.travel = f64::INFINITY;
         if scale.z != 1.0 {
             self.needs_rebuild = true;
         }
@@ -1781,6 +1821,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.wall_forces
             .resize(self.wall_candidates.len(), WallForce::ZERO);
         self.reference_positions.clone_from(&self.grains.position);
+        self.travel = 0.0;
         self.needs_rebuild = false;
         self.counters.rebuilds += 1;
         self.affine_strain = 0.0;
@@ -2287,6 +2328,21 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.kicked = true;
         self.refresh_pair_forces();
         Ok(())
+    }
+
+    /// The largest squared displacement of a grain from its reference position
+    /// (infinity without reference positions).
+    fn largest_displacement_sq(&self) -> f64 {
+        let reference = &self.reference_positions;
+        if reference.len() != self.grains.len() {
+            return f64::INFINITY;
+        }
+        self.grains
+            .position
+            .iter()
+            .zip(reference)
+            .map(|(x, r)| self.domain.minimum_image(*x - *r).norm_squared())
+            .fold(0.0, f64::max)
     }
 
     /// Whether the inner list is in use (an inner skin above 0 and below the skin).
