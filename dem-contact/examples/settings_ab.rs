@@ -101,26 +101,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 times[k].push(t.elapsed().as_secs_f64() / chunk as f64);
             }
         }
-        let (ta, tb) = (median(&mut times[0]), median(&mut times[1]));
-        println!(
-            "A {}: {:.1} us/step ({:.1} steps/s), {} rebuilds, {} inner lists",
-            args[0],
-            1e6 * ta,
-            1.0 / ta,
-            sims[0].counters().rebuilds,
-            sims[0].counters().inner_lists
-        );
-        println!(
-            "B {}: {:.1} us/step ({:.1} steps/s), {} rebuilds, {} inner lists",
-            args[1],
-            1e6 * tb,
-            1.0 / tb,
-            sims[1].counters().rebuilds,
-            sims[1].counters().inner_lists
-        );
+        let medians = [median(&mut times[0]), median(&mut times[1])];
+        for (k, name) in ["A", "B"].iter().enumerate() {
+            println!(
+                "{name} {}: {:.1} us/step ({:.1} steps/s), {} rebuilds, {} inner lists",
+                args[k],
+                1e6 * medians[k],
+                1.0 / medians[k],
+                sims[k].counters().rebuilds,
+                sims[k].counters().inner_lists
+            );
+        }
         println!(
             "B/A speed: {:.4} (medians over {turns} turns of {chunk} steps, {threads} threads)",
-            ta / tb
+            medians[0] / medians[1]
         );
         let same = sims[0].grains() == sims[1].grains();
         println!("states bitwise equal: {same}");
