@@ -280,19 +280,28 @@ impl Incidence {
 /// The inner list: which candidates of each force block and boundary chunk lie within
 /// `R_i + R_j + inner_skin` ([`EngineSettings::inner_skin`]), noted by a pair pass
 /// over every candidate, and how far the fastest grain may have travelled since.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 struct InnerList {
     /// The noted candidates of each item, from the item's first pair (indices in the
     /// item, increasing), aligned with the pair list.
     keys: Vec<u32>,
     /// How many each block, then each boundary chunk, noted.
     counts: Vec<u32>,
-    /// Whether the notes are of the current pair list.
-    noted: bool,
     /// Upper bound on any grain's displacement since the notes: the sum over the
-    /// steps since of the fastest grain's drift, plus round-off (NaN when some
-    /// velocity was not finite).
+    /// steps since of the fastest grain's drift, plus round-off (infinity when the
+    /// notes are not of the current pair list and positions, NaN when some velocity
+    /// was not finite).
     travel: f64,
+}
+
+impl Default for InnerList {
+    fn default() -> Self {
+        Self {
+            keys: Vec::new(),
+            counts: Vec::new(),
+            travel: f64::INFINITY,
+        }
+    }
 }
 
 impl InnerList {
@@ -300,7 +309,7 @@ impl InnerList {
     /// skin (each travelled less than half of it), with room for round-off in the
     /// positions of a box of coordinates up to `scale`.
     fn holds(&self, inner_skin: f64, scale: f64) -> bool {
-        self.noted && 2.0 * self.travel + 64.0 * f64::EPSILON * scale < inner_skin
+        2.0 * self.travel + 64.0 * f64::EPSILON * scale < inner_skin
     }
 
     fn heap_bytes(&self) -> usize {
@@ -1173,7 +1182,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             self.needs_rebuild = true;
         }
         if settings.inner_skin != self.settings.inner_skin {
-            self.inner.noted = false;
+            self.inner.travel = f64::INFINITY;
         }
         self.settings = settings;
         Ok(())
@@ -1489,30 +1498,21 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             |(b, ((position, velocity), spin))| {
                 let mut moved_sq: f64 = 0.0;
                 let mut fastest_sq: f64 = 0.0;
-                let grains = position.iter_mut().zip(velocity).zip(spin).enumerate();
-                if exact {
-                    for (k, ((x, v), w)) in grains {
-                        let i = b * c + k;
-                        *v += velocity_kick(force[i], half_dt, mass[i]);
-                        *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
-                        fastest_sq = nan_max(fastest_sq, v.norm_squared());
-                        *x += *v * dt;
-                        domain.wrap(x);
+                for (k, ((x, v), w)) in position.iter_mut().zip(velocity).zip(spin).enumerate() {
+                    let i = b * c + k;
+                    *v += velocity_kick(force[i], half_dt, mass[i]);
+                    *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
+                    fastest_sq = nan_max(fastest_sq, v.norm_squared());
+                    *x += *v * dt;
+                    domain.wrap(x);
+                    // (the same for every grain of the pass: a branch always predicted)
+                    if exact {
                         let d = if has_reference {
                             domain.minimum_image(*x - reference[i]).norm_squared()
                         } else {
                             f64::INFINITY
                         };
                         moved_sq = moved_sq.max(d);
-                    }
-                } else {
-                    for (k, ((x, v), w)) in grains {
-                        let i = b * c + k;
-                        *v += velocity_kick(force[i], half_dt, mass[i]);
-                        *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
-                        fastest_sq = nan_max(fastest_sq, v.norm_squared());
-                        *x += *v * dt;
-                        domain.wrap(x);
                     }
                 }
                 (moved_sq, fastest_sq)
@@ -1575,7 +1575,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.affine_strain += strain;
         // gaps changed by the remap: the inner list is noted again, and displacements
         // from the (remapped) reference positions are measured until the next rebuild
-        self.inner.noted = false;
+        self.inner.travel = f64::INFINITY;
         self.travel = f64::INFINITY;
         if scale.z != 1.0 {
             self.needs_rebuild = true;
@@ -1767,12 +1767,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             self.block_offsets.len() - 1 + (self.pairs.len() - boundary).div_ceil(PAIR_CHUNK);
         self.inner.counts.clear();
         self.inner.counts.resize(items, 0);
-        self.inner.keys.clear();
-        if self.inner_list_on() {
-            self.inner.keys.resize(self.pairs.len(), 0);
+        if !self.inner_list_on() {
+            self.inner.keys = Vec::new();
         }
-        trim(&mut self.inner.keys);
-        self.inner.noted = false;
+        // (the keys are sized by the next pass, which notes them)
+        self.inner.travel = f64::INFINITY;
         trim(&mut self.pairs.pairs);
         trim(&mut self.pair_force);
         trim(&mut self.boundary_slots);
@@ -1859,6 +1858,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             ScreenMode::Noted
         } else {
             self.inner.keys.resize(self.pairs.len(), 0);
+            trim(&mut self.inner.keys);
             ScreenMode::Note(self.settings.inner_skin)
         };
         // the lists (blocks, incidence, slots) come from a rebuild for these grains
@@ -2040,7 +2040,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.worst_overlap = worst;
         self.times.wall += wall_seconds;
         if let ScreenMode::Note(_) = mode {
-            self.inner.noted = true;
             self.inner.travel = 0.0;
             self.counters.inner_lists += 1;
         }
