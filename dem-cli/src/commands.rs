@@ -441,33 +441,38 @@ fn bench(
         config.shear.strain_rate_tcol
     );
     let mut reorderer = Reorderer::new(config.engine.reorder_every, &sim);
-    let step = |sim: &mut assemble::Engine| -> Result<()> {
-        sim.step().map_err(|e| {
-            match crate::blowup::BlowUp::from_error(
-                &e,
-                &config,
-                sim,
-                "bench",
-                config.engine.time_step,
-                "none: bench writes no checkpoint",
-            ) {
-                Some(b) => anyhow::Error::new(b),
-                None => anyhow::Error::new(e).context("the engine failed"),
-            }
-        })
+    let blow_up = |sim: &assemble::Engine, e: dem_core::CoreError| -> anyhow::Error {
+        match crate::blowup::BlowUp::from_error(
+            &e,
+            &config,
+            sim,
+            "bench",
+            config.engine.time_step,
+            "none: bench writes no checkpoint",
+        ) {
+            Some(b) => anyhow::Error::new(b),
+            None => anyhow::Error::new(e).context("the engine failed"),
+        }
     };
-    for _ in 0..warmup {
-        step(&mut sim)?;
-        reorderer.after_step(&mut sim)?;
-    }
+    // the steps run as in `dem run`: the engine runs until a rebuild makes a
+    // re-ordering due, which follows
+    let run = |sim: &mut assemble::Engine, reorderer: &mut Reorderer, n: u64| -> Result<()> {
+        let end = sim.step_count() + n;
+        while sim.step_count() < end {
+            let left = end - sim.step_count();
+            if let Err(e) = sim.run_until_rebuilds(left, reorderer.due_at()) {
+                return Err(blow_up(sim, e));
+            }
+            reorderer.after_step(sim)?;
+        }
+        Ok(())
+    };
+    run(&mut sim, &mut reorderer, warmup)?;
     let rebuilds = sim.counters().rebuilds;
     let inner_lists = sim.counters().inner_lists;
     sim.reset_phase_times();
     let start = Instant::now();
-    for _ in 0..steps {
-        step(&mut sim)?;
-        reorderer.after_step(&mut sim)?;
-    }
+    run(&mut sim, &mut reorderer, steps)?;
     let t = start.elapsed().as_secs_f64();
     let rate = steps as f64 / t.max(1e-12);
     println!(
@@ -481,7 +486,7 @@ fn bench(
     let phases = sim.phase_times();
     let us = |seconds: f64| 1e6 * seconds / steps.max(1) as f64;
     println!(
-        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; the rest is the loop's re-ordering)",
+        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; integration is the first step of each run of steps, the others' kick and drift are in the gather; the rest is the loop's re-ordering)",
         us(phases.integration),
         us(phases.neighbor),
         us(phases.pair),

@@ -204,7 +204,18 @@ impl Reorderer {
         }
     }
 
-    /// Re-orders when due (call after each step).
+    /// The neighbor rebuild count at which a re-ordering falls due (`u64::MAX` when
+    /// re-ordering is off): the engine may run until then
+    /// ([`Simulation::run_until_rebuilds`](dem_core::Simulation::run_until_rebuilds)).
+    pub fn due_at(&self) -> u64 {
+        match self.every {
+            0 => u64::MAX,
+            n => self.baseline + u64::from(n),
+        }
+    }
+
+    /// Re-orders when due (call after each step, or after each run of steps that
+    /// stopped at [`due_at`](Self::due_at)).
     pub fn after_step(&mut self, sim: &mut Engine) -> Result<()> {
         if self.every > 0 && sim.counters().rebuilds - self.baseline >= u64::from(self.every) {
             self.now(sim)?;
@@ -232,8 +243,16 @@ static STEPS_THIS_PROCESS: AtomicU64 = AtomicU64::new(0);
 
 /// Counts one engine step of this process.
 pub fn count_step() {
-    STEPS_THIS_PROCESS.fetch_add(1, Ordering::Relaxed);
+    count_steps(1);
 }
+
+/// Counts `n` engine steps of this process.
+pub fn count_steps(n: u64) {
+    STEPS_THIS_PROCESS.fetch_add(n, Ordering::Relaxed);
+}
+
+/// Steps between progress reports of the stages' loops.
+const PROGRESS_EVERY: u64 = 64;
 
 /// Engine steps this process has run, over all stages.
 pub fn steps_this_process() -> u64 {
@@ -732,7 +751,7 @@ impl<'a> Stage<'a> {
                     self.record_speed(&progress, start_step);
                     return self.stop();
                 }
-                if self.sim.step_count() % 64 == 0 {
+                if self.sim.step_count() % PROGRESS_EVERY == 0 {
                     progress.update(
                         self.sim.step_count(),
                         &format!("gamma = {:.4}", self.strain()),
@@ -764,7 +783,7 @@ impl<'a> Stage<'a> {
                     self.record_speed(&progress, start_step);
                     return self.stop();
                 }
-                if self.sim.step_count() % 64 == 0 {
+                if self.sim.step_count() % PROGRESS_EVERY == 0 {
                     progress.update(self.sim.step_count(), "wall stopped");
                 }
             }
@@ -800,11 +819,34 @@ impl<'a> Stage<'a> {
         }
     }
 
-    /// One shear step with its sampling, dumps and checkpoints; true to stop.
+    /// The next step after the current one where the loop acts: samples (every
+    /// `sample_every` steps counted from `origin`), dumps, syncs, reports progress
+    /// (every [`PROGRESS_EVERY`] steps) or ends (`end`). The engine runs the steps up
+    /// to it in one call.
+    fn next_event(&self, origin: u64, sample_every: u64, end: u64) -> u64 {
+        let k = self.sim.step_count();
+        let after = |first: u64, every: u64| match every {
+            0 => u64::MAX,
+            m => first + ((k.saturating_sub(first)) / m + 1) * m,
+        };
+        [
+            end,
+            after(origin, sample_every),
+            after(0, self.config.output.dump_interval),
+            after(0, sync_every(self.config)),
+            after(0, PROGRESS_EVERY),
+        ]
+        .into_iter()
+        .min()
+        .unwrap_or(end)
+        .max(k + 1)
+    }
+
+    /// The shear's steps up to the next event with its sampling, dumps and checkpoints;
+    /// true to stop.
     fn advance(&mut self, writers: &mut Writers, relax: bool, end: u64) -> Result<bool> {
-        self.step_engine()?;
-        self.reorderer.after_step(&mut self.sim)?;
-        count_step();
+        let target = self.next_event(0, self.sample_every, end);
+        self.step_engine(target)?;
         let k = self.sim.step_count();
         if k % self.sample_every == 0 || k == end {
             self.sample(writers, relax)?;
@@ -812,10 +854,11 @@ impl<'a> Stage<'a> {
         self.after_step_io(k)
     }
 
+    /// The relaxation's steps up to the next event (samples every `every` steps),
+    /// as [`advance`](Self::advance).
     fn advance_relax(&mut self, writers: &mut Writers, every: u64, end: u64) -> Result<bool> {
-        self.step_engine()?;
-        self.reorderer.after_step(&mut self.sim)?;
-        count_step();
+        let target = self.next_event(self.shear_steps, every, end);
+        self.step_engine(target)?;
         let k = self.sim.step_count();
         if (k - self.shear_steps) % every == 0 || k == end {
             self.sample(writers, true)?;
@@ -823,11 +866,17 @@ impl<'a> Stage<'a> {
         self.after_step_io(k)
     }
 
-    /// One engine step; a blow-up becomes its report (written to the run folder, the
-    /// run marked `blew-up`; no checkpoint is written, none deleted).
-    fn step_engine(&mut self) -> Result<()> {
-        let Err(e) = self.sim.step() else {
-            return Ok(());
+    /// Engine steps up to step `target`, or fewer when a rebuild makes a re-ordering
+    /// due (which follows); a blow-up becomes its report (written to the run folder,
+    /// the run marked `blew-up`; no checkpoint is written, none deleted).
+    fn step_engine(&mut self, target: u64) -> Result<()> {
+        let steps = target.saturating_sub(self.sim.step_count());
+        let start = self.sim.step_count();
+        let result = self.sim.run_until_rebuilds(steps, self.reorderer.due_at());
+        count_steps(self.sim.step_count() - start);
+        let e = match result {
+            Ok(_) => return self.reorderer.after_step(&mut self.sim),
+            Err(e) => e,
         };
         let last_good = match self.store.list() {
             Ok(list) if !list.is_empty() => format!(

@@ -526,3 +526,74 @@ fn contacts_without_kept_forces_equal_the_kept_ones() {
     compare(&kept, &lean);
     assert!(lean.heap_bytes() < kept.heap_bytes());
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, .. ProptestConfig::default() })]
+
+    /// `run(n)` fuses each step's gather with the next step's first half kick and drift;
+    /// runs of random lengths give bitwise the states, histories and forces of as many
+    /// single steps, on fast colliding clusters in a small periodic box (grains cross its
+    /// faces, the list is rebuilt, the skin check measures displacements on some steps
+    /// and not others). `run_until_rebuilds` stops right after the step whose rebuild
+    /// reaches the count asked for, the step where single steps reach it.
+    #[test]
+    fn runs_are_bitwise_single_steps(
+        seed in 0u64..1_000_000,
+        n in 20usize..300,
+        skin in 0.02f64..0.4,
+        speed in 1.0f64..200.0,
+        lengths in proptest::collection::vec(1u64..60, 1..12),
+    ) {
+        let grains = dense_cluster(seed, n, 6, 0.01, speed, 2.0, Vec3::new(1.0, 1.0, 1.0));
+        let domain = Domain::fully_periodic(Vec3::zeros(), Vec3::new(60.0, 60.0, 60.0));
+        let mut stepped = paper_sim(grains.clone(), domain.clone(), undamped_settings(skin));
+        let mut run = paper_sim(grains, domain, undamped_settings(skin));
+        for &k in &lengths {
+            run.run(k).unwrap();
+            for _ in 0..k {
+                stepped.step().unwrap();
+            }
+            prop_assert!(run.grains() == stepped.grains(), "states differ");
+            prop_assert_eq!(run.step_count(), stepped.step_count());
+        }
+        prop_assert!(run.pair_histories() == stepped.pair_histories(), "histories differ");
+        prop_assert!(run.pair_forces() == stepped.pair_forces(), "pair forces differ");
+        prop_assert_eq!(run.counters().rebuilds, stepped.counters().rebuilds);
+        // stop at the second rebuild from here
+        let target = run.counters().rebuilds + 2;
+        let taken = run.run_until_rebuilds(5000, target).unwrap();
+        let mut singles = 0;
+        while stepped.counters().rebuilds < target && singles < 5000 {
+            stepped.step().unwrap();
+            singles += 1;
+        }
+        prop_assert_eq!(taken, singles);
+        prop_assert!(run.grains() == stepped.grains(), "states differ after the stop");
+    }
+}
+
+/// On the small prepared shear cell (walls, the top one moving), `run` gives bitwise
+/// the states and histories of single steps over 1000 steps with rebuilds.
+#[test]
+fn runs_are_bitwise_single_steps_in_the_shear_cell() {
+    use dem_core::WallSide;
+    let (grains, domain) = prepared_small();
+    let speed = 2.4e-3 * 17e6_f64.sqrt() * domain.lengths().z;
+    let build = || {
+        let mut sim = paper_sim(grains.clone(), domain.clone(), Default::default());
+        sim.set_wall_velocity(WallSide::Top, Vec3::new(speed, 0.0, 0.0));
+        sim
+    };
+    let (mut run, mut stepped) = (build(), build());
+    run.run(1000).unwrap();
+    for _ in 0..1000 {
+        stepped.step().unwrap();
+    }
+    assert!(run.grains() == stepped.grains(), "states differ");
+    assert!(run.pair_histories() == stepped.pair_histories());
+    assert!(run.wall_histories() == stepped.wall_histories());
+    assert!(
+        run.counters().rebuilds > 0,
+        "no rebuild: the test exercised little"
+    );
+}

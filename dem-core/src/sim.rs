@@ -240,8 +240,10 @@ pub struct EngineCounters {
 #[derive(Debug, Clone, Default)]
 struct Incidence {
     offsets: Vec<u32>,
-    /// `pair_index << 1 | (1 if the grain is j)`.
-    entries: Vec<u32>,
+    /// `[grain, pair_index << 1 | (1 if the grain is j)]`, grouped by grain (the
+    /// grain stored too, so that the gather adds the entries of a stretch of grains in
+    /// one flat loop, without a loop of random length per grain).
+    entries: Vec<[u32; 2]>,
     cursor: Vec<u32>,
 }
 
@@ -257,22 +259,21 @@ impl Incidence {
             self.offsets[i + 1] += self.offsets[i];
         }
         self.entries.clear();
-        self.entries.resize(2 * pairs.len(), 0);
+        self.entries.resize(2 * pairs.len(), [0; 2]);
         self.cursor = self.offsets[..n].to_vec();
         for (k, p) in pairs.iter().enumerate() {
             let k = k as u32;
-            let a = p[0] as usize;
-            let b = p[1] as usize;
-            self.entries[self.cursor[a] as usize] = k << 1;
-            self.cursor[a] += 1;
-            self.entries[self.cursor[b] as usize] = (k << 1) | 1;
-            self.cursor[b] += 1;
+            let (a, b) = (p[0], p[1]);
+            self.entries[self.cursor[a as usize] as usize] = [a, k << 1];
+            self.cursor[a as usize] += 1;
+            self.entries[self.cursor[b as usize] as usize] = [b, (k << 1) | 1];
+            self.cursor[b as usize] += 1;
         }
         self.cursor = Vec::new();
     }
 
     fn heap_bytes(&self) -> usize {
-        (self.offsets.capacity() + self.entries.capacity() + self.cursor.capacity())
+        (self.offsets.capacity() + 2 * self.entries.capacity() + self.cursor.capacity())
             * std::mem::size_of::<u32>()
     }
 }
@@ -942,6 +943,57 @@ impl<'a, H, WH> Iterator for WorkItems<'a, H, WH> {
         None
     }
 }
+
+/// The first half of a velocity-Verlet step, grain by grain: kick, drift, and the
+/// skin check's displacement measure.
+#[derive(Clone, Copy)]
+struct Drift<'a> {
+    dt: f64,
+    half_dt: f64,
+    domain: &'a Domain,
+    /// Every grain's position at the last rebuild (none before the first, or when
+    /// the grains changed since).
+    reference: Option<&'a [Vec3]>,
+}
+
+impl<'a> Drift<'a> {
+    /// The reference positions when there is one for each of `grains` grains.
+    fn references(reference: &'a [Vec3], grains: usize) -> Option<&'a [Vec3]> {
+        (reference.len() == grains).then_some(reference)
+    }
+
+    /// The half kick by `(force, torque, mass, inverse_inertia)` and the drift of one
+    /// grain (position wrapped into the box); returns its squared speed.
+    #[inline(always)]
+    fn kick_and_drift(
+        &self,
+        x: &mut Vec3,
+        v: &mut Vec3,
+        w: &mut Vec3,
+        (force, torque, mass, inverse_inertia): (Vec3, Vec3, f64, f64),
+    ) -> f64 {
+        // (on copies in registers: the compiler would otherwise load the stored
+        // velocity back for its norm, a load that straddles two stores)
+        let velocity = *v + velocity_kick(force, self.half_dt, mass);
+        *v = velocity;
+        *w += spin_kick(torque, self.half_dt, inverse_inertia);
+        let mut position = *x + velocity * self.dt;
+        self.domain.wrap(&mut position);
+        *x = position;
+        velocity.norm_squared()
+    }
+
+    /// Squared displacement of grain `i` at `x` from its reference position (infinity
+    /// without references).
+    #[inline(always)]
+    fn displacement_sq(&self, x: &Vec3, i: usize) -> f64 {
+        match self.reference {
+            Some(r) => self.domain.minimum_image(*x - r[i]).norm_squared(),
+            None => f64::INFINITY,
+        }
+    }
+}
+
 /// The velocity change of a half kick, `(δt/2) F/m` (one expression everywhere, so
 /// that taking a kick back is exact to round-off).
 #[inline(always)]
@@ -1304,7 +1356,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         if self.needs_rebuild {
             self.rebuild_now()?;
         }
-        self.compute_forces(false, false);
+        self.compute_forces(false, false, false);
         self.forces_current = true;
         self.kicked = false;
         self.check_blow_up()
@@ -1313,21 +1365,49 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// One velocity-Verlet step. Fails with [`CoreError::BlowUp`] (the state is then
     /// not usable) when a value turns non-finite or an overlap exceeds the guard.
     pub fn step(&mut self) -> Result<(), CoreError> {
-        if !self.forces_current {
+        self.run_until_rebuilds(1, u64::MAX).map(|_| ())
+    }
+
+    /// Whether the next drift must measure every grain's displacement for the skin
+    /// check, and the limit on it: the check needs the displacements only once the
+    /// bound on them, the fastest grain's drifts summed, could reach the limit (this
+    /// step's drift is taken as at most twice the last one's; when it is not, a
+    /// separate pass measures them).
+    fn drift_check(&self) -> (bool, f64, f64) {
+        let dt = self.settings.time_step;
+        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
+        let limit = 0.5 * skin_left;
+        let slack = 8.0 * f64::EPSILON * self.coordinate_scale();
+        let predicted = self.travel + 2.0 * self.last_speed * dt + slack;
+        let exact = predicted >= limit || predicted.is_nan();
+        (exact, skin_left, slack)
+    }
+
+    /// One step; `drifted`: the first half kick and drift already taken (by the last
+    /// step's gather, with what it measured). With `more` steps to come and the
+    /// rebuild counter below `rebuilds` after this step's rebuild check, this step's
+    /// gather also takes the next step's first half kick and drift and returns what it
+    /// measured (unless the overlap guard trips).
+    fn advance(
+        &mut self,
+        drifted: Option<(f64, f64, bool)>,
+        more: bool,
+        rebuilds: u64,
+    ) -> Result<Option<(f64, f64, bool)>, CoreError> {
+        if drifted.is_none() && !self.forces_current {
             self.setup()?;
         }
         let t0 = Instant::now();
         let dt = self.settings.time_step;
-        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
+        let (planned, skin_left, slack) = self.drift_check();
         let limit = 0.5 * skin_left;
-        // The skin check needs every grain's displacement from its reference position
-        // only once the bound on them, the fastest grain's drifts summed, could reach
-        // the limit: this step's drift is taken as at most twice the last one's (when
-        // it is not, a separate pass measures them).
-        let slack = 8.0 * f64::EPSILON * self.coordinate_scale();
-        let predicted = self.travel + 2.0 * self.last_speed * dt + slack;
-        let exact = predicted >= limit || predicted.is_nan();
-        let (moved_sq, fastest_sq) = self.kick_and_drift(exact);
+        let (moved_sq, fastest_sq, exact) = match drifted {
+            Some(d) => d,
+            None => {
+                let (moved_sq, fastest_sq) = self.kick_and_drift(planned);
+                (moved_sq, fastest_sq, planned)
+            }
+        };
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();
         // no grain moved farther than the fastest one's drift (plus the round-off of a
@@ -1347,11 +1427,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             self.rebuild_now()?;
         }
         self.times.neighbor += t1.elapsed().as_secs_f64();
-        self.compute_forces(true, true);
+        let fuse = more && self.counters.rebuilds < rebuilds;
+        let next = self.compute_forces(true, true, fuse);
         self.kicked = true;
         self.step += 1;
         self.time += self.settings.time_step;
-        self.check_blow_up()
+        self.check_blow_up()?;
+        Ok(next)
     }
 
     /// The largest overlap relative to the reduced radius at the last evaluation, with
@@ -1432,12 +1514,29 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         Ok(())
     }
 
-    /// `n` steps.
+    /// `n` steps (the same state, bit for bit, as `n` calls of [`step`](Self::step);
+    /// faster, since each step's gather also takes the next step's first half kick
+    /// and drift, one pass over the grains instead of two).
     pub fn run(&mut self, n: u64) -> Result<(), CoreError> {
-        for _ in 0..n {
-            self.step()?;
+        self.run_until_rebuilds(n, u64::MAX).map(|_| ())
+    }
+
+    /// Up to `n` steps as [`run`](Self::run), stopping early after the step whose
+    /// neighbor rebuild brings [`EngineCounters::rebuilds`] to `rebuilds` (for a
+    /// caller that acts between steps after some rebuilds, as re-ordering the grains);
+    /// returns the steps taken. On an error the steps taken are in
+    /// [`step_count`](Self::step_count); after a [`CoreError::BlowUp`] the state is
+    /// not usable (its failed step may be followed by the next one's half kick and
+    /// drift).
+    pub fn run_until_rebuilds(&mut self, n: u64, rebuilds: u64) -> Result<u64, CoreError> {
+        let mut drifted = None;
+        for done in 1..=n {
+            drifted = self.advance(drifted, done < n, rebuilds)?;
+            if drifted.is_none() && (done == n || self.counters.rebuilds >= rebuilds) {
+                return Ok(done);
+            }
         }
-        Ok(())
+        Ok(n)
     }
 
     /// Makes the team as large as the rayon pool the simulation is used in now (the
@@ -1468,9 +1567,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             ..
         } = &mut self.grains;
         let (force, torque, mass, inverse_inertia) = (&*force, &*torque, &*mass, &*inverse_inertia);
-        let reference = &self.reference_positions;
-        let has_reference = reference.len() == position.len();
-        let exact = exact || !has_reference;
+        let drift = Drift {
+            dt,
+            half_dt,
+            domain,
+            reference: Drift::references(&self.reference_positions, position.len()),
+        };
+        let exact = exact || drift.reference.is_none();
         let c = GRAIN_CHUNK;
         let items = position.len().div_ceil(c);
         let members = team_members(position.len());
@@ -1497,25 +1600,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             (0.0, 0.0),
             |(b, ((position, velocity), spin))| {
                 let mut moved_sq: f64 = 0.0;
-                let mut fastest_sq: f64 = 0.0;
+                let mut fastest_sq = Largest::default();
                 for (k, ((x, v), w)) in position.iter_mut().zip(velocity).zip(spin).enumerate() {
                     let i = b * c + k;
-                    *v += velocity_kick(force[i], half_dt, mass[i]);
-                    *w += spin_kick(torque[i], half_dt, inverse_inertia[i]);
-                    fastest_sq = nan_max(fastest_sq, v.norm_squared());
-                    *x += *v * dt;
-                    domain.wrap(x);
+                    let kick = (force[i], torque[i], mass[i], inverse_inertia[i]);
+                    fastest_sq.add(drift.kick_and_drift(x, v, w, kick));
                     // (the same for every grain of the pass: a branch always predicted)
                     if exact {
-                        let d = if has_reference {
-                            domain.minimum_image(*x - reference[i]).norm_squared()
-                        } else {
-                            f64::INFINITY
-                        };
-                        moved_sq = moved_sq.max(d);
+                        moved_sq = moved_sq.max(drift.displacement_sq(x, i));
                     }
                 }
-                (moved_sq, fastest_sq)
+                (moved_sq, fastest_sq.get())
             },
             |a, b| (a.0.max(b.0), nan_max(a.1, b.1)),
         )
@@ -1660,7 +1755,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             }
             kept
         });
-        self.compute_forces(false, false);
+        self.compute_forces(false, false, false);
         self.grains.force = saved_force;
         self.grains.torque = saved_torque;
         self.pair_history.values = saved_pair;
@@ -1838,8 +1933,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// Pair forces (interior pairs summed into their block's grains, boundary pairs
     /// into their slots), wall forces into the wall slots, then every grain adds its
     /// boundary pairs and walls in a fixed order (plus global damping) and, when
-    /// `kick`, takes the second half kick.
-    fn compute_forces(&mut self, advance_history: bool, kick: bool) {
+    /// `kick`, takes the second half kick. With `then_drift` too (and the overlap
+    /// guard not tripped), each grain then takes the next step's first half kick and
+    /// drift (as [`kick_and_drift`](Self::kick_and_drift), measuring displacements
+    /// when [`drift_check`](Self::drift_check) asks): returns the largest squared
+    /// displacement and speed, and whether the displacements were measured.
+    fn compute_forces(
+        &mut self,
+        advance_history: bool,
+        kick: bool,
+        then_drift: bool,
+    ) -> Option<(f64, f64, bool)> {
         let info = StepInfo {
             dt: self.settings.time_step,
             advance_history,
@@ -2045,14 +2149,20 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
         let t2 = Instant::now();
         // 3. every grain gathers its pairs and walls in a fixed order, adds damping,
-        //    and takes the second half kick
+        //    and takes the second half kick (then, fused, the next step's first half
+        //    kick and drift: the same operations as the two passes, one pass)
+        let then_drift = then_drift && self.worst_overlap.0 <= self.settings.max_overlap_ratio;
+        let measure = then_drift && self.drift_check().0;
         let boundary_slots = &self.boundary_slots;
         let wall_forces = &self.wall_forces;
         let wall_offsets = &self.wall_offsets;
+        let wall_candidates = &self.wall_candidates;
         let incidence = &self.incidence;
         let damping = self.settings.global_damping;
-        let half_dt = 0.5 * self.settings.time_step;
+        let dt = self.settings.time_step;
+        let half_dt = 0.5 * dt;
         let Grains {
+            position,
             velocity,
             spin,
             force,
@@ -2062,6 +2172,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             ..
         } = &mut self.grains;
         let (mass, inverse_inertia) = (&*mass, &*inverse_inertia);
+        let drift = Drift {
+            dt,
+            half_dt,
+            domain: &self.domain,
+            reference: Drift::references(&self.reference_positions, position.len()),
+        };
+        let measure = measure || (then_drift && drift.reference.is_none());
         // x · 0 is 0 for a finite x and NaN otherwise: one sum of twelve such products
         // tells whether a grain's force, torque, velocity and spin are all finite,
         // without a branch per component
@@ -2073,53 +2190,66 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let items = force.len().div_ceil(c);
         let members = team_members(force.len());
         let (mut force, mut torque) = (&mut force[..], &mut torque[..]);
-        let (mut velocity, mut spin) = (&mut velocity[..], &mut spin[..]);
+        let (mut position, mut velocity, mut spin) =
+            (&mut position[..], &mut velocity[..], &mut spin[..]);
         let mut first = 0;
         let split_off = |part: usize, parts: usize| {
             let count = part_len(items, part, parts);
             let grains = count * c;
             let f = take_front(&mut force, grains);
             let t = take_front(&mut torque, grains);
+            let x = take_front(&mut position, grains);
             let v = take_front(&mut velocity, grains);
             let w = take_front(&mut spin, grains);
             let base = first;
             first += count;
             f.chunks_mut(c)
                 .zip(t.chunks_mut(c))
+                .zip(x.chunks_mut(c))
                 .zip(v.chunks_mut(c))
                 .zip(w.chunks_mut(c))
                 .enumerate()
                 .map(move |(k, item)| (base + k, item))
         };
-        self.first_non_finite = self.team.fold_parts(
+        let (first_non_finite, moved_sq, fastest_sq) = self.team.fold_parts(
             members,
             split_off,
-            usize::MAX,
-            |(b, (((force, torque), velocity), spin))| {
+            (usize::MAX, 0.0, 0.0),
+            |(b, ((((force, torque), position), velocity), spin))| {
                 let mut first = usize::MAX;
-                let grains = force.iter_mut().zip(torque).zip(velocity).zip(spin);
+                let (mut moved_sq, mut fastest_sq) = (0.0_f64, Largest::default());
+                let lo = b * c;
+                let hi = lo + force.len();
+                // every grain's sum: its interior pairs' (in place), then its boundary
+                // pairs in list order, then its walls. The entries of the chunk's
+                // grains in one flat loop (grouped by grain, so each grain's in its
+                // order), then its wall candidates (grouped by grain too)
+                let entries = &incidence.entries
+                    [incidence.offsets[lo] as usize..incidence.offsets[hi] as usize];
+                for &[grain, entry] in entries {
+                    // branch-free (the side is random): −F is F × (−1) exactly,
+                    // and f + (−F) is f − F bit for bit
+                    let g = grain as usize - lo;
+                    let k = (entry >> 1) as usize;
+                    let side = (entry & 1) as usize;
+                    let sign = 1.0 - 2.0 * side as f64;
+                    let slot = &boundary_slots[k];
+                    force[g] += slot.force * sign;
+                    torque[g] += slot.torque[side];
+                }
+                let walls = wall_offsets[lo] as usize..wall_offsets[hi] as usize;
+                let wall_grains = wall_candidates[walls.clone()].iter();
+                for (candidate, wf) in wall_grains.zip(&wall_forces[walls]) {
+                    let g = candidate.grain as usize - lo;
+                    force[g] += wf.total();
+                    torque[g] += wf.torque;
+                }
+                let grains = force.iter_mut().zip(torque.iter_mut());
+                let grains = grains.zip(velocity.iter_mut()).zip(spin.iter_mut());
                 for (k, (((force, torque), v), w)) in grains.enumerate() {
-                    let i = b * c + k;
-                    // the interior pairs' sum, then the boundary pairs in list order
+                    let i = lo + k;
                     let mut f = *force;
-                    let mut t = *torque;
-                    let start = incidence.offsets[i] as usize;
-                    let end = incidence.offsets[i + 1] as usize;
-                    for &entry in &incidence.entries[start..end] {
-                        // branch-free (the side is random): −F is F × (−1) exactly,
-                        // and f + (−F) is f − F bit for bit
-                        let k = (entry >> 1) as usize;
-                        let side = (entry & 1) as usize;
-                        let sign = 1.0 - 2.0 * side as f64;
-                        let slot = &boundary_slots[k];
-                        f += slot.force * sign;
-                        t += slot.torque[side];
-                    }
-                    let (ws, we) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
-                    for wf in &wall_forces[ws..we] {
-                        f += wf.total();
-                        t += wf.torque;
-                    }
+                    let t = *torque;
                     if damping != 0.0 {
                         f -= *v * damping;
                     }
@@ -2133,13 +2263,31 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                         first = first.min(i);
                     }
                 }
-                first
+                // the next step's first half kick and drift, while the chunk's grains
+                // are in this core's cache
+                if then_drift {
+                    // (locals the loop keeps in registers)
+                    let (drift, measure) = (drift, measure);
+                    let grains = position.iter_mut().zip(velocity).zip(spin);
+                    for (k, ((x, v), w)) in grains.enumerate() {
+                        let i = lo + k;
+                        let kick = (force[k], torque[k], mass[i], inverse_inertia[i]);
+                        fastest_sq.add(drift.kick_and_drift(x, v, w, kick));
+                        // (the same for every grain of the pass: a branch always predicted)
+                        if measure {
+                            moved_sq = moved_sq.max(drift.displacement_sq(x, i));
+                        }
+                    }
+                }
+                (first, moved_sq, fastest_sq.get())
             },
-            usize::min,
+            |a, b| (a.0.min(b.0), a.1.max(b.1), nan_max(a.2, b.2)),
         );
+        self.first_non_finite = first_non_finite;
         let t3 = Instant::now();
         self.times.pair += (t2 - t0).as_secs_f64();
         self.times.gather += (t3 - t2).as_secs_f64();
+        then_drift.then_some((moved_sq, fastest_sq, measure))
     }
 
     /// The contacts of the last force evaluation, with branch vectors and forces. The
@@ -2395,6 +2543,27 @@ fn trim<T>(v: &mut Vec<T>) {
     let len = v.len();
     if v.capacity() > len + len / 16 + 256 {
         v.shrink_to(len + len / 32);
+    }
+}
+
+/// The largest of a stretch of values, NaN when one is NaN ([`nan_max`] folded): a
+/// running maximum (one `max` instruction per value, the loop's only chain through a
+/// float) beside a flag.
+#[derive(Default, Clone, Copy)]
+struct Largest {
+    max: f64,
+    nan: bool,
+}
+
+impl Largest {
+    #[inline(always)]
+    fn add(&mut self, x: f64) {
+        self.max = if x > self.max { x } else { self.max };
+        self.nan |= x.is_nan();
+    }
+
+    fn get(self) -> f64 {
+        if self.nan { f64::NAN } else { self.max }
     }
 }
 
