@@ -200,7 +200,10 @@ impl EngineSettings {
 /// simulation was built (for profiles: `dem bench` prints them).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhaseTimes {
-    /// Half kicks and drift.
+    /// The first half kick and drift of a step that takes them in a pass of their own:
+    /// single [`step`](Simulation::step)s and the first step of each
+    /// [`run`](Simulation::run) (the run's other steps take them in the last step's
+    /// gather, and their time is in [`gather`](Self::gather)).
     pub integration: f64,
     /// Skin checks, neighbor rebuilds, re-ordering, history carry-over.
     pub neighbor: f64,
@@ -210,7 +213,8 @@ pub struct PhaseTimes {
     /// Time spent on wall forces, within the pair phase (run beside the pairs, so not
     /// added again by [`total`](Self::total)).
     pub wall: f64,
-    /// Per grain: its boundary pairs and walls, global damping, second half kick.
+    /// Per grain: its boundary pairs and walls, global damping, second half kick (and,
+    /// within a [`run`](Simulation::run), the next step's first half kick and drift).
     pub gather: f64,
 }
 
