@@ -37,7 +37,6 @@ use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
 use crate::team::{Team, part_len};
 use crate::vector::{Vec3, ZERO};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -1789,9 +1788,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         Ok(())
     }
 
-    /// Orders the (oriented) pair list by force block: the interior pairs of block 0,
-    /// of block 1, …, then the boundary pairs, each group in the finder's order; sets
-    /// `block_offsets`.
+    /// Orients every pair (lower id first) and orders the pair list by force block: the
+    /// interior pairs of block 0, of block 1, …, then the boundary pairs, each group in
+    /// the finder's order; sets `block_offsets`.
     fn partition_pairs(&mut self, n: usize) {
         let size = force_block_size(n, self.settings.force_block_grains);
         self.block_size = size;
@@ -1816,11 +1815,14 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         for b in 0..=blocks {
             offsets[b + 1] += offsets[b];
         }
+        // each pair oriented (lower id first, as the histories are kept) on its way
+        let ids = &self.grains.id;
         let mut sorted = vec![[0u32; 2]; self.pairs.len()];
         let mut cursor = offsets.clone();
-        for p in &self.pairs.pairs {
-            let c = &mut cursor[key(p)];
-            sorted[*c as usize] = *p;
+        for &[a, b] in &self.pairs.pairs {
+            let c = &mut cursor[key(&[a, b])];
+            let swap = ids[a as usize] > ids[b as usize];
+            sorted[*c as usize] = if swap { [b, a] } else { [a, b] };
             *c += 1;
         }
         self.pairs.pairs = sorted;
@@ -1839,16 +1841,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             &mut self.pairs,
         )?;
         self.finder.release_memory();
-        let ids = &self.grains.id;
-        self.pairs
-            .pairs
-            .par_iter_mut()
-            .with_min_len(PAIR_CHUNK)
-            .for_each(|p| {
-                if ids[p[0] as usize] > ids[p[1] as usize] {
-                    p.swap(0, 1);
-                }
-            });
         let n = self.grains.len();
         self.partition_pairs(n);
         let lost = self.pair_history.attach(&self.pairs, &self.grains.id);
