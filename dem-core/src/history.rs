@@ -25,6 +25,8 @@ pub struct PairHistoryStore<H> {
     /// Buckets of `detached` by grain index (compressed rows), rebuilt by `attach`.
     bucket_offsets: Vec<u32>,
     bucket_entries: Vec<(u64, H)>,
+    /// How many detached histories the buckets hold (set by `bucket`).
+    bucketed: usize,
     lost_last_attach: usize,
 }
 
@@ -36,6 +38,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             detached: Vec::new(),
             bucket_offsets: Vec::new(),
             bucket_entries: Vec::new(),
+            bucketed: 0,
             lost_last_attach: 0,
         }
     }
@@ -48,6 +51,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         // in pair order, one serial pass (a parallel filter-and-collect took longer on
         // the paper's system, 0.73 against 0.45 ms on 2 threads: its pieces are gathered
         // in lists and copied once more)
+        self.discard_buckets();
         self.detached.clear();
         self.detached.reserve_exact(pairs.len());
         for (pair, value) in pairs.pairs.iter().zip(&self.values) {
@@ -58,27 +62,24 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         self.values.clear();
     }
 
-    /// After the grains were re-ordered: `inverse[old index] = new index`.
+    /// After the grains were re-ordered: `inverse[old index] = new index` (before
+    /// [`bucket`](Self::bucket)).
     pub fn remap(&mut self, inverse: &[u32]) {
+        debug_assert!(
+            self.bucket_offsets.is_empty(),
+            "remap after bucket: the buckets are by the old indices"
+        );
         for entry in self.detached.iter_mut() {
             entry.0 = inverse[entry.0 as usize];
         }
     }
 
-    /// Rebuilds the index-aligned array for a new (oriented) pair list: each pair gets
-    /// the history detached under its grains, or `Default` for a new pair. Returns how
-    /// many detached histories found no pair (these are dropped; a contact that was
-    /// touching is always a candidate, so this counts only contacts that had
-    /// separated beyond the skin).
-    pub fn attach(&mut self, pairs: &PairList, ids: &[u64]) -> usize {
-        self.values.clear();
-        self.values.resize(pairs.len(), H::default());
-        let n = ids.len();
-        if self.detached.is_empty() {
-            self.lost_last_attach = 0;
-            self.release_scratch();
-            return 0;
-        }
+    /// Sorts the detached histories into buckets by the index of their lower-id grain
+    /// (`grains` grains), ready for [`attach`](Self::attach), which does it itself when
+    /// this was not called. Needs only the detached histories, so a caller may do it
+    /// while the new pair list is being built.
+    pub fn bucket(&mut self, grains: usize) {
+        let n = grains;
         self.bucket_offsets.clear();
         self.bucket_offsets.resize(n + 1, 0);
         for &(a, _, _) in &self.detached {
@@ -102,6 +103,28 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             self.bucket_offsets[i] = self.bucket_offsets[i - 1];
         }
         self.bucket_offsets[0] = 0;
+        self.bucketed = self.detached.len();
+        self.detached = Vec::new();
+    }
+
+    /// Rebuilds the index-aligned array for a new (oriented) pair list: each pair gets
+    /// the history detached under its grains, or `Default` for a new pair. Returns how
+    /// many detached histories found no pair (these are dropped; a contact that was
+    /// touching is always a candidate, so this counts only contacts that had
+    /// separated beyond the skin).
+    pub fn attach(&mut self, pairs: &PairList, ids: &[u64]) -> usize {
+        self.values.clear();
+        self.values.resize(pairs.len(), H::default());
+        let n = ids.len();
+        if self.bucket_offsets.len() != n + 1 && !self.detached.is_empty() {
+            self.bucket(n);
+        }
+        let detached = self.bucketed;
+        if detached == 0 || self.bucket_offsets.len() != n + 1 {
+            self.lost_last_attach = 0;
+            self.release_scratch();
+            return 0;
+        }
         let (offsets, entries) = (&self.bucket_offsets, &self.bucket_entries);
         let found: usize = pairs
             .pairs
@@ -121,7 +144,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
                 }
             })
             .sum();
-        self.lost_last_attach = self.detached.len() - found;
+        self.lost_last_attach = detached - found;
         self.release_scratch();
         self.lost_last_attach
     }
@@ -131,8 +154,14 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     /// their exact size, at the next rebuild).
     fn release_scratch(&mut self) {
         self.detached = Vec::new();
+        self.discard_buckets();
+    }
+
+    /// Drops the buckets of an earlier [`bucket`](Self::bucket).
+    fn discard_buckets(&mut self) {
         self.bucket_offsets = Vec::new();
         self.bucket_entries = Vec::new();
+        self.bucketed = 0;
     }
 
     /// How many histories the last [`attach`](Self::attach) dropped.
@@ -171,6 +200,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
                 .ok()
                 .map(|pos| index[pos].1)
         };
+        self.discard_buckets();
         self.detached.clear();
         let mut unknown = 0;
         for &(a, b, h) in keyed {
@@ -246,5 +276,36 @@ mod tests {
         };
         assert_eq!(store.attach(&pairs, &ids), 0);
         assert_eq!(store.values, vec![0.0, 3.0]);
+    }
+
+    /// Bucketing before the new list exists (as the engine does while its finder runs)
+    /// attaches the same histories and drops the same ones as letting `attach` bucket,
+    /// and a second detach discards buckets of an earlier one.
+    #[test]
+    fn bucketing_early_attaches_the_same() {
+        let ids = [4u64, 8, 15, 16, 23, 42];
+        let old = PairList {
+            pairs: vec![[0, 1], [0, 2], [1, 3], [2, 5], [3, 4], [4, 5]],
+        };
+        let new = PairList {
+            pairs: vec![[4, 5], [0, 2], [0, 3], [1, 3], [2, 5]],
+        };
+        let values = vec![1.0, 2.0, 0.0, 4.0, 5.0, 6.0];
+        let run = |early: bool| {
+            let mut store = PairHistoryStore::<f64>::new();
+            store.attach(&old, &ids);
+            store.values = vec![9.0; old.len()];
+            store.detach(&old, &ids);
+            store.bucket(ids.len());
+            store.values = values.clone();
+            store.detach(&old, &ids);
+            if early {
+                store.bucket(ids.len());
+            }
+            let lost = store.attach(&new, &ids);
+            (lost, store.values.clone())
+        };
+        assert_eq!(run(true), run(false));
+        assert_eq!(run(true), (2, vec![6.0, 2.0, 0.0, 0.0, 4.0]));
     }
 }

@@ -1685,6 +1685,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// or a new list).
     fn detach_all(&mut self) {
         self.pair_history.detach(&self.pairs, &self.grains.id);
+        self.detach_walls();
+    }
+
+    /// Moves the live wall histories out, keyed by grain and wall.
+    fn detach_walls(&mut self) {
         self.wall_detached.clear();
         let empty = W::History::default();
         for (c, h) in self.wall_candidates.iter().zip(&self.wall_history) {
@@ -1706,17 +1711,50 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
 
     /// The rebuild inside a step (the forces are computed right after).
     fn rebuild_now(&mut self) -> Result<(), CoreError> {
-        self.detach_all();
         let reorder_due = self.settings.reorder_every > 0
             && self.counters.rebuilds % u64::from(self.settings.reorder_every) == 0;
         if reorder_due {
             if let Some(order) = &self.spatial_order {
                 let perm = order.order(&self.grains.position, &self.domain);
+                self.detach_all();
                 self.apply_permutation(&perm)?;
                 self.counters.reorders += 1;
+                return self.rebuild_lists();
             }
         }
-        self.rebuild_lists()
+        // the grains keep their order: the histories are detached and sorted into
+        // their buckets while the finder builds the new list (neither reads what the
+        // other writes), so the serial detach overlaps the finder's serial binning
+        self.detach_walls();
+        let n = self.grains.len();
+        let mut fresh = PairList::default();
+        let Simulation {
+            finder,
+            grains,
+            domain,
+            settings,
+            pairs,
+            pair_history,
+            ..
+        } = &mut *self;
+        let (found, ()) = rayon::join(
+            || {
+                finder.rebuild(
+                    &grains.position,
+                    &grains.radius,
+                    domain,
+                    settings.skin,
+                    &mut fresh,
+                )
+            },
+            || {
+                pair_history.detach(pairs, &grains.id);
+                pair_history.bucket(n);
+            },
+        );
+        found?;
+        self.pairs = fresh;
+        self.finish_lists()
     }
 
     /// Re-orders the grains now (`order[k]` is the old index of new grain `k`), carrying
@@ -1840,6 +1878,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             self.settings.skin,
             &mut self.pairs,
         )?;
+        self.finish_lists()
+    }
+
+    /// Everything a rebuild derives from the finder's new pair list: orientation and
+    /// force blocks, histories attached, incidence, slots, wall candidates, references.
+    fn finish_lists(&mut self) -> Result<(), CoreError> {
         self.finder.release_memory();
         let n = self.grains.len();
         self.partition_pairs(n);
