@@ -10,14 +10,12 @@
 //! `force_block_grains` (A gets the first value, B the second), e.g.
 //! `settings_ab inner_skin=0 inner_skin=0.1 40 100 2`.
 
-use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
-use dem_core::{EngineSettings, Simulation, Vec3, WallSide};
-use dem_io::checkpoint::{Checkpoint, read_file};
-use dem_neighbor::{HierarchicalGrid, MortonOrder};
-use std::time::Instant;
+mod bench_state;
 
-type Sim = Simulation<HertzMindlin, HertzWall, HierarchicalGrid>;
-type Ckpt = Checkpoint<TangentialDisplacement, WallDisplacement>;
+use bench_state::Ckpt;
+use dem_core::EngineSettings;
+use dem_io::checkpoint::read_file;
+use std::time::Instant;
 
 /// The settings with `key=value` applied.
 fn with(settings: EngineSettings, spec: &str) -> Result<EngineSettings, String> {
@@ -38,25 +36,6 @@ fn with(settings: EngineSettings, spec: &str) -> Result<EngineSettings, String> 
     Ok(s)
 }
 
-fn engine(ckpt: &Ckpt, settings: EngineSettings) -> Result<Sim, Box<dyn std::error::Error>> {
-    let mut sim = Simulation::new(
-        ckpt.state.grains.clone(),
-        ckpt.state.domain.clone(),
-        HertzMindlin::paper(),
-        HertzWall::paper(),
-        HierarchicalGrid::new(),
-        settings,
-    )?;
-    sim.set_spatial_order(Some(Box::new(MortonOrder)));
-    ckpt.restore_into(&mut sim)?;
-    // as the shear stage of `dem run` does: contacts evaluated when asked
-    sim.set_keep_pair_forces(false);
-    let t_col = (1.0 / 17e6_f64).sqrt();
-    let speed = 2.4e-3 / t_col * sim.domain().lengths().z;
-    sim.set_wall_velocity(WallSide::Top, Vec3::new(speed, 0.0, 0.0));
-    Ok(sim)
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -75,8 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .unwrap_or(default))
     };
     let (turns, chunk, threads) = (number(2, 40)?, number(3, 100)?, number(4, 2)?);
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../target/bench-state/sheared13147.ckpt");
+    let path = bench_state::path();
     let ckpt: Ckpt = read_file(&path)
         .map_err(|e| format!("{}: {e} (run the shear_bench example once)", path.display()))?;
     let base = ckpt.state.settings;
@@ -86,8 +64,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .build()?;
     pool.install(|| -> Result<(), String> {
         let mut sims = [
-            engine(&ckpt, a).map_err(|e| e.to_string())?,
-            engine(&ckpt, b).map_err(|e| e.to_string())?,
+            bench_state::engine(&ckpt, a).map_err(|e| e.to_string())?,
+            bench_state::engine(&ckpt, b).map_err(|e| e.to_string())?,
         ];
         let mut times = [Vec::new(), Vec::new()];
         for sim in sims.iter_mut() {

@@ -7,16 +7,16 @@
 //!
 //! `cargo run --release -p dem-contact --example shear_bench [steps] [threads]`
 
-use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
+mod bench_state;
+
+use bench_state::{Ckpt, Sim};
+use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::{
     EngineSettings, Powder, PreparationSettings, Simulation, SlabPlacement, Vec3, WallSide, prepare,
 };
 use dem_io::checkpoint::{Checkpoint, read_file, write_file};
 use dem_neighbor::{HierarchicalGrid, MortonOrder};
 use std::time::Instant;
-
-type Sim = Simulation<HertzMindlin, HertzWall, HierarchicalGrid>;
-type Ckpt = Checkpoint<TangentialDisplacement, WallDisplacement>;
 
 const L: f64 = 54.241;
 const RATE_TCOL: f64 = 2.4e-3;
@@ -55,22 +55,6 @@ fn build() -> Result<Sim, Box<dyn std::error::Error>> {
     Ok(sim)
 }
 
-fn fresh(ckpt: &Ckpt) -> Result<Sim, Box<dyn std::error::Error>> {
-    let mut sim = Simulation::new(
-        ckpt.state.grains.clone(),
-        ckpt.state.domain.clone(),
-        HertzMindlin::paper(),
-        HertzWall::paper(),
-        HierarchicalGrid::new(),
-        ckpt.state.settings,
-    )?;
-    sim.set_spatial_order(Some(Box::new(MortonOrder)));
-    ckpt.restore_into(&mut sim)?;
-    // as the shear stage of `dem run` does: contacts evaluated when asked
-    sim.set_keep_pair_forces(false);
-    Ok(sim)
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let steps: u64 = std::env::args()
         .nth(1)
@@ -82,8 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(2);
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../target/bench-state/sheared13147.ckpt");
+    let path = bench_state::path();
     let cached: Option<Ckpt> = read_file(&path).ok();
     let ckpt: Ckpt = if let Some(ckpt) = cached {
         ckpt
@@ -98,7 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .num_threads(threads)
         .build()?;
     pool.install(|| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-        let mut sim = fresh(&ckpt).map_err(|e| e.to_string())?;
+        let mut sim = bench_state::engine(&ckpt, ckpt.state.settings).map_err(|e| e.to_string())?;
         let n = sim.grains().len() as f64;
         sim.run(200)?;
         sim.reset_phase_times();

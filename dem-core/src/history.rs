@@ -22,11 +22,10 @@ pub struct PairHistoryStore<H> {
     pub values: Vec<H>,
     /// Live histories while detached: (index of the lower-id grain, id of the other, h).
     detached: Vec<(u32, u64, H)>,
-    /// Buckets of `detached` by grain index (compressed rows), rebuilt by `attach`.
+    /// Buckets of `detached` by grain index (compressed rows), built by `bucket` (or
+    /// by `attach`), which moves the histories out of `detached` into them.
     bucket_offsets: Vec<u32>,
     bucket_entries: Vec<(u64, H)>,
-    /// How many detached histories the buckets hold (set by `bucket`).
-    bucketed: usize,
     lost_last_attach: usize,
 }
 
@@ -38,7 +37,6 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             detached: Vec::new(),
             bucket_offsets: Vec::new(),
             bucket_entries: Vec::new(),
-            bucketed: 0,
             lost_last_attach: 0,
         }
     }
@@ -103,7 +101,6 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             self.bucket_offsets[i] = self.bucket_offsets[i - 1];
         }
         self.bucket_offsets[0] = 0;
-        self.bucketed = self.detached.len();
         self.detached = Vec::new();
     }
 
@@ -116,11 +113,13 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         self.values.clear();
         self.values.resize(pairs.len(), H::default());
         let n = ids.len();
-        if self.bucket_offsets.len() != n + 1 && !self.detached.is_empty() {
+        // (buckets for these grains unless `bucket` was called for them)
+        if self.bucket_offsets.len() != n + 1 {
             self.bucket(n);
         }
-        let detached = self.bucketed;
-        if detached == 0 || self.bucket_offsets.len() != n + 1 {
+        // every detached history is in a bucket
+        let detached = self.bucket_entries.len();
+        if detached == 0 {
             self.lost_last_attach = 0;
             self.release_scratch();
             return 0;
@@ -161,7 +160,6 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     fn discard_buckets(&mut self) {
         self.bucket_offsets = Vec::new();
         self.bucket_entries = Vec::new();
-        self.bucketed = 0;
     }
 
     /// How many histories the last [`attach`](Self::attach) dropped.

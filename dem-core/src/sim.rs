@@ -995,6 +995,69 @@ impl<'a> Drift<'a> {
             None => f64::INFINITY,
         }
     }
+
+    /// The half kick and drift of a chunk of grains, the first at index `lo`
+    /// (`kicks`: their forces, torques, masses and inverse inertias), measuring their
+    /// displacements when `measure`; the chunk's part of a [`Drifted`].
+    #[inline(always)]
+    fn chunk(
+        self,
+        lo: usize,
+        (position, velocity, spin): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
+        (force, torque, mass, inverse_inertia): (&[Vec3], &[Vec3], &[f64], &[f64]),
+        measure: bool,
+    ) -> Drifted {
+        let mut moved_sq: f64 = 0.0;
+        let mut fastest_sq = Largest::default();
+        let grains = position.iter_mut().zip(velocity).zip(spin);
+        for (k, ((x, v), w)) in grains.enumerate() {
+            let i = lo + k;
+            let kick = (force[k], torque[k], mass[i], inverse_inertia[i]);
+            fastest_sq.add(self.kick_and_drift(x, v, w, kick));
+            // (the same for every grain of the pass: a branch always predicted)
+            if measure {
+                moved_sq = moved_sq.max(self.displacement_sq(x, i));
+            }
+        }
+        Drifted {
+            moved_sq,
+            fastest_sq: fastest_sq.get(),
+            measured: measure,
+        }
+    }
+}
+
+/// What a pass of first half kicks and drifts measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Drifted {
+    /// The largest squared displacement from the reference positions (0 when not
+    /// `measured`).
+    moved_sq: f64,
+    /// The largest squared speed after the kick (NaN when some velocity is not
+    /// finite).
+    fastest_sq: f64,
+    /// Whether the displacements were measured.
+    measured: bool,
+}
+
+impl Drifted {
+    /// Nothing drifted yet (the identity of [`combine`](Self::combine)).
+    fn none(measured: bool) -> Self {
+        Self {
+            moved_sq: 0.0,
+            fastest_sq: 0.0,
+            measured,
+        }
+    }
+
+    /// Two parts of one pass together (exactly associative and commutative).
+    fn combine(self, other: Self) -> Self {
+        Self {
+            moved_sq: self.moved_sq.max(other.moved_sq),
+            fastest_sq: nan_max(self.fastest_sq, other.fastest_sq),
+            measured: self.measured,
+        }
+    }
 }
 
 /// The velocity change of a half kick, `(δt/2) F/m` (one expression everywhere, so
@@ -1372,18 +1435,20 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     }
 
     /// Whether the next drift must measure every grain's displacement for the skin
-    /// check, and the limit on it: the check needs the displacements only once the
-    /// bound on them, the fastest grain's drifts summed, could reach the limit (this
-    /// step's drift is taken as at most twice the last one's; when it is not, a
-    /// separate pass measures them).
+    /// check, the skin left and the round-off slack of a drift: the check needs the
+    /// displacements only once the bound on them, the fastest grain's drifts summed,
+    /// could reach the limit (this step's drift is taken as at most twice the last
+    /// one's; when it is not, a separate pass measures them), or when there are no
+    /// reference positions to measure from (every displacement is then infinite).
     fn drift_check(&self) -> (bool, f64, f64) {
         let dt = self.settings.time_step;
         let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
         let limit = 0.5 * skin_left;
         let slack = 8.0 * f64::EPSILON * self.coordinate_scale();
         let predicted = self.travel + 2.0 * self.last_speed * dt + slack;
-        let exact = predicted >= limit || predicted.is_nan();
-        (exact, skin_left, slack)
+        let unreferenced = self.reference_positions.len() != self.grains.len();
+        let measure = predicted >= limit || predicted.is_nan() || unreferenced;
+        (measure, skin_left, slack)
     }
 
     /// One step; `drifted`: the first half kick and drift already taken (by the last
@@ -1393,10 +1458,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// measured (unless the overlap guard trips).
     fn advance(
         &mut self,
-        drifted: Option<(f64, f64, bool)>,
+        drifted: Option<Drifted>,
         more: bool,
         rebuilds: u64,
-    ) -> Result<Option<(f64, f64, bool)>, CoreError> {
+    ) -> Result<Option<Drifted>, CoreError> {
         if drifted.is_none() && !self.forces_current {
             self.setup()?;
         }
@@ -1404,25 +1469,22 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         let dt = self.settings.time_step;
         let (planned, skin_left, slack) = self.drift_check();
         let limit = 0.5 * skin_left;
-        let (moved_sq, fastest_sq, exact) = match drifted {
+        let drifted = match drifted {
             Some(d) => d,
-            None => {
-                let (moved_sq, fastest_sq) = self.kick_and_drift(planned);
-                (moved_sq, fastest_sq, planned)
-            }
+            None => self.kick_and_drift(planned),
         };
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();
         // no grain moved farther than the fastest one's drift (plus the round-off of a
         // position update and a wrap)
-        self.last_speed = fastest_sq.sqrt();
+        self.last_speed = drifted.fastest_sq.sqrt();
         let drift = self.last_speed * dt + slack;
         self.inner.travel += drift;
         self.travel += drift;
         let moved_too_far = if self.travel < limit {
             false
-        } else if exact {
-            moved_sq > limit * limit
+        } else if drifted.measured {
+            drifted.moved_sq > limit * limit
         } else {
             self.largest_displacement_sq() > limit * limit
         };
@@ -1551,10 +1613,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         }
     }
 
-    /// First half kick and drift, fused with the skin check when `exact`: returns the
-    /// largest squared displacement since the last rebuild (0 when not `exact`) and the
-    /// largest squared speed of the drift (NaN when some velocity is not finite).
-    fn kick_and_drift(&mut self, exact: bool) -> (f64, f64) {
+    /// First half kick and drift in a pass of their own, measuring displacements for
+    /// the skin check when `measure`.
+    fn kick_and_drift(&mut self, measure: bool) -> Drifted {
         self.ensure_team();
         let dt = self.settings.time_step;
         let half_dt = 0.5 * dt;
@@ -1576,7 +1637,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             domain,
             reference: Drift::references(&self.reference_positions, position.len()),
         };
-        let exact = exact || drift.reference.is_none();
         let c = GRAIN_CHUNK;
         let items = position.len().div_ceil(c);
         let members = team_members(position.len());
@@ -1600,22 +1660,18 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         self.team.fold_parts(
             members,
             split_off,
-            (0.0, 0.0),
+            Drifted::none(measure),
             |(b, ((position, velocity), spin))| {
-                let mut moved_sq: f64 = 0.0;
-                let mut fastest_sq = Largest::default();
-                for (k, ((x, v), w)) in position.iter_mut().zip(velocity).zip(spin).enumerate() {
-                    let i = b * c + k;
-                    let kick = (force[i], torque[i], mass[i], inverse_inertia[i]);
-                    fastest_sq.add(drift.kick_and_drift(x, v, w, kick));
-                    // (the same for every grain of the pass: a branch always predicted)
-                    if exact {
-                        moved_sq = moved_sq.max(drift.displacement_sq(x, i));
-                    }
-                }
-                (moved_sq, fastest_sq.get())
+                let (lo, hi) = (b * c, b * c + position.len());
+                let kicks = (
+                    &force[lo..hi],
+                    &torque[lo..hi],
+                    &mass[..],
+                    &inverse_inertia[..],
+                );
+                drift.chunk(lo, (position, velocity, spin), kicks, measure)
             },
-            |a, b| (a.0.max(b.0), nan_max(a.1, b.1)),
+            Drifted::combine,
         )
     }
 
@@ -1976,14 +2032,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
     /// `kick`, takes the second half kick. With `then_drift` too (and the overlap
     /// guard not tripped), each grain then takes the next step's first half kick and
     /// drift (as [`kick_and_drift`](Self::kick_and_drift), measuring displacements
-    /// when [`drift_check`](Self::drift_check) asks): returns the largest squared
-    /// displacement and speed, and whether the displacements were measured.
+    /// when [`drift_check`](Self::drift_check) asks) and returns what it measured.
     fn compute_forces(
         &mut self,
         advance_history: bool,
         kick: bool,
         then_drift: bool,
-    ) -> Option<(f64, f64, bool)> {
+    ) -> Option<Drifted> {
         let info = StepInfo {
             dt: self.settings.time_step,
             advance_history,
@@ -2192,7 +2247,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         //    and takes the second half kick (then, fused, the next step's first half
         //    kick and drift: the same operations as the two passes, one pass)
         let then_drift = then_drift && self.worst_overlap.0 <= self.settings.max_overlap_ratio;
-        let measure = then_drift && self.drift_check().0;
+        let measure = self.drift_check().0;
         let boundary_slots = &self.boundary_slots;
         let wall_forces = &self.wall_forces;
         let wall_offsets = &self.wall_offsets;
@@ -2218,7 +2273,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             domain: &self.domain,
             reference: Drift::references(&self.reference_positions, position.len()),
         };
-        let measure = measure || (then_drift && drift.reference.is_none());
         // x · 0 is 0 for a finite x and NaN otherwise: one sum of twelve such products
         // tells whether a grain's force, torque, velocity and spin are all finite,
         // without a branch per component
@@ -2251,13 +2305,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 .enumerate()
                 .map(move |(k, item)| (base + k, item))
         };
-        let (first_non_finite, moved_sq, fastest_sq) = self.team.fold_parts(
+        let (first_non_finite, drifted) = self.team.fold_parts(
             members,
             split_off,
-            (usize::MAX, 0.0, 0.0),
+            (usize::MAX, Drifted::none(measure)),
             |(b, ((((force, torque), position), velocity), spin))| {
                 let mut first = usize::MAX;
-                let (mut moved_sq, mut fastest_sq) = (0.0_f64, Largest::default());
                 let lo = b * c;
                 let hi = lo + force.len();
                 // every grain's sum: its interior pairs' (in place), then its boundary
@@ -2305,29 +2358,21 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 }
                 // the next step's first half kick and drift, while the chunk's grains
                 // are in this core's cache
-                if then_drift {
-                    // (locals the loop keeps in registers)
-                    let (drift, measure) = (drift, measure);
-                    let grains = position.iter_mut().zip(velocity).zip(spin);
-                    for (k, ((x, v), w)) in grains.enumerate() {
-                        let i = lo + k;
-                        let kick = (force[k], torque[k], mass[i], inverse_inertia[i]);
-                        fastest_sq.add(drift.kick_and_drift(x, v, w, kick));
-                        // (the same for every grain of the pass: a branch always predicted)
-                        if measure {
-                            moved_sq = moved_sq.max(drift.displacement_sq(x, i));
-                        }
-                    }
-                }
-                (first, moved_sq, fastest_sq.get())
+                let drifted = if then_drift {
+                    let kicks = (&*force, &*torque, &mass[..], &inverse_inertia[..]);
+                    drift.chunk(lo, (position, velocity, spin), kicks, measure)
+                } else {
+                    Drifted::none(measure)
+                };
+                (first, drifted)
             },
-            |a, b| (a.0.min(b.0), a.1.max(b.1), nan_max(a.2, b.2)),
+            |a, b| (a.0.min(b.0), a.1.combine(b.1)),
         );
         self.first_non_finite = first_non_finite;
         let t3 = Instant::now();
         self.times.pair += (t2 - t0).as_secs_f64();
         self.times.gather += (t3 - t2).as_secs_f64();
-        then_drift.then_some((moved_sq, fastest_sq, measure))
+        then_drift.then_some(drifted)
     }
 
     /// The contacts of the last force evaluation, with branch vectors and forces. The
