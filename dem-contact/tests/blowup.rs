@@ -101,9 +101,43 @@ fn non_finite_velocity_is_caught_within_one_step() {
     caught_within_one_step(7, |g| g.velocity[7].x = f64::NAN);
 }
 
-/// An infinite spin is caught too (the gather's test of a grain's state is a sum of
-/// its components times zero, NaN for an infinite component as for a NaN one).
+/// An infinite spin is caught too (the gather tests every component of the kicked
+/// velocity and spin for an infinite value as for a NaN).
 #[test]
 fn infinite_spin_is_caught_within_one_step() {
     caught_within_one_step(11, |g| g.spin[11].z = f64::NEG_INFINITY);
+}
+
+/// A non-finite force alone (the grains' own state finite) is caught within one step:
+/// a bottom wall moving at a NaN speed gives the grains touching it NaN wall forces,
+/// which the gather sees through their kicked velocities.
+#[test]
+fn non_finite_force_is_caught_within_one_step() {
+    use dem_core::WallSide;
+    let (grains, domain) = prepared_small();
+    let mut sim = paper_sim(grains, domain, dem_core::EngineSettings::default());
+    sim.run(10).unwrap();
+    let touching: Vec<u64> = sim
+        .wall_forces()
+        .iter()
+        .zip(sim.wall_candidates())
+        .filter(|(f, c)| {
+            **f != dem_core::WallForce::ZERO
+                && sim.domain().walls[c.wall as usize].side == WallSide::Bottom
+        })
+        .map(|(_, c)| sim.grains().id[c.grain as usize])
+        .collect();
+    assert!(!touching.is_empty(), "grains rest on the bottom wall");
+    sim.set_wall_velocity(WallSide::Bottom, Vec3::new(f64::NAN, 0.0, 0.0));
+    match sim.step() {
+        Err(CoreError::BlowUp { grains, what, .. }) => {
+            // exactly the grains on the bottom wall, each once (the report lists at
+            // most 16)
+            let count = format!("{} grains have non-finite values", touching.len());
+            assert!(what.starts_with(&count), "{what}");
+            assert!(!grains.is_empty());
+            assert!(grains.iter().all(|id| touching.contains(id)), "{grains:?}");
+        }
+        other => panic!("expected a blow-up report, got {other:?}"),
+    }
 }

@@ -471,10 +471,19 @@ impl<H: ContactHistory> PendingPairs<H> {
             mut forces,
             mut details,
         } = out_pairs;
-        let mut worst = NO_CONTACT;
+        // the largest ratio of the batch (NaN ratios, of coincident grains, are passed
+        // over as by `max_ratio`), then its first lane: lanes are in increasing pair
+        // order, so that is the lowest index among ties
+        let mut largest = f64::NEG_INFINITY;
+        for &r in &ratio[..used] {
+            largest = if r > largest { r } else { largest };
+        }
+        let worst = match ratio[..used].iter().position(|&r| r == largest) {
+            Some(l) => (largest, base + self.pair[l]),
+            None => NO_CONTACT,
+        };
         for l in 0..used {
             let k = self.pair[l];
-            worst = max_ratio(worst, (ratio[l], base + k));
             histories[k] = self.history[l];
             let mut f = ZERO;
             let mut ti = ZERO;
@@ -1529,8 +1538,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                     !(finite(&g.position[i]) && finite(&g.velocity[i]) && finite(&g.spin[i]))
                 })
                 .collect();
+            // (`own` is in increasing order: a grain in both is named once)
             let all: Vec<usize> = (0..g.len())
                 .filter(|&i| !(finite(&g.force[i]) && finite(&g.torque[i])))
+                .filter(|i| own.binary_search(i).is_err())
                 .collect();
             let i = own
                 .first()
@@ -1538,7 +1549,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 .copied()
                 .unwrap_or(self.first_non_finite);
             let mut ids: Vec<u64> = own.iter().chain(all.iter()).map(|&k| g.id[k]).collect();
-            ids.dedup();
             let count = ids.len();
             ids.truncate(16);
             return Err(CoreError::BlowUp {
@@ -2273,13 +2283,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
             domain: &self.domain,
             reference: Drift::references(&self.reference_positions, position.len()),
         };
-        // x · 0 is 0 for a finite x and NaN otherwise: one sum of twelve such products
-        // tells whether a grain's force, torque, velocity and spin are all finite,
-        // without a branch per component
-        let finite = |a: &Vec3, b: &Vec3, c: &Vec3, d: &Vec3| {
-            let zero = |x: &Vec3| x.x * 0.0 + x.y * 0.0 + x.z * 0.0;
-            zero(a) + zero(b) + zero(c) + zero(d) == 0.0
-        };
+        // (without a branch per component)
+        let finite = |x: &Vec3| x.x.is_finite() & x.y.is_finite() & x.z.is_finite();
         let c = GRAIN_CHUNK;
         let items = force.len().div_ceil(c);
         let members = team_members(force.len());
@@ -2341,18 +2346,26 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                 let grains = grains.zip(velocity.iter_mut()).zip(spin.iter_mut());
                 for (k, (((force, torque), v), w)) in grains.enumerate() {
                     let i = lo + k;
-                    let mut f = *force;
-                    let t = *torque;
+                    // (on copies in registers, stored once: a check that loaded the
+                    // just-stored velocity back would straddle two stores)
+                    let (mut f, t, mut velocity, mut omega) = (*force, *torque, *v, *w);
                     if damping != 0.0 {
-                        f -= *v * damping;
+                        f -= velocity * damping;
                     }
                     *force = f;
-                    *torque = t;
-                    if kick {
-                        *v += velocity_kick(f, half_dt, mass[i]);
-                        *w += spin_kick(t, half_dt, inverse_inertia[i]);
-                    }
-                    if !finite(&f, &t, v, w) {
+                    let all_finite = if kick {
+                        velocity += velocity_kick(f, half_dt, mass[i]);
+                        omega += spin_kick(t, half_dt, inverse_inertia[i]);
+                        *v = velocity;
+                        *w = omega;
+                        // a non-finite force makes f·(δt/2m) inf or NaN whatever the
+                        // factor, and v plus that is non-finite too (so for the
+                        // torque): the kicked velocity and spin tell for all four
+                        finite(&velocity) & finite(&omega)
+                    } else {
+                        finite(&f) & finite(&t) & finite(&velocity) & finite(&omega)
+                    };
+                    if !all_finite {
                         first = first.min(i);
                     }
                 }
