@@ -134,10 +134,8 @@ fn bench_pair_batch(c: &mut Criterion) {
             batch
         })
         .collect();
-    let start: Vec<[TangentialDisplacement; PAIR_LANES]> = start
-        .chunks(PAIR_LANES)
-        .map(|chunk| std::array::from_fn(|l| chunk.get(l).copied().unwrap_or_default()))
-        .collect();
+    // each batch's histories in place in the one list, lane l of batch b at 8 b + l
+    let lanes: [usize; PAIR_LANES] = std::array::from_fn(|l| l);
     let info = StepInfo {
         dt: 1e-5,
         advance_history: true,
@@ -150,8 +148,8 @@ fn bench_pair_batch(c: &mut Criterion) {
                 || start.clone(),
                 |histories| {
                     let mut sum = 0.0;
-                    for (batch, h) in batches.iter().zip(histories.iter_mut()) {
-                        law.force_batch(black_box(batch), h, &info, &mut out);
+                    for (batch, h) in batches.iter().zip(histories.chunks_mut(PAIR_LANES)) {
+                        law.force_batch(black_box(batch), h, &lanes, &info, &mut out);
                         sum += out.normal[2][0] + out.tangential[0][1];
                     }
                     black_box(sum)

@@ -236,16 +236,19 @@ impl PairLaw for HertzMindlin {
     fn force_batch(
         &self,
         b: &PairBatch,
-        histories: &mut [TangentialDisplacement; PAIR_LANES],
+        histories: &mut [TangentialDisplacement],
+        lanes: &[usize; PAIR_LANES],
         step: &StepInfo,
         out: &mut PairBatchForces,
     ) {
         const L: usize = PAIR_LANES;
         let used = b.len.min(L);
+        // (the lanes not in use compute on a zero spring, harmlessly)
         let mut xi = [[0.0; L]; 3];
-        for (l, h) in histories.iter().enumerate() {
+        for (l, &h) in lanes.iter().enumerate().take(used) {
+            let spring = histories[h].0;
             for (k, x) in xi.iter_mut().enumerate() {
-                x[l] = h.0[k];
+                x[l] = spring[k];
             }
         }
         let (kn, kt) = (self.normal_stiffness, self.tangential_stiffness);
@@ -371,8 +374,8 @@ impl PairLaw for HertzMindlin {
             out.torque_j[1][l] = dy * lever_j;
             out.torque_j[2][l] = dz * lever_j;
         }
-        for (l, h) in histories.iter_mut().enumerate().take(used) {
-            h.0 = Vec3::new(xi[0][l], xi[1][l], xi[2][l]);
+        for (l, &h) in lanes.iter().enumerate().take(used) {
+            histories[h].0 = Vec3::new(xi[0][l], xi[1][l], xi[2][l]);
         }
     }
 }

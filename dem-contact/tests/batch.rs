@@ -92,24 +92,35 @@ proptest! {
         cases in prop::collection::vec(case(), 1..=PAIR_LANES),
         advance in any::<bool>(),
         dt in 1e-6f64..1e-4,
+        places in Just((0..3 * PAIR_LANES).collect::<Vec<usize>>()).prop_shuffle(),
+        others in vec3(0.05),
     ) {
         let law = HertzMindlin::paper();
         let step = StepInfo { dt, advance_history: advance };
         let mut batch = PairBatch::default();
-        let mut histories = [TangentialDisplacement::default(); PAIR_LANES];
+        // the lanes' histories at scattered places of a longer list, among others
+        // that the law must leave alone
+        let mut histories = vec![TangentialDisplacement(others); 3 * PAIR_LANES];
+        let mut lanes = [0; PAIR_LANES];
+        lanes.copy_from_slice(&places[..PAIR_LANES]);
         for (l, c) in cases.iter().enumerate() {
             prop_assert_eq!(batch.push(&c.geometry), Some(l));
-            histories[l] = c.history;
+            histories[lanes[l]] = c.history;
         }
         let mut out = PairBatchForces::default();
-        law.force_batch(&batch, &mut histories, &step, &mut out);
+        law.force_batch(&batch, &mut histories, &lanes, &step, &mut out);
         for (l, c) in cases.iter().enumerate() {
             let mut h = c.history;
             let expected = law.force(&c.geometry, &mut h, &step);
             prop_assert_eq!(bits(&out.get(l)), bits(&expected), "lane {} of {}", l, cases.len());
-            let got: Vec<u64> = histories[l].0.iter().map(|x| x.to_bits()).collect();
+            let got: Vec<u64> = histories[lanes[l]].0.iter().map(|x| x.to_bits()).collect();
             let want: Vec<u64> = h.0.iter().map(|x| x.to_bits()).collect();
             prop_assert_eq!(got, want, "history of lane {}", l);
+        }
+        for (k, h) in histories.iter().enumerate() {
+            if !lanes[..cases.len()].contains(&k) {
+                prop_assert_eq!(h.0, others, "history {} is no lane's", k);
+            }
         }
     }
 }

@@ -110,8 +110,6 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     /// touching is always a candidate, so this counts only contacts that had
     /// separated beyond the skin).
     pub fn attach(&mut self, pairs: &PairList, ids: &[u64]) -> usize {
-        self.values.clear();
-        self.values.resize(pairs.len(), H::default());
         let n = ids.len();
         // (buckets for these grains unless `bucket` was called for them)
         if self.bucket_offsets.len() != n + 1 {
@@ -119,11 +117,18 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         }
         // every detached history is in a bucket
         let detached = self.bucket_entries.len();
+        let empty = H::default();
         if detached == 0 {
+            self.values.clear();
+            self.values.resize(pairs.len(), empty);
             self.lost_last_attach = 0;
             self.release_scratch();
             return 0;
         }
+        // (the list reset in parallel too)
+        self.values.clear();
+        self.values
+            .par_extend(rayon::iter::repeat_n(empty, pairs.len()).with_min_len(MIN_PARALLEL_PAIRS));
         let (offsets, entries) = (&self.bucket_offsets, &self.bucket_entries);
         let found: usize = pairs
             .pairs
@@ -184,7 +189,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
 
     /// Replaces the detached list with histories keyed by ids (for restoring a
     /// checkpoint before the first rebuild). Entries naming an unknown id are dropped
-    /// and counted in the return value.
+    /// and counted in the return value; empty (default) histories are passed over.
     pub fn set_detached_keyed(&mut self, keyed: &[(u64, u64, H)], ids: &[u64]) -> usize {
         let mut index: Vec<(u64, u32)> = ids
             .iter()
@@ -201,7 +206,8 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         self.discard_buckets();
         self.detached.clear();
         let mut unknown = 0;
-        for &(a, b, h) in keyed {
+        // (an empty history carries nothing: it is not kept, as `detach` keeps none)
+        for &(a, b, h) in keyed.iter().filter(|entry| entry.2 != H::default()) {
             let (lo, hi) = if a < b { (a, b) } else { (b, a) };
             match (find(lo), find(hi)) {
                 (Some(i), Some(_)) => self.detached.push((i, hi, h)),

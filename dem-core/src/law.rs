@@ -298,20 +298,26 @@ pub trait PairLaw: Sync {
         step: &StepInfo,
     ) -> PairForce;
 
-    /// The forces of the lanes `0..batch.len` of a batch of touching pairs, each lane
-    /// with its history (`histories[l]`), into `out`. The engine calls this, not
-    /// [`force`](Self::force); the default evaluates the lanes one by one with `force`.
-    /// A law that overrides it (to evaluate lanes side by side) must give, lane by
-    /// lane, exactly what `force` gives.
+    /// The forces of the lanes `0..batch.len` of a batch of touching pairs into `out`,
+    /// lane `l` with its history `histories[lanes[l]]` (the lanes' indices are
+    /// distinct; the engine passes the histories of the pairs it is evaluating, in
+    /// place, so that a history is not copied into a lane and back). The engine calls
+    /// this, not [`force`](Self::force); the default evaluates the lanes one by one with
+    /// `force`. A law that overrides it (to evaluate lanes side by side) must give,
+    /// lane by lane, exactly what `force` gives, and leave the other histories alone.
+    ///
+    /// # Panics
+    /// When an index of a lane in use is out of `histories`' bounds.
     fn force_batch(
         &self,
         batch: &PairBatch,
-        histories: &mut [Self::History; PAIR_LANES],
+        histories: &mut [Self::History],
+        lanes: &[usize; PAIR_LANES],
         step: &StepInfo,
         out: &mut PairBatchForces,
     ) {
-        for (l, history) in histories.iter_mut().enumerate().take(batch.len) {
-            out.set(l, &self.force(&batch.geometry(l), history, step));
+        for (l, &h) in lanes.iter().enumerate().take(batch.len) {
+            out.set(l, &self.force(&batch.geometry(l), &mut histories[h], step));
         }
     }
 }

@@ -37,9 +37,12 @@ use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
 use crate::team::{Team, part_len};
 use crate::vector::{Vec3, ZERO};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+/// Candidate pairs per chunk of the rebuild's parallel partition by force block.
+const PARTITION_CHUNK: usize = 8192;
 /// Wall candidates per work item of the force pass.
 const WALL_CHUNK: usize = 512;
 /// Candidate pairs per work item of the pass over boundary pairs (fixed, so that the
@@ -337,13 +340,15 @@ impl PairSlot {
 }
 
 /// Candidate pairs of one work item waiting for the law, up to [`PAIR_LANES`] touching
-/// ones. The candidate loop writes every candidate into the next free lane and counts
-/// the lane as used only when the pair touches (no branch on the contact test, which
-/// is about as often true as false); the flush then computes the lanes' geometry side
-/// by side, gathers their kinematics and calls the law.
+/// ones, and candidates apart waiting for their histories' reset, up to [`APART`].
+/// The candidate loop writes every candidate into the next free lane and into the next
+/// free place of the apart ones, and counts the lane as used only when the pair
+/// touches, the place only when it does not (no branch on the contact test, which is
+/// about as often true as false); the flush then computes the lanes' geometry side by
+/// side, gathers their kinematics and calls the law on their histories in place.
 ///
-/// The count of lanes in use is the candidate loop's (passed to `offer` and `flush`).
-struct PendingPairs<H> {
+/// The counts in use are the candidate loop's (passed to `offer` and `flush`).
+struct PendingPairs {
     /// Each lane's pair (index in the work item) and grains.
     pair: [usize; PAIR_LANES],
     grain_i: [usize; PAIR_LANES],
@@ -352,12 +357,16 @@ struct PendingPairs<H> {
     /// in the batch).
     separation: [[f64; PAIR_LANES]; 3],
     distance_sq: [f64; PAIR_LANES],
-    history: [H; PAIR_LANES],
+    /// Candidates apart (indices in the work item), whose histories are reset.
+    apart: [usize; APART],
     batch: PairBatch,
     out: PairBatchForces,
 }
 
-impl<H: ContactHistory> PendingPairs<H> {
+/// Candidates apart that wait for their histories' reset (see [`PendingPairs`]).
+const APART: usize = 16;
+
+impl PendingPairs {
     fn new() -> Self {
         Self {
             pair: [0; PAIR_LANES],
@@ -366,27 +375,28 @@ impl<H: ContactHistory> PendingPairs<H> {
             // a harmless separation in the lanes never written (finite geometry)
             separation: [[1.0; PAIR_LANES], [0.0; PAIR_LANES], [0.0; PAIR_LANES]],
             distance_sq: [1.0; PAIR_LANES],
-            history: [H::default(); PAIR_LANES],
+            apart: [0; APART],
             batch: PairBatch::default(),
             out: PairBatchForces::default(),
         }
     }
 
-    /// Writes candidate `k` into lane `l`, the next free one of the `l` in use (call only
-    /// while a lane is free); returns the lanes in use after, `l + 1` when `touching`.
+    /// Writes candidate `k` into lane `l`, the next free one of the `l` in use, and into
+    /// place `m` of the apart ones, the next free one of the `m` in use (call only while
+    /// a lane and a place are free); returns the lanes and places in use after, `l + 1`
+    /// when `touching`, `m + 1` otherwise.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn offer(
         &mut self,
-        l: usize,
+        (l, m): (usize, usize),
         k: usize,
         (i, j): (usize, usize),
         d: Vec3,
         distance_sq: f64,
         (radius_i, radius_j): (f64, f64),
-        history: H,
         touching: bool,
-    ) -> usize {
+    ) -> (usize, usize) {
         self.pair[l] = k;
         self.grain_i[l] = i;
         self.grain_j[l] = j;
@@ -396,8 +406,16 @@ impl<H: ContactHistory> PendingPairs<H> {
         self.distance_sq[l] = distance_sq;
         self.batch.radius_i[l] = radius_i;
         self.batch.radius_j[l] = radius_j;
-        self.history[l] = history;
-        l + touching as usize
+        self.apart[m] = k;
+        (l + touching as usize, m + !touching as usize)
+    }
+
+    /// Resets the histories of the `m` candidates apart in waiting.
+    #[inline]
+    fn reset_apart<H: ContactHistory>(&self, m: usize, histories: &mut [H]) {
+        for &k in &self.apart[..m] {
+            histories[k] = H::default();
+        }
     }
 
     /// Makes lane `l`, the next free one, harmless again (after a non-finite candidate
@@ -418,7 +436,7 @@ impl<H: ContactHistory> PendingPairs<H> {
     /// its pair index (from `base`).
     // (lanes are indexed across several structure-of-arrays fields at once)
     #[allow(clippy::needless_range_loop)]
-    fn flush<P: PairLaw<History = H>>(
+    fn flush<H: ContactHistory, P: PairLaw<History = H>>(
         &mut self,
         used: usize,
         inputs: &PairInputs<'_, P>,
@@ -462,15 +480,15 @@ impl<H: ContactHistory> PendingPairs<H> {
             }
         }
         b.len = used;
-        inputs
-            .law
-            .force_batch(b, &mut self.history, &inputs.info, &mut self.out);
-        let out = &self.out;
         let PairOutputs {
             histories,
             mut forces,
             mut details,
         } = out_pairs;
+        inputs
+            .law
+            .force_batch(b, histories, &self.pair, &inputs.info, &mut self.out);
+        let out = &self.out;
         // the largest ratio of the batch (NaN ratios, of coincident grains, are passed
         // over as by `max_ratio`), then its first lane: lanes are in increasing pair
         // order, so that is the lowest index among ties
@@ -484,7 +502,6 @@ impl<H: ContactHistory> PendingPairs<H> {
         };
         for l in 0..used {
             let k = self.pair[l];
-            histories[k] = self.history[l];
             let mut f = ZERO;
             let mut ti = ZERO;
             let mut tj = ZERO;
@@ -683,8 +700,8 @@ impl<P: PairLaw> PairInputs<'_, P> {
         sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
     ) -> (f64, usize) {
         let mut worst = NO_CONTACT;
-        let mut pending = PendingPairs::<P::History>::new();
-        let mut used = 0;
+        let mut pending = PendingPairs::new();
+        let (mut used, mut apart) = (0, 0);
         // (locals the loop keeps in registers; the radii cut to the positions' length,
         // so that one bounds check covers both)
         let image = self.domain.minimum_image_rule();
@@ -700,23 +717,21 @@ impl<P: PairLaw> PairInputs<'_, P> {
             noter.note(k, r_sq, radius_sum);
             // false for a non-finite separation
             let touching = r_sq < radius_sum * radius_sum;
-            // every candidate starts apart (a reset history, no force); a touching
-            // pair's lane carries its history to the law, which writes it back
-            let history = std::mem::take(&mut out.histories[k]);
+            // every candidate starts apart (no force); a touching pair's lane goes to
+            // the law with its history, a pair apart has its history reset
             if let Some(f) = out.forces.as_deref_mut() {
                 f[k] = ZERO;
             }
             if let Some(dt) = out.details.as_deref_mut() {
                 dt[k] = PairForce::ZERO;
             }
-            used = pending.offer(
-                used,
+            (used, apart) = pending.offer(
+                (used, apart),
                 k,
                 (i, j),
                 d,
                 r_sq,
                 (radius_i, radius_j),
-                history,
                 touching,
             );
             if r_sq.is_nan() {
@@ -729,7 +744,12 @@ impl<P: PairLaw> PairInputs<'_, P> {
                 worst = max_ratio(worst, batch);
                 used = 0;
             }
+            if apart == APART {
+                pending.reset_apart(apart, out.histories);
+                apart = 0;
+            }
         }
+        pending.reset_apart(apart, out.histories);
         max_ratio(worst, pending.flush(used, self, base, out.reborrow(), sink))
     }
 
@@ -1894,11 +1914,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
 
     /// Orients every pair (lower id first) and orders the pair list by force block: the
     /// interior pairs of block 0, of block 1, …, then the boundary pairs, each group in
-    /// the finder's order; sets `block_offsets`.
+    /// the finder's order; sets `block_offsets`. A counting sort over fixed chunks of
+    /// the finder's list, in parallel: each chunk counts its pairs per group, and then
+    /// writes them into its own stretch of each group (the stretches in chunk order), so
+    /// the list is the serial sort's whatever the threads.
     fn partition_pairs(&mut self, n: usize) {
         let size = force_block_size(n, self.settings.force_block_grains);
         self.block_size = size;
         let blocks = n.div_ceil(size).max(1);
+        let groups = blocks + 1;
         // each grain's block from a table filled block by block, not an integer
         // division for each grain of every pair in both passes (on the paper's system
         // the partition took 0.41 ms instead of 0.55)
@@ -1906,29 +1930,55 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
         for (b, grains) in block_of.chunks_mut(size).enumerate() {
             grains.fill(b as u32);
         }
-        let key = |p: &[u32; 2]| {
+        let group = |p: &[u32; 2]| {
             let (a, b) = (block_of[p[0] as usize], block_of[p[1] as usize]);
             if a == b { a as usize } else { blocks }
         };
+        let chunks: Vec<&[[u32; 2]]> = self.pairs.pairs.chunks(PARTITION_CHUNK).collect();
+        let counts: Vec<Vec<u32>> = chunks
+            .par_iter()
+            .map(|chunk| {
+                let mut count = vec![0u32; groups];
+                for p in *chunk {
+                    count[group(p)] += 1;
+                }
+                count
+            })
+            .collect();
         let mut offsets = std::mem::take(&mut self.block_offsets);
         offsets.clear();
-        offsets.resize(blocks + 2, 0);
-        for p in &self.pairs.pairs {
-            offsets[key(p) + 1] += 1;
+        offsets.push(0);
+        for g in 0..groups {
+            let in_group: u32 = counts.iter().map(|count| count[g]).sum();
+            offsets.push(offsets[g] + in_group);
         }
-        for b in 0..=blocks {
-            offsets[b + 1] += offsets[b];
+        // the stretches, group by group and in each group chunk by chunk, handed to
+        // their chunks
+        let mut sorted = vec![[0u32; 2]; self.pairs.len()];
+        let mut stretches: Vec<Vec<&mut [[u32; 2]]>> =
+            chunks.iter().map(|_| Vec::with_capacity(groups)).collect();
+        let mut rest = &mut sorted[..];
+        for g in 0..groups {
+            for (c, count) in counts.iter().enumerate() {
+                let (stretch, tail) = std::mem::take(&mut rest).split_at_mut(count[g] as usize);
+                stretches[c].push(stretch);
+                rest = tail;
+            }
         }
         // each pair oriented (lower id first, as the histories are kept) on its way
         let ids = &self.grains.id;
-        let mut sorted = vec![[0u32; 2]; self.pairs.len()];
-        let mut cursor = offsets.clone();
-        for &[a, b] in &self.pairs.pairs {
-            let c = &mut cursor[key(&[a, b])];
-            let swap = ids[a as usize] > ids[b as usize];
-            sorted[*c as usize] = if swap { [b, a] } else { [a, b] };
-            *c += 1;
-        }
+        stretches
+            .into_par_iter()
+            .zip(chunks.par_iter())
+            .for_each(|(mut stretch, chunk)| {
+                let mut cursor = vec![0usize; groups];
+                for &[a, b] in *chunk {
+                    let g = group(&[a, b]);
+                    let swap = ids[a as usize] > ids[b as usize];
+                    stretch[g][cursor[g]] = if swap { [b, a] } else { [a, b] };
+                    cursor[g] += 1;
+                }
+            });
         self.pairs.pairs = sorted;
         offsets.truncate(blocks + 1);
         self.block_offsets = offsets;
