@@ -430,10 +430,11 @@ impl PendingPairs {
         }
     }
 
-    /// Evaluates the `used` pending lanes, writes their histories, (when kept) total forces on
-    /// `i` and (when recorded) details, and hands each lane's pair, force and torques to
-    /// `sink` in lane order; returns the largest overlap relative to R* among them with
-    /// its pair index (from `base`).
+    /// Evaluates the `used` pending lanes (the law advances their histories in
+    /// `out_pairs` in place), writes (when kept) their total forces on `i` and (when
+    /// recorded) details, and hands each lane's pair, force and torques to `sink` in lane
+    /// order; returns the largest overlap relative to R* among them with its pair index
+    /// (from `base`).
     // (lanes are indexed across several structure-of-arrays fields at once)
     #[allow(clippy::needless_range_loop)]
     fn flush<H: ContactHistory, P: PairLaw<History = H>>(
