@@ -228,7 +228,7 @@ pub fn run_protocol(
     let mut failure: Option<anyhow::Error> = None;
     let mut stopped: Option<PathBuf> = None;
     let end = prepare_from(&mut sim, &mut state, &settings, &mut |sim, st, pr| {
-        crate::run::count_step();
+        crate::run::count_steps(1);
         if let Some(pr) = pr {
             let detail = format!(
                 "Lx {:.3}, max|F|/<F> {:.2e}, KE/grain {:.2e}",

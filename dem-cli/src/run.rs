@@ -241,11 +241,6 @@ impl Reorderer {
 /// `--stop-after`.
 static STEPS_THIS_PROCESS: AtomicU64 = AtomicU64::new(0);
 
-/// Counts one engine step of this process.
-pub fn count_step() {
-    count_steps(1);
-}
-
 /// Counts `n` engine steps of this process.
 pub fn count_steps(n: u64) {
     STEPS_THIS_PROCESS.fetch_add(n, Ordering::Relaxed);
