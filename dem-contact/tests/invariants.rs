@@ -325,6 +325,68 @@ fn history_erased_when_contact_breaks() {
     );
 }
 
+/// A pair across force blocks (two grains: one block each) that collides head-on and
+/// separates exerts no force once apart, with the inner list off and on: its slot,
+/// which the gather adds to both grains, is written zero when the pair is evaluated
+/// apart, and left zero while the inner list passes over it. Once apart the grains
+/// drift at constant velocity (no damping, no walls): exact equality, since a stale
+/// force would change the velocity at the first step after separation.
+#[test]
+fn boundary_pair_apart_exerts_no_force() {
+    use dem_core::{Grain, Grains};
+    for inner_skin in [0.0, 0.1] {
+        let mut a = Grain::at_rest(1, 4, 1.106, 4.12, Vec3::new(0.0, 0.0, 0.0));
+        let mut b = Grain::at_rest(2, 4, 1.106, 4.12, Vec3::new(2.3, 0.0, 0.0));
+        a.velocity = Vec3::new(0.5, 0.0, 0.0);
+        b.velocity = Vec3::new(-0.5, 0.0, 0.0);
+        let mut sim = paper_sim(
+            Grains::from_grains(&[a, b]),
+            open_box(),
+            dem_core::EngineSettings {
+                inner_skin,
+                ..undamped_settings(5.0)
+            },
+        );
+        sim.setup().unwrap();
+        assert_eq!(sim.boundary_pairs(), 1, "the pair must cross force blocks");
+        let mut touched = false;
+        let mut apart_steps = 0;
+        for _ in 0..40_000 {
+            let before = sim.grains().velocity.clone();
+            sim.step().unwrap();
+            let g = sim.grains();
+            let gap = (g.position[1] - g.position[0]).norm() - g.radius[0] - g.radius[1];
+            if gap < 0.0 {
+                touched = true;
+            } else if touched {
+                apart_steps += 1;
+                assert_eq!(
+                    g.force[0],
+                    Vec3::zeros(),
+                    "inner skin {inner_skin}: force on a"
+                );
+                assert_eq!(
+                    g.force[1],
+                    Vec3::zeros(),
+                    "inner skin {inner_skin}: force on b"
+                );
+                if apart_steps > 1 {
+                    assert_eq!(
+                        g.velocity, before,
+                        "inner skin {inner_skin}: velocity changed"
+                    );
+                }
+            }
+        }
+        assert!(touched, "inner skin {inner_skin}: the grains never touched");
+        assert!(
+            apart_steps > 100,
+            "inner skin {inner_skin}: {apart_steps} steps apart"
+        );
+        assert_eq!(sim.counters().rebuilds, 1, "the pair must stay a candidate");
+    }
+}
+
 /// 1, 2 and 3 threads give bitwise identical states after 500 steps, on a system large
 /// enough (about 4500 grains: four force blocks of 1125, with cross-block pairs; the
 /// step's team uses up to three members for it) that the work really splits.

@@ -339,6 +339,15 @@ impl PairSlot {
     };
 }
 
+/// Where the pair pass puts what it computed for each candidate of a work item.
+trait PairSink {
+    /// Touching candidate `k` (index in the item): its force on `i` and its torques on
+    /// `i` and `j`, handed over in pair order.
+    fn touching(&mut self, k: usize, force: Vec3, torque_i: Vec3, torque_j: Vec3);
+    /// Candidate `k` is apart this step (no force).
+    fn apart(&mut self, k: usize);
+}
+
 /// Candidate pairs of one work item waiting for the law, up to [`PAIR_LANES`] touching
 /// ones, and candidates apart waiting for their histories' reset, up to [`APART`].
 /// The candidate loop writes every candidate into the next free lane and into the next
@@ -410,11 +419,18 @@ impl PendingPairs {
         (l + touching as usize, m + !touching as usize)
     }
 
-    /// Resets the histories of the `m` candidates apart in waiting.
+    /// Resets the histories of the `m` candidates apart in waiting and hands them to
+    /// `sink`.
     #[inline]
-    fn reset_apart<H: ContactHistory>(&self, m: usize, histories: &mut [H]) {
+    fn reset_apart<H: ContactHistory>(
+        &self,
+        m: usize,
+        histories: &mut [H],
+        sink: &mut impl PairSink,
+    ) {
         for &k in &self.apart[..m] {
             histories[k] = H::default();
+            sink.apart(k);
         }
     }
 
@@ -443,7 +459,7 @@ impl PendingPairs {
         inputs: &PairInputs<'_, P>,
         base: usize,
         out_pairs: PairOutputs<'_, H>,
-        sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
+        sink: &mut impl PairSink,
     ) -> (f64, usize) {
         if used == 0 {
             return NO_CONTACT;
@@ -517,7 +533,7 @@ impl PendingPairs {
             if let Some(d) = details.as_deref_mut() {
                 d[k] = out.get(l);
             }
-            sink(k, f, ti, tj);
+            sink.touching(k, f, ti, tj);
         }
         worst
     }
@@ -668,7 +684,7 @@ impl<P: PairLaw> PairInputs<'_, P> {
         screen: ItemScreen<'_>,
         base: usize,
         out: PairOutputs<'_, P::History>,
-        sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
+        sink: &mut impl PairSink,
     ) -> (f64, usize) {
         match screen {
             ItemScreen::All => self.run_keys(pairs, 0..pairs.len(), &mut NoNotes, base, out, sink),
@@ -698,7 +714,7 @@ impl<P: PairLaw> PairInputs<'_, P> {
         noter: &mut impl Noter,
         base: usize,
         mut out: PairOutputs<'_, P::History>,
-        sink: &mut impl FnMut(usize, Vec3, Vec3, Vec3),
+        sink: &mut impl PairSink,
     ) -> (f64, usize) {
         let mut worst = NO_CONTACT;
         let mut pending = PendingPairs::new();
@@ -746,11 +762,11 @@ impl<P: PairLaw> PairInputs<'_, P> {
                 used = 0;
             }
             if apart == APART {
-                pending.reset_apart(apart, out.histories);
+                pending.reset_apart(apart, out.histories, sink);
                 apart = 0;
             }
         }
-        pending.reset_apart(apart, out.histories);
+        pending.reset_apart(apart, out.histories, sink);
         max_ratio(worst, pending.flush(used, self, base, out.reborrow(), sink))
     }
 
@@ -770,16 +786,61 @@ impl<P: PairLaw> PairInputs<'_, P> {
     ) -> (f64, usize) {
         force.fill(ZERO);
         torque.fill(ZERO);
-        self.run(pairs, screen, pair_lo, out, &mut |k, f, ti, tj| {
-            let (i, j) = (
-                pairs[k][0] as usize - grain_lo,
-                pairs[k][1] as usize - grain_lo,
-            );
-            force[i] += f;
-            force[j] -= f;
-            torque[i] += ti;
-            torque[j] += tj;
-        })
+        let mut sums = BlockSums {
+            pairs,
+            grain_lo,
+            force,
+            torque,
+        };
+        self.run(pairs, screen, pair_lo, out, &mut sums)
+    }
+}
+
+/// The sums of a force block's grains, to which its interior pairs add their forces
+/// and torques in pair order.
+struct BlockSums<'a> {
+    pairs: &'a [[u32; 2]],
+    /// The block's first grain.
+    grain_lo: usize,
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
+}
+
+impl PairSink for BlockSums<'_> {
+    #[inline(always)]
+    fn touching(&mut self, k: usize, f: Vec3, ti: Vec3, tj: Vec3) {
+        let (i, j) = (
+            self.pairs[k][0] as usize - self.grain_lo,
+            self.pairs[k][1] as usize - self.grain_lo,
+        );
+        self.force[i] += f;
+        self.force[j] -= f;
+        self.torque[i] += ti;
+        self.torque[j] += tj;
+    }
+
+    #[inline(always)]
+    fn apart(&mut self, _: usize) {}
+}
+
+/// The slots of a chunk of boundary pairs, one per candidate: the force and torques of
+/// a touching one, zero for one apart. Each candidate's slot is written whenever the
+/// pass evaluates it; a candidate the inner list passes over was apart (so written
+/// zero) when the list was noted, and still is: no slot needs clearing beforehand.
+struct BoundarySlots<'a>(&'a mut [PairSlot]);
+
+impl PairSink for BoundarySlots<'_> {
+    #[inline(always)]
+    fn touching(&mut self, k: usize, force: Vec3, ti: Vec3, tj: Vec3) {
+        self.0[k] = PairSlot {
+            force,
+            torque: [ti, tj],
+        };
+    }
+
+    #[inline(always)]
+    fn apart(&mut self, k: usize) {
+        self.0[k] = PairSlot::ZERO;
     }
 }
 
@@ -2250,18 +2311,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
                     out,
                     slots,
                 } => {
-                    slots.fill(PairSlot::ZERO);
                     let worst = inputs.run(
                         pairs,
                         screen,
                         boundary + chunk * PAIR_CHUNK,
                         out,
-                        &mut |k, force, ti, tj| {
-                            slots[k] = PairSlot {
-                                force,
-                                torque: [ti, tj],
-                            };
-                        },
+                        &mut BoundarySlots(slots),
                     );
                     (worst, 0.0)
                 }
