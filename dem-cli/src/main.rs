@@ -249,8 +249,19 @@ enum Command {
         #[arg(long, default_value_t = 200)]
         warmup: u64,
         /// Worker threads (default: engine.threads; 0 = all cores).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "compare_threads")]
         threads: Option<u32>,
+        /// Compare thread counts, e.g. `1,2`: ROUNDS rounds, each running STEPS steps
+        /// on each count in turn, one trajectory (the same on every count, bit for
+        /// bit), so that a shared machine's drifts in speed fall on all counts alike.
+        /// Prints each count's median steps/s and phases, the speed-ups as ratios of
+        /// medians and the median of the rounds' ratios; the last lines are the last
+        /// count's medians.
+        #[arg(long, value_delimiter = ',', num_args = 1..)]
+        compare_threads: Vec<u32>,
+        /// Rounds of --compare-threads.
+        #[arg(long, default_value_t = 10)]
+        rounds: u32,
         /// Run even when engine.time_step exceeds the stability bound (the check of
         /// the study file then only warns). For tests of the blow-up guard: a run
         /// that blows up stops with exit status 3 and DIR/blowup.txt.

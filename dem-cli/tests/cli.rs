@@ -361,6 +361,65 @@ fn run_writes_every_output() {
         }
     }
 
+    // bench comparing thread counts: one line per round, each count's medians, the
+    // speed-up, and the last count's medians as the last lines
+    let text = ok(&[
+        "bench",
+        "--state",
+        s(&out_dir.join("prepared.dem")),
+        "--config",
+        s(&small_study()),
+        "--steps",
+        "20",
+        "--warmup",
+        "5",
+        "--compare-threads",
+        "1,2",
+        "--rounds",
+        "3",
+    ]);
+    assert_eq!(text.matches("\nround ").count(), 3, "{text}");
+    for t in ["threads 1: median ", "threads 2: median "] {
+        assert!(text.contains(t), "{text}");
+    }
+    let speed_up = text
+        .lines()
+        .find_map(|l| l.strip_prefix("speed-up 1 -> 2 threads: "))
+        .unwrap_or_else(|| panic!("no speed-up line:\n{text}"));
+    let ratio: f64 = speed_up.split(' ').next().unwrap().parse().unwrap();
+    assert!(ratio.is_finite() && ratio > 0.0, "{speed_up}");
+    let last: Vec<&str> = text.lines().rev().take(3).collect();
+    assert!(last[2].starts_with("steps/s: "), "{text}");
+    assert!(last[0].starts_with("bytes/grain: "), "{text}");
+    let prepared = out_dir.join("prepared.dem");
+    for (args, says) in [
+        (
+            &["--compare-threads", "2"][..],
+            "at least two thread counts",
+        ),
+        (
+            &["--compare-threads", "1,2", "--rounds", "0"][..],
+            "--rounds 0",
+        ),
+        (
+            &["--compare-threads", "1,2", "--steps", "0"][..],
+            "--steps 0",
+        ),
+        (
+            &["--compare-threads", "1,4096"][..],
+            "above the most allowed",
+        ),
+        (
+            &["--compare-threads", "1,2", "--threads", "2"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let mut all = vec!["bench", "--state", s(&prepared)];
+        all.extend_from_slice(args);
+        let err = fails(&all);
+        assert!(err.contains(says), "dem {all:?}: {err}");
+    }
+
     // re-plot, convert
     std::fs::remove_file(out_dir.join("plots/stress.png")).unwrap();
     ok(&["plot", s(&out_dir)]);
