@@ -582,6 +582,13 @@ fn bench(
         us(phases.wall),
         us(phases.gather)
     );
+    bench_totals(&sim, rate)
+}
+
+/// The last lines of `dem bench`, for a rate of `rate` steps/s: `steps/s`,
+/// `grain-steps/s` and `bytes/grain`.
+fn bench_totals(sim: &assemble::Engine, rate: f64) -> Result<ExitCode> {
+    let n = sim.grains().len();
     println!("steps/s: {rate:.2}");
     println!("grain-steps/s: {:.4e}", rate * n as f64);
     println!(
@@ -667,13 +674,5 @@ fn compare_threads(
             median(&per_round)
         );
     }
-    let n = sim.grains().len();
-    let last = medians[counts.len() - 1];
-    println!("steps/s: {last:.2}");
-    println!("grain-steps/s: {:.4e}", last * n as f64);
-    println!(
-        "bytes/grain: {:.1}",
-        sim.heap_bytes() as f64 / n.max(1) as f64
-    );
-    Ok(ExitCode::SUCCESS)
+    bench_totals(sim, medians[counts.len() - 1])
 }
