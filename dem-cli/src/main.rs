@@ -256,11 +256,11 @@ enum Command {
         /// bit), so that a shared machine's drifts in speed fall on all counts alike.
         /// Prints each count's median steps/s and phases, the speed-ups as ratios of
         /// medians and the median of the rounds' ratios; the last lines are the last
-        /// count's medians.
+        /// count's medians. A count of 0 means all cores.
         #[arg(long, value_delimiter = ',', num_args = 1..)]
         compare_threads: Vec<u32>,
         /// Rounds of --compare-threads.
-        #[arg(long, default_value_t = 10)]
+        #[arg(long, default_value_t = 10, requires = "compare_threads")]
         rounds: u32,
         /// Run even when engine.time_step exceeds the stability bound (the check of
         /// the study file then only warns). For tests of the blow-up guard: a run

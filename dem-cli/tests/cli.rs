@@ -413,6 +413,7 @@ fn run_writes_every_output() {
             &["--compare-threads", "1,2", "--threads", "2"][..],
             "cannot be used with",
         ),
+        (&["--rounds", "3"][..], "--compare-threads"),
     ] {
         let mut all = vec!["bench", "--state", s(&prepared)];
         all.extend_from_slice(args);
