@@ -83,7 +83,7 @@ pub use kinetic::{
 };
 pub use profile::{ProfileRow, VelocityProfile, VelocityProfileAccumulator, affine_speed};
 pub use series::{
-    BlockAverage, BlockingLevel, MserOnset, SteadyState, block_average, mser_onset,
+    BlockAverage, BlockingLevel, MserOnset, SteadyState, block_average, median, mser_onset,
     steady_state_average,
 };
 pub use stress::{

@@ -54,6 +54,25 @@ fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
     }
 }
 
+/// The median of `values`: the middle value, or the mean of the middle two for an even
+/// count; NaN for none (NaN values sort last).
+///
+/// ```
+/// use dem_analysis::median;
+/// assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+/// assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+/// assert!(median(&[]).is_nan());
+/// ```
+pub fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 /// Block averaging after Flyvbjerg & Petersen (J. Chem. Phys. 91, 461 (1989)).
 ///
 /// The series is repeatedly halved into block means (a trailing odd sample is dropped at

@@ -5,7 +5,7 @@ use crate::prep;
 use crate::run::{self, Outcome, Reorderer, RunOptions};
 use crate::{Cli, Command, ConfigAction, DEFAULT_STUDY, WeightingArg};
 use anyhow::{Context, Result, bail};
-use dem_analysis::{CubeSettings, Weighting, plane_averages};
+use dem_analysis::{CubeSettings, Weighting, median, plane_averages};
 use dem_core::{ContactList, Snapshot, Vec3, WallSide};
 use dem_io::config::Config;
 use dem_io::dump::read_last_frame;
@@ -449,18 +449,6 @@ impl BenchPlan {
                 ),
             })
             .collect()
-    }
-}
-
-/// The median of `values` (the mean of the middle two for an even count; NaN for
-/// none).
-fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
     }
 }
 

@@ -117,18 +117,16 @@ impl<H: ContactHistory> PairHistoryStore<H> {
         }
         // every detached history is in a bucket
         let detached = self.bucket_entries.len();
-        let empty = H::default();
+        // (the list reset in parallel too)
+        self.values.clear();
+        self.values.par_extend(
+            rayon::iter::repeat_n(H::default(), pairs.len()).with_min_len(MIN_PARALLEL_PAIRS),
+        );
         if detached == 0 {
-            self.values.clear();
-            self.values.resize(pairs.len(), empty);
             self.lost_last_attach = 0;
             self.release_scratch();
             return 0;
         }
-        // (the list reset in parallel too)
-        self.values.clear();
-        self.values
-            .par_extend(rayon::iter::repeat_n(empty, pairs.len()).with_min_len(MIN_PARALLEL_PAIRS));
         let (offsets, entries) = (&self.bucket_offsets, &self.bucket_entries);
         let found: usize = pairs
             .pairs

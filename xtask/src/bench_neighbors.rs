@@ -2,6 +2,7 @@
 //! powder and on a monodisperse powder of type-4 grains, at φ = 0.6.
 
 use anyhow::{Context, Result, bail};
+use dem_analysis::median;
 use dem_core::{Domain, NeighborFinder, PairList, Powder, SpatialOrder, Vec3};
 use dem_neighbor::packing::{Packing, relaxed_random_packing};
 use dem_neighbor::{
@@ -184,18 +185,6 @@ pub(crate) fn system(
     })
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// One row of the table.
 struct Row {
     scheme: String,
@@ -251,10 +240,10 @@ fn bench_two_phase<F: TwoPhaseFinder>(
     Ok(Row {
         scheme: scheme.to_string(),
         system: s.name.clone(),
-        build: Some(median(build)),
-        query: Some(median(query)),
+        build: Some(median(&build)),
+        query: Some(median(&query)),
         rebuild_min: rebuild.iter().copied().fold(f64::INFINITY, f64::min),
-        rebuild: median(rebuild),
+        rebuild: median(&rebuild),
         pairs: pairs.len() as f64 / n,
         contacts: contacts(s, &pairs) as f64 / n,
         bytes: finder.heap_bytes() as f64 / n,
@@ -278,7 +267,7 @@ fn bench_brute(s: &System, reps: usize) -> Result<Row> {
         build: None,
         query: None,
         rebuild_min: rebuild.iter().copied().fold(f64::INFINITY, f64::min),
-        rebuild: median(rebuild),
+        rebuild: median(&rebuild),
         pairs: pairs.len() as f64 / n,
         contacts: contacts(s, &pairs) as f64 / n,
         bytes: finder.heap_bytes() as f64 / n,
