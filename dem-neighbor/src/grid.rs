@@ -363,6 +363,8 @@ impl Level {
         self.cell_start.clear();
         self.cell_start.resize(n_cells + 1, 0);
         self.cell_of.clear();
+        // (one allocation after a release, not a doubling series)
+        self.cell_of.reserve(self.unsorted.len());
         let [ax, ay, az] = self.axes;
         let (nx, ny) = (ax.n as usize, ay.n as usize);
         for &i in &self.unsorted {
@@ -656,6 +658,10 @@ pub(crate) struct MultiGrid {
     pub packed: Vec<[f64; 4]>,
     /// Per-chunk pair buffers and candidate scratch, reused across rebuilds.
     chunks: Vec<(Vec<[u32; 2]>, Vec<u32>)>,
+    /// The largest pair buffer and scratch of a chunk at the last query: after a
+    /// [`release`](Self::release) the next query sizes its buffers from them (one
+    /// allocation each, not a doubling series).
+    chunk_hint: (usize, usize),
     pub skin: f64,
     pub direction: CrossLevelSearch,
     /// Whether [`bin`](Self::bin) has run since the last change of input.
@@ -707,18 +713,27 @@ impl MultiGrid {
             level.unsorted.clear();
             level.max_radius = 0.0;
         }
+        // each grain's level, then each level's grains (its list sized first: one
+        // allocation per level after a release, not a doubling series)
         self.level_of.clear();
         self.level_of.reserve(self.packed.len());
-        for (i, p) in self.packed.iter().enumerate() {
+        let mut counts = [0usize; 256];
+        for p in &self.packed {
             let r = p[3];
             let l = requests[..n_levels - 1]
                 .iter()
                 .position(|q| r <= q.upper_radius)
                 .unwrap_or(n_levels - 1);
             self.level_of.push(l as u8);
-            let level = &mut self.levels[l];
+            counts[l] += 1;
+        }
+        for (level, &count) in self.levels.iter_mut().zip(&counts) {
+            level.unsorted.reserve(count);
+        }
+        for (i, (p, &l)) in self.packed.iter().zip(&self.level_of).enumerate() {
+            let level = &mut self.levels[l as usize];
             level.unsorted.push(i as u32);
-            level.max_radius = level.max_radius.max(r);
+            level.max_radius = level.max_radius.max(p[3]);
         }
         let cell_cap = CELLS_PER_GRAIN_CAP * self.packed.len() + MIN_CELL_CAP;
         let packed = &self.packed;
@@ -762,11 +777,18 @@ impl MultiGrid {
         let skin = self.skin;
         let direction = self.direction;
         let n_levels = levels.len();
+        // (an eighth above the last query's largest, for the drift between rebuilds)
+        let hint = (
+            self.chunk_hint.0 + self.chunk_hint.0 / 8,
+            self.chunk_hint.1 + self.chunk_hint.1 / 8,
+        );
         self.chunks[..n_chunks]
             .par_iter_mut()
             .enumerate()
             .for_each(|(c, (out, scratch))| {
                 out.clear();
+                out.reserve(hint.0);
+                scratch.reserve(hint.1);
                 let start = c * QUERY_CHUNK;
                 let end = (start + QUERY_CHUNK).min(n);
                 for i in start..end {
@@ -783,6 +805,9 @@ impl MultiGrid {
                     }
                 }
             });
+        self.chunk_hint = self.chunks[..n_chunks]
+            .iter()
+            .fold((0, 0), |h, c| (h.0.max(c.0.len()), h.1.max(c.1.len())));
         pairs.clear();
         let total: usize = self.chunks[..n_chunks].iter().map(|c| c.0.len()).sum();
         pairs.reserve(total);
