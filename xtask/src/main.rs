@@ -6,6 +6,7 @@
 mod bench_neighbors;
 mod reproduce;
 mod step_scaling;
+mod versus_lammps;
 
 use anyhow::{Result, bail};
 
@@ -32,6 +33,11 @@ const TASKS: &[Task] = &[
         name: "step-scaling",
         summary: "engine cost per grain-step on relaxed packings of N = 13147, 131420 (and 1314942 with --large) under shear",
         run: step_scaling::run,
+    },
+    Task {
+        name: "versus-lammps",
+        summary: "dem and LAMMPS (neighbor multi) side by side on the same state in alternated rounds: steps/s table and ratios (--rounds R, --steps N, --counts 1,2, --state F, --out F.md)",
+        run: versus_lammps::run,
     },
 ];
 

@@ -1,0 +1,495 @@
+//! `cargo xtask versus-lammps`: `dem` and LAMMPS side by side on the same state, the
+//! same model and the same skin, in alternated rounds, so that a shared machine's
+//! drifts in speed fall on both alike; prints the table of steps/s and the ratios.
+//!
+//! Each round runs LAMMPS (`bench/lammps/in.shear_bench`, `neighbor 0.4 multi`, the
+//! model of `bench/lammps/common.in`) on every rank count and `dem bench` on every
+//! thread count, for the same warm-up and timed steps from the same data file (walls at
+//! its z bounds, the top one moving at γ̇ t_col = 2.4e-3); odd rounds start with
+//! LAMMPS, even rounds with `dem`. The state defaults to the 13147-grain benchmark
+//! state of issue 7 (`target/bench-state/sheared13147.ckpt`, built by the
+//! `shear_bench` example when missing), exported with `dem convert`.
+//!
+//! Figures: per count, the median steps/s of each code with its range; the ratio of
+//! the medians (dem over LAMMPS) and the median of the rounds' ratios; each code's
+//! speed-up from the first count to the last; grain-steps/s per core; `dem`'s
+//! bytes/grain.
+
+use anyhow::{Context, Result, bail, ensure};
+use dem_analysis::median;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The task's options.
+#[derive(Debug, Clone, PartialEq)]
+struct Options {
+    state: Option<PathBuf>,
+    rounds: usize,
+    steps: u64,
+    warmup: u64,
+    counts: Vec<usize>,
+    lmp: String,
+    out: Option<PathBuf>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            state: None,
+            rounds: 9,
+            steps: 3000,
+            warmup: 300,
+            counts: vec![1, 2],
+            lmp: "lmp".into(),
+            out: None,
+        }
+    }
+}
+
+const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out FILE.md]";
+
+fn value<'a>(it: &mut impl Iterator<Item = &'a String>, flag: &str) -> Result<&'a String> {
+    it.next()
+        .with_context(|| format!("{flag} needs a value\n{USAGE}"))
+}
+
+fn positive<T: std::str::FromStr + PartialOrd + Default>(text: &str, flag: &str) -> Result<T> {
+    let v: T = text
+        .parse()
+        .ok()
+        .with_context(|| format!("{flag}: {text:?} is not a positive integer"))?;
+    ensure!(
+        v > T::default(),
+        "{flag}: {text:?}; allowed: a positive integer"
+    );
+    Ok(v)
+}
+
+fn parse_options(args: &[String]) -> Result<Options> {
+    let mut o = Options::default();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--state" => o.state = Some(value(&mut it, a)?.into()),
+            "--rounds" => o.rounds = positive(value(&mut it, a)?, a)?,
+            "--steps" => o.steps = positive(value(&mut it, a)?, a)?,
+            "--warmup" => {
+                o.warmup = value(&mut it, a)?.parse().with_context(|| {
+                    format!("--warmup takes a number of steps (0 or more)\n{USAGE}")
+                })?
+            }
+            "--counts" => {
+                let text = value(&mut it, a)?;
+                o.counts = text
+                    .split(',')
+                    .map(|c| positive::<usize>(c.trim(), "--counts"))
+                    .collect::<Result<_>>()?;
+                ensure!(
+                    o.counts.iter().all(|&c| c <= 1024),
+                    "--counts {text:?}: at most 1024 ranks or threads"
+                );
+            }
+            "--lmp" => o.lmp = value(&mut it, a)?.clone(),
+            "--out" => o.out = Some(value(&mut it, a)?.into()),
+            other => bail!("versus-lammps: unknown option {other:?}\n{USAGE}"),
+        }
+    }
+    ensure!(!o.counts.is_empty(), "--counts: at least one count");
+    Ok(o)
+}
+
+/// The timed loop of a LAMMPS log: its last `Loop time of S on P procs for K steps
+/// with N atoms` line, as (seconds, steps, atoms).
+fn lammps_loop(log: &str) -> Option<(f64, u64, u64)> {
+    let line = log.lines().rev().find(|l| l.starts_with("Loop time of"))?;
+    let w: Vec<&str> = line.split_whitespace().collect();
+    // Loop time of S on P procs for K steps with N atoms
+    let seconds = w.get(3)?.parse().ok()?;
+    let steps = w.get(8)?.parse().ok()?;
+    let atoms = w.get(11)?.parse().ok()?;
+    Some((seconds, steps, atoms))
+}
+
+/// The value of `dem bench`'s last line `name: X`.
+fn bench_line(output: &str, name: &str) -> Option<f64> {
+    let prefix = format!("{name}: ");
+    output
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix(&prefix))
+        .and_then(|v| v.trim().parse().ok())
+}
+
+/// One round's figures: steps/s of LAMMPS and of `dem`, one per count.
+#[derive(Debug, Clone, PartialEq)]
+struct Round {
+    lammps: Vec<f64>,
+    dem: Vec<f64>,
+}
+
+/// The table and its summary, as Markdown.
+fn report(o: &Options, grains: u64, rounds: &[Round], bytes_per_grain: f64) -> String {
+    let mut s = String::new();
+    let counts = &o.counts;
+    let _ = writeln!(
+        s,
+        "{grains} grains, {} alternated rounds of {} timed steps after {} warm-up steps; LAMMPS `neighbor 0.4 multi` on P ranks, dem on P threads\n",
+        rounds.len(),
+        o.steps,
+        o.warmup
+    );
+    let mut header = String::from("| round |");
+    let mut rule = String::from("|---|");
+    for c in counts {
+        let _ = write!(header, " LAMMPS {c} |");
+        rule.push_str("---|");
+    }
+    for c in counts {
+        let _ = write!(header, " dem {c} |");
+        rule.push_str("---|");
+    }
+    let _ = writeln!(s, "{header}\n{rule}");
+    for (r, round) in rounds.iter().enumerate() {
+        let _ = write!(s, "| {} |", r + 1);
+        for v in round.lammps.iter().chain(&round.dem) {
+            let _ = write!(s, " {v:.1} |");
+        }
+        s.push('\n');
+    }
+    let column = |f: &dyn Fn(&Round) -> f64| -> Vec<f64> { rounds.iter().map(f).collect() };
+    let lammps: Vec<Vec<f64>> = (0..counts.len())
+        .map(|k| column(&|r: &Round| r.lammps[k]))
+        .collect();
+    let dem: Vec<Vec<f64>> = (0..counts.len())
+        .map(|k| column(&|r: &Round| r.dem[k]))
+        .collect();
+    let _ = write!(s, "| median |");
+    for v in lammps.iter().chain(&dem) {
+        let _ = write!(s, " {:.1} |", median(v));
+    }
+    s.push_str("\n\n");
+    for (k, c) in counts.iter().enumerate() {
+        let (l, d) = (median(&lammps[k]), median(&dem[k]));
+        let ratios: Vec<f64> = rounds.iter().map(|r| r.dem[k] / r.lammps[k]).collect();
+        let (lo, hi) = ratios
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        let per_core = |rate: f64| rate * grains as f64 / *c as f64;
+        let _ = writeln!(
+            s,
+            "- {c} {}: dem {d:.1} steps/s (range {:.1}-{:.1}), LAMMPS {l:.1} ({:.1}-{:.1}): **{:.2}x** as a ratio of medians, rounds' ratios {lo:.2}-{hi:.2} (median {:.2}); grain-steps/s per core {:.3e} against {:.3e}",
+            if *c == 1 { "core" } else { "cores" },
+            dem[k].iter().cloned().fold(f64::INFINITY, f64::min),
+            dem[k].iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            lammps[k].iter().cloned().fold(f64::INFINITY, f64::min),
+            lammps[k].iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            d / l,
+            median(&ratios),
+            per_core(d),
+            per_core(l),
+        );
+    }
+    if counts.len() > 1 {
+        let last = counts.len() - 1;
+        let speed_up = |v: &[Vec<f64>], pick: fn(&Round) -> &Vec<f64>| {
+            let of_medians = median(&v[last]) / median(&v[0]);
+            let per_round: Vec<f64> = rounds.iter().map(|r| pick(r)[last] / pick(r)[0]).collect();
+            (of_medians, median(&per_round))
+        };
+        let (d, dr) = speed_up(&dem, |r| &r.dem);
+        let (l, lr) = speed_up(&lammps, |r| &r.lammps);
+        let _ = writeln!(
+            s,
+            "- speed-up from {} to {}: dem {d:.2}x (rounds' median {dr:.2}), LAMMPS {l:.2}x ({lr:.2})",
+            counts[0], counts[last]
+        );
+    }
+    let _ = writeln!(s, "- dem bytes/grain: {bytes_per_grain:.1}");
+    s
+}
+
+/// The workspace's root (this crate's parent).
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+fn cargo() -> Command {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+}
+
+fn run_checked(cmd: &mut Command, what: &str) -> Result<String> {
+    let out = cmd
+        .output()
+        .with_context(|| format!("could not start {what} ({cmd:?})"))?;
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        let tail: Vec<&str> = text.lines().rev().take(15).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        bail!("{what} failed ({}):\n{}", out.status, tail.join("\n"));
+    }
+    Ok(text)
+}
+
+/// The data file both codes read: `--state` when it is one, else the state exported
+/// with `dem convert` (the benchmark state built first when missing).
+fn data_file(o: &Options, dem: &Path, work: &Path) -> Result<PathBuf> {
+    let state = match &o.state {
+        Some(p) => p.clone(),
+        None => {
+            let p = root().join("target/bench-state/sheared13147.ckpt");
+            if !p.is_file() {
+                eprintln!(
+                    "versus-lammps: building the benchmark state {} (the shear_bench example: preparation and a strain of 1, some minutes)",
+                    p.display()
+                );
+                run_checked(
+                    cargo().current_dir(root()).args([
+                        "run",
+                        "--release",
+                        "-p",
+                        "dem-contact",
+                        "--example",
+                        "shear_bench",
+                        "--",
+                        "1",
+                    ]),
+                    "the shear_bench example",
+                )?;
+            }
+            p
+        }
+    };
+    let is_data = matches!(
+        state.extension().and_then(|e| e.to_str()),
+        Some("data" | "lmp")
+    );
+    if is_data {
+        return Ok(state.canonicalize()?);
+    }
+    let data = work.join("state.data");
+    run_checked(
+        Command::new(dem).arg("convert").arg(&state).arg(&data),
+        "dem convert",
+    )?;
+    Ok(data)
+}
+
+/// LAMMPS's steps/s on `ranks` ranks, and its atom count.
+fn lammps_rate(o: &Options, data: &Path, ranks: usize, log: &Path) -> Result<(f64, u64)> {
+    let dir = root().join("bench/lammps");
+    let mut cmd = if ranks == 1 {
+        Command::new(&o.lmp)
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["--allow-run-as-root", "--oversubscribe", "-np"])
+            .arg(ranks.to_string())
+            .arg(&o.lmp);
+        c
+    };
+    cmd.current_dir(&dir)
+        .env("OMP_NUM_THREADS", "1")
+        .args(["-in", "in.shear_bench", "-screen", "none", "-log"])
+        .arg(log)
+        .arg("-var")
+        .arg("data")
+        .arg(data)
+        .args(["-var", "nstyle", "multi", "-var", "rate", "2.4e-3"])
+        .args(["-var", "warmup", &o.warmup.to_string()])
+        .args(["-var", "nsteps", &o.steps.to_string()]);
+    run_checked(&mut cmd, &format!("LAMMPS on {ranks} ranks"))?;
+    let text = std::fs::read_to_string(log)
+        .with_context(|| format!("LAMMPS wrote no log at {}", log.display()))?;
+    let (seconds, steps, atoms) = lammps_loop(&text)
+        .with_context(|| format!("no `Loop time of` line in {}", log.display()))?;
+    ensure!(
+        steps == o.steps && seconds > 0.0,
+        "{}: the timed loop ran {steps} steps in {seconds} s, expected {} steps",
+        log.display(),
+        o.steps
+    );
+    Ok((steps as f64 / seconds, atoms))
+}
+
+/// `dem bench`'s steps/s and bytes/grain on `threads` threads.
+fn dem_rate(o: &Options, dem: &Path, data: &Path, threads: usize) -> Result<(f64, f64)> {
+    let text = run_checked(
+        Command::new(dem)
+            .arg("bench")
+            .arg("--state")
+            .arg(data)
+            .args(["--steps", &o.steps.to_string()])
+            .args(["--warmup", &o.warmup.to_string()])
+            .args(["--threads", &threads.to_string()]),
+        &format!("dem bench on {threads} threads"),
+    )?;
+    let rate = bench_line(&text, "steps/s").context("dem bench printed no `steps/s:` line")?;
+    let bytes =
+        bench_line(&text, "bytes/grain").context("dem bench printed no `bytes/grain:` line")?;
+    Ok((rate, bytes))
+}
+
+/// Runs the task.
+pub fn run(args: &[String]) -> Result<()> {
+    let o = parse_options(args)?;
+    // LAMMPS first: a missing LAMMPS is reported before anything is built
+    let version = Command::new(&o.lmp).arg("-h").output();
+    let version = match version {
+        Ok(out) if out.status.success() => String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .find(|l| l.starts_with("Large-scale"))
+            .unwrap_or("LAMMPS")
+            .trim()
+            .to_string(),
+        _ => bail!(
+            "LAMMPS not found as {:?} (--lmp PATH); on Debian or Ubuntu: apt-get install -y lammps openmpi-bin",
+            o.lmp
+        ),
+    };
+    if o.counts.iter().any(|&c| c > 1) {
+        ensure!(
+            Command::new("mpirun").arg("--version").output().is_ok(),
+            "mpirun not found (needed for more than one LAMMPS rank): apt-get install -y openmpi-bin"
+        );
+    }
+    if let Some(p) = &o.state {
+        ensure!(p.is_file(), "--state {}: no such file", p.display());
+    }
+    eprintln!("versus-lammps: building dem (release)");
+    run_checked(
+        cargo()
+            .current_dir(root())
+            .args(["build", "--release", "-p", "dem-cli"]),
+        "cargo build -p dem-cli",
+    )?;
+    let dem = root().join("target/release/dem");
+    let work = root().join("target/versus-lammps");
+    std::fs::create_dir_all(&work)?;
+    let data = data_file(&o, &dem, &work)?;
+    println!("LAMMPS: {version}; state: {}", data.display());
+    let mut rounds = Vec::with_capacity(o.rounds);
+    let (mut grains, mut bytes) = (0, 0.0);
+    for r in 0..o.rounds {
+        let mut round = Round {
+            lammps: vec![0.0; o.counts.len()],
+            dem: vec![0.0; o.counts.len()],
+        };
+        for code in 0..2 {
+            // odd rounds (1, 3, ...) LAMMPS first, even ones dem first
+            let lammps_now = (code == 0) == (r % 2 == 0);
+            for (k, &c) in o.counts.iter().enumerate() {
+                if lammps_now {
+                    let log = work.join(format!("round{}_np{c}.log", r + 1));
+                    let (rate, atoms) = lammps_rate(&o, &data, c, &log)?;
+                    (round.lammps[k], grains) = (rate, atoms);
+                } else {
+                    (round.dem[k], bytes) = dem_rate(&o, &dem, &data, c)?;
+                }
+            }
+        }
+        let cells: Vec<String> = o
+            .counts
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                format!(
+                    "{c}: LAMMPS {:.1}, dem {:.1}",
+                    round.lammps[k], round.dem[k]
+                )
+            })
+            .collect();
+        println!("round {}/{}: steps/s {}", r + 1, o.rounds, cells.join("; "));
+        rounds.push(round);
+    }
+    let table = report(&o, grains, &rounds, bytes);
+    println!("\n{table}");
+    if let Some(out) = &o.out {
+        std::fs::write(out, format!("LAMMPS: {version}\n\n{table}"))
+            .with_context(|| format!("could not write {}", out.display()))?;
+        println!("written to {}", out.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(s: &str) -> Vec<String> {
+        s.split_whitespace().map(String::from).collect()
+    }
+
+    #[test]
+    fn options_and_their_errors() {
+        assert_eq!(parse_options(&[]).unwrap(), Options::default());
+        let o = parse_options(&args("--rounds 3 --steps 500 --warmup 0 --counts 1,2,4")).unwrap();
+        assert_eq!((o.rounds, o.steps, o.warmup), (3, 500, 0));
+        assert_eq!(o.counts, vec![1, 2, 4]);
+        for (bad, says) in [
+            ("--rounds 0", "positive integer"),
+            ("--steps x", "not a positive integer"),
+            ("--counts 1,0", "positive integer"),
+            ("--counts 1,2000", "at most 1024"),
+            ("--rounds", "needs a value"),
+            ("--threads 2", "unknown option"),
+        ] {
+            let e = parse_options(&args(bad)).unwrap_err().to_string();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn reads_lammps_loop_and_bench_lines() {
+        let log = "Loop time of 1.5 on 1 procs for 300 steps with 13147 atoms\n\nstuff\nLoop time of 10.25 on 2 procs for 3000 steps with 13147 atoms\n\n88.1% CPU use";
+        assert_eq!(lammps_loop(log), Some((10.25, 3000, 13147)));
+        assert_eq!(lammps_loop("no loop here"), None);
+        let bench =
+            "timed 3000 steps\nsteps/s: 812.5\ngrain-steps/s: 1.0682e7\nbytes/grain: 391.6\n";
+        assert_eq!(bench_line(bench, "steps/s"), Some(812.5));
+        assert_eq!(bench_line(bench, "bytes/grain"), Some(391.6));
+        assert_eq!(bench_line(bench, "missing"), None);
+    }
+
+    #[test]
+    fn report_gives_ratios_of_medians() {
+        let o = Options {
+            rounds: 3,
+            ..Options::default()
+        };
+        let rounds = [
+            Round {
+                lammps: vec![100.0, 150.0],
+                dem: vec![300.0, 600.0],
+            },
+            Round {
+                lammps: vec![200.0, 300.0],
+                dem: vec![500.0, 900.0],
+            },
+            Round {
+                lammps: vec![150.0, 250.0],
+                dem: vec![400.0, 800.0],
+            },
+        ];
+        let s = report(&o, 1000, &rounds, 391.6);
+        // 1 core: medians 400 / 150 = 2.67; rounds' ratios 3, 2.5, 2.67 (median 2.67)
+        assert!(s.contains("**2.67x**"), "{s}");
+        assert!(s.contains("rounds' ratios 2.50-3.00 (median 2.67)"), "{s}");
+        // 2 cores: 800 / 250 = 3.20; speed-ups 800/400 = 2.00 and 250/150 = 1.67
+        assert!(s.contains("**3.20x**"), "{s}");
+        assert!(s.contains("dem 2.00x"), "{s}");
+        assert!(s.contains("LAMMPS 1.67x"), "{s}");
+        // per core on 2 cores: 800 * 1000 / 2
+        assert!(s.contains("4.000e5"), "{s}");
+        assert!(
+            s.contains("| median | 150.0 | 250.0 | 400.0 | 800.0 |"),
+            "{s}"
+        );
+        assert!(s.contains("bytes/grain: 391.6"), "{s}");
+    }
+}
