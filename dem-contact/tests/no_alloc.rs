@@ -8,8 +8,11 @@
 //! allocator wrapping the system one), so it runs in its own test binary, one test only
 //! (a second test running beside it would be counted too).
 
+mod common;
+
+use common::{SplitMix, powder_six_types};
 use dem_contact::{HertzMindlin, HertzWall};
-use dem_core::{EngineSettings, Powder, Simulation, SlabPlacement, Vec3, WallSide};
+use dem_core::{EngineSettings, Simulation, SlabPlacement, Vec3, WallSide};
 use dem_neighbor::{HierarchicalGrid, MortonOrder};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -60,12 +63,7 @@ fn steps_between_rebuilds_allocate_nothing() {
     // member 2048 grains at least), unmixed slabs in a shear cell at φ = 0.5, flying at
     // up to 40 in each component (they collide, touch the walls, and cross the skin's
     // half within a few hundred steps, so that the neighbor lists are rebuilt)
-    let mut powder = Powder::paper();
-    powder.types.truncate(6);
-    let total: f64 = powder.types.iter().map(|t| t.weight_fraction).sum();
-    for t in powder.types.iter_mut() {
-        t.weight_fraction /= total;
-    }
+    let powder = powder_six_types();
     let l = 40.0;
     let counts = powder.counts(l, 0.5);
     let placement = SlabPlacement {
@@ -75,18 +73,13 @@ fn steps_between_rebuilds_allocate_nothing() {
     let mut placed = placement.place(&powder, &counts, l).expect("placement");
     let n = placed.grains.len();
     assert!(n > 2 * 2048, "two team members at least: {n} grains");
-    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-    let mut uniform = move || {
-        // SplitMix64, mapped to [-1, 1)
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        2.0 * (z >> 11) as f64 / (1u64 << 53) as f64 - 1.0
-    };
+    let mut rng = SplitMix(11);
     for v in placed.grains.velocity.iter_mut() {
-        *v = Vec3::new(uniform(), uniform(), uniform()) * 40.0;
+        *v = Vec3::new(
+            rng.range(-40.0, 40.0),
+            rng.range(-40.0, 40.0),
+            rng.range(-40.0, 40.0),
+        );
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
@@ -111,26 +104,30 @@ fn steps_between_rebuilds_allocate_nothing() {
         sim.set_keep_pair_forces(false);
         // warm-up: the team started, every list sized once
         sim.run(200).expect("warm-up");
-        let (mut quiet_steps, mut rebuilds, mut rebuild_allocations) = (0u64, 0u64, 0u64);
+        let mut quiet_steps = 0u64;
         let mut inner_lists = 0u64;
+        // allocations of each rebuild, without and with a re-ordering
+        let (mut plain, mut reordering) = (Vec::new(), Vec::new());
         for step in 0..1500 {
             let before = (allocations(), sim.counters());
             sim.step().expect("a step");
             let (after, counters) = (allocations(), sim.counters());
             let made = after - before.0;
             if counters.rebuilds == before.1.rebuilds {
-                assert_eq!(
-                    made, 0,
-                    "step {step} (no rebuild) made {made} allocations"
-                );
+                assert_eq!(made, 0, "step {step} (no rebuild) made {made} allocations");
                 quiet_steps += 1;
                 inner_lists += counters.inner_lists - before.1.inner_lists;
+            } else if counters.reorders == before.1.reorders {
+                plain.push(made);
             } else {
-                rebuilds += 1;
-                rebuild_allocations += made;
+                reordering.push(made);
             }
         }
-        assert!(rebuilds >= 3, "the lists were rebuilt: {rebuilds} times");
+        println!(
+            "{n} grains: {quiet_steps} steps without a rebuild, 0 allocations (inner list noted {inner_lists} times); allocations of the rebuilds {plain:?}, of those that re-ordered {reordering:?}"
+        );
+        assert!(plain.len() >= 3, "the lists were rebuilt: {plain:?}");
+        assert!(!reordering.is_empty(), "and re-ordered: {reordering:?}");
         assert!(inner_lists >= 3, "the inner list was noted again: {inner_lists} times");
         assert!(quiet_steps >= 1000, "{quiet_steps} steps without a rebuild");
         assert!(
@@ -141,15 +138,15 @@ fn steps_between_rebuilds_allocate_nothing() {
         // and its query buffers (two per chunk of 1024 grains), each once, sized: the
         // engine releases them after every rebuild to keep the bytes per grain low
         // (`NeighborFinder::release_memory`); plus the few engine lists that grew or
-        // were trimmed. Measured: 44 per rebuild here (138 before the grid sized its
-        // lists instead of growing them by doubling)
-        let per_rebuild = rebuild_allocations as f64 / rebuilds as f64;
-        println!(
-            "{n} grains: {quiet_steps} steps without a rebuild, 0 allocations; {rebuilds} rebuilds, {rebuild_allocations} allocations ({per_rebuild:.1} per rebuild); inner list noted {inner_lists} times between rebuilds"
-        );
+        // were trimmed. Measured: 40 to 50 per rebuild (up to 138 before the grid
+        // sized its lists instead of growing them by doubling); a re-ordering adds
+        // about 90 (the permuted copies of the grains' arrays and histories)
+        let most = |v: &[u64]| v.iter().copied().max().unwrap_or(0);
+        assert!(most(&plain) <= 64, "a rebuild made {} allocations", most(&plain));
         assert!(
-            per_rebuild <= 64.0,
-            "{per_rebuild} allocations per rebuild on average"
+            most(&reordering) <= 192,
+            "a re-ordering rebuild made {} allocations",
+            most(&reordering)
         );
     });
 }

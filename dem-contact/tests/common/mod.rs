@@ -225,17 +225,24 @@ pub fn max_state_deviation(a: &Grains, b: &Grains) -> f64 {
     worst
 }
 
-/// The small prepared packing used by several tests: the paper's types 1–6 (weights
-/// renormalised) in a shear cell of side 16 at φ = 0.6 (about 400 grains), unmixed
-/// slabs, shrunk and relaxed by the preparation protocol (jammed, P/k_n ~ 2e-3).
-pub fn prepared_small() -> (Grains, Domain) {
-    use dem_core::{PreparationSettings, SlabPlacement, prepare};
+/// The paper's powder cut to its types 1–6, weight fractions renormalised (small test
+/// systems: type 7, of diameter 21, needs a box of several times that).
+pub fn powder_six_types() -> Powder {
     let mut powder = Powder::paper();
     powder.types.truncate(6);
     let total: f64 = powder.types.iter().map(|t| t.weight_fraction).sum();
     for t in powder.types.iter_mut() {
         t.weight_fraction /= total;
     }
+    powder
+}
+
+/// The small prepared packing used by several tests: the paper's types 1–6 (weights
+/// renormalised) in a shear cell of side 16 at φ = 0.6 (about 400 grains), unmixed
+/// slabs, shrunk and relaxed by the preparation protocol (jammed, P/k_n ~ 2e-3).
+pub fn prepared_small() -> (Grains, Domain) {
+    use dem_core::{PreparationSettings, SlabPlacement, prepare};
+    let powder = powder_six_types();
     let l = 16.0;
     let counts = powder.counts(l, 0.6);
     let placement = SlabPlacement {
