@@ -658,10 +658,10 @@ pub(crate) struct MultiGrid {
     pub packed: Vec<[f64; 4]>,
     /// Per-chunk pair buffers and candidate scratch, reused across rebuilds.
     chunks: Vec<(Vec<[u32; 2]>, Vec<u32>)>,
-    /// The largest pair buffer and scratch of a chunk at the last query: after a
+    /// Each chunk's pair count and scratch length at the last query: after a
     /// [`release`](Self::release) the next query sizes its buffers from them (one
     /// allocation each, not a doubling series).
-    chunk_hint: (usize, usize),
+    chunk_sizes: Vec<(usize, usize)>,
     pub skin: f64,
     pub direction: CrossLevelSearch,
     /// Whether [`bin`](Self::bin) has run since the last change of input.
@@ -677,6 +677,7 @@ impl MultiGrid {
             + self.level_of.capacity()
             + self.slot_of.capacity() * size_of::<u32>()
             + self.packed.capacity() * size_of::<[f64; 4]>()
+            + self.chunk_sizes.capacity() * size_of::<(usize, usize)>()
             + self
                 .chunks
                 .iter()
@@ -777,18 +778,17 @@ impl MultiGrid {
         let skin = self.skin;
         let direction = self.direction;
         let n_levels = levels.len();
-        // (an eighth above the last query's largest, for the drift between rebuilds)
-        let hint = (
-            self.chunk_hint.0 + self.chunk_hint.0 / 8,
-            self.chunk_hint.1 + self.chunk_hint.1 / 8,
-        );
+        self.chunk_sizes.resize(n_chunks, (0, 0));
+        let sizes = &self.chunk_sizes;
         self.chunks[..n_chunks]
             .par_iter_mut()
             .enumerate()
             .for_each(|(c, (out, scratch))| {
                 out.clear();
-                out.reserve(hint.0);
-                scratch.reserve(hint.1);
+                // (an eighth above the last query's, for the drift between rebuilds)
+                let (pairs, candidates) = sizes[c];
+                out.reserve(pairs + pairs / 8);
+                scratch.reserve(candidates + candidates / 8);
                 let start = c * QUERY_CHUNK;
                 let end = (start + QUERY_CHUNK).min(n);
                 for i in start..end {
@@ -805,9 +805,9 @@ impl MultiGrid {
                     }
                 }
             });
-        self.chunk_hint = self.chunks[..n_chunks]
-            .iter()
-            .fold((0, 0), |h, c| (h.0.max(c.0.len()), h.1.max(c.1.len())));
+        for (size, (out, scratch)) in self.chunk_sizes.iter_mut().zip(&self.chunks) {
+            *size = (out.len(), scratch.len());
+        }
         pairs.clear();
         let total: usize = self.chunks[..n_chunks].iter().map(|c| c.0.len()).sum();
         pairs.reserve(total);
