@@ -10,9 +10,9 @@
 
 mod common;
 
-use common::{SplitMix, powder_six_types};
+use common::{SplitMix, slabs_six_types};
 use dem_contact::{HertzMindlin, HertzWall};
-use dem_core::{EngineSettings, Simulation, SlabPlacement, Vec3, WallSide};
+use dem_core::{EngineSettings, Simulation, Vec3, WallSide};
 use dem_neighbor::{HierarchicalGrid, MortonOrder};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -63,14 +63,7 @@ fn steps_between_rebuilds_allocate_nothing() {
     // member 2048 grains at least), unmixed slabs in a shear cell at φ = 0.5, flying at
     // up to 40 in each component (they collide, touch the walls, and cross the skin's
     // half within a few hundred steps, so that the neighbor lists are rebuilt)
-    let powder = powder_six_types();
-    let l = 40.0;
-    let counts = powder.counts(l, 0.5);
-    let placement = SlabPlacement {
-        type_order: (1..=6).collect(),
-        ..Default::default()
-    };
-    let mut placed = placement.place(&powder, &counts, l).expect("placement");
+    let mut placed = slabs_six_types(40.0, 0.5);
     let n = placed.grains.len();
     assert!(n > 2 * 2048, "two team members at least: {n} grains");
     let mut rng = SplitMix(11);

@@ -237,19 +237,26 @@ pub fn powder_six_types() -> Powder {
     powder
 }
 
+/// The grains of [`powder_six_types`] for a shear cell of side `l` at volume fraction
+/// `phi`, placed in unmixed slabs of types 1–6 along x (not relaxed).
+pub fn slabs_six_types(l: f64, phi: f64) -> dem_core::Placement {
+    let powder = powder_six_types();
+    let placement = dem_core::SlabPlacement {
+        type_order: (1..=6).collect(),
+        ..Default::default()
+    };
+    placement
+        .place(&powder, &powder.counts(l, phi), l)
+        .expect("placement")
+}
+
 /// The small prepared packing used by several tests: the paper's types 1–6 (weights
 /// renormalised) in a shear cell of side 16 at φ = 0.6 (about 400 grains), unmixed
 /// slabs, shrunk and relaxed by the preparation protocol (jammed, P/k_n ~ 2e-3).
 pub fn prepared_small() -> (Grains, Domain) {
-    use dem_core::{PreparationSettings, SlabPlacement, prepare};
-    let powder = powder_six_types();
+    use dem_core::{PreparationSettings, prepare};
     let l = 16.0;
-    let counts = powder.counts(l, 0.6);
-    let placement = SlabPlacement {
-        type_order: (1..=6).collect(),
-        ..Default::default()
-    };
-    let placed = placement.place(&powder, &counts, l).expect("placement");
+    let placed = slabs_six_types(l, 0.6);
     let mut sim = Simulation::new(
         placed.grains,
         placed.domain,
