@@ -109,7 +109,8 @@ enum Command {
         /// Worker threads (default: engine.threads; 0 = all cores).
         #[arg(long)]
         threads: Option<u32>,
-        /// Stop again with a checkpoint after this many steps.
+        /// Stop again with a checkpoint after this many steps of this process, at the
+        /// next sync step (a multiple of min(1000, output.checkpoint_interval_steps)).
         #[arg(long, value_name = "STEPS")]
         stop_after: Option<u64>,
         /// Run even when engine.time_step exceeds the stability bound (the check of
@@ -139,7 +140,10 @@ enum Command {
         #[arg(long)]
         threads: Option<u32>,
         /// Stop with a checkpoint (in OUT/checkpoints/preparation) after this many
-        /// steps, as Ctrl-C does; the same command run again continues from it.
+        /// steps of this process, as Ctrl-C does; the same command run again
+        /// continues from it. Stops happen at the next sync step (a multiple of
+        /// min(1000, output.checkpoint_interval_steps)), so that the continued run is
+        /// bitwise the one never stopped.
         #[arg(long, value_name = "STEPS")]
         stop_after: Option<u64>,
         /// Run even when engine.time_step exceeds the stability bound (the check of
@@ -171,7 +175,8 @@ enum Command {
         /// Worker threads (default: engine.threads; 0 = all cores).
         #[arg(long)]
         threads: Option<u32>,
-        /// Stop with a checkpoint after this many steps.
+        /// Stop with a checkpoint after this many steps of this process, at the next
+        /// sync step (a multiple of min(1000, output.checkpoint_interval_steps)).
         #[arg(long, value_name = "STEPS")]
         stop_after: Option<u64>,
         /// Run even when engine.time_step exceeds the stability bound (the check of

@@ -310,7 +310,7 @@ pub fn run_protocol(
         Ok(PreparationEnd::Stopped) => {
             let path = stopped.context("the preparation stopped without a checkpoint")?;
             println!(
-                "preparation stopped after {} steps (shrink {}/{}, relax {}); checkpoint {}",
+                "preparation stopped after {} steps (shrink {}/{}, relax {}; stops fall on sync steps, every {sync}); checkpoint {}",
                 state.steps_done(),
                 state.shrink_steps_done,
                 state.shrink_steps,
