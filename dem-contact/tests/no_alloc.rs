@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{SplitMix, slabs_six_types};
+use common::{SplitMix, on_threads, slabs_six_types};
 use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::{EngineSettings, Simulation, Vec3, WallSide};
 use dem_neighbor::{HierarchicalGrid, MortonOrder};
@@ -74,11 +74,7 @@ fn steps_between_rebuilds_allocate_nothing() {
             rng.range(-40.0, 40.0),
         );
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .expect("a pool of two threads");
-    pool.install(|| {
+    on_threads(2, || {
         let mut sim = Simulation::new(
             placed.grains,
             placed.domain,
@@ -121,7 +117,10 @@ fn steps_between_rebuilds_allocate_nothing() {
         );
         assert!(plain.len() >= 3, "the lists were rebuilt: {plain:?}");
         assert!(!reordering.is_empty(), "and re-ordered: {reordering:?}");
-        assert!(inner_lists >= 3, "the inner list was noted again: {inner_lists} times");
+        assert!(
+            inner_lists >= 3,
+            "the inner list was noted again: {inner_lists} times"
+        );
         assert!(quiet_steps >= 1000, "{quiet_steps} steps without a rebuild");
         assert!(
             !sim.contacts().pairs.is_empty(),
@@ -135,7 +134,11 @@ fn steps_between_rebuilds_allocate_nothing() {
         // sized its lists instead of growing them by doubling); a re-ordering adds
         // about 90 (the permuted copies of the grains' arrays and histories)
         let most = |v: &[u64]| v.iter().copied().max().unwrap_or(0);
-        assert!(most(&plain) <= 64, "a rebuild made {} allocations", most(&plain));
+        assert!(
+            most(&plain) <= 64,
+            "a rebuild made {} allocations",
+            most(&plain)
+        );
         assert!(
             most(&reordering) <= 192,
             "a re-ordering rebuild made {} allocations",

@@ -6,32 +6,15 @@ mod common;
 
 use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::setup::solid_volume;
-use dem_core::{EngineSettings, Powder, PreparationSettings, Simulation, SlabPlacement, prepare};
+use dem_core::{EngineSettings, PreparationSettings, Simulation, prepare};
 use dem_neighbor::{HierarchicalGrid, MortonOrder};
-
-fn small_powder() -> Powder {
-    let mut powder = Powder::paper();
-    powder.types.truncate(6);
-    let total: f64 = powder.types.iter().map(|t| t.weight_fraction).sum();
-    for t in powder.types.iter_mut() {
-        t.weight_fraction /= total;
-    }
-    powder
-}
 
 type Sim = Simulation<HertzMindlin, HertzWall, HierarchicalGrid>;
 
-/// The small powder placed in unmixed slabs for a cube of side `l`, in the engine with
-/// the paper's laws and default settings.
+/// The small powder (`common::powder_six_types`) placed in unmixed slabs for a cube of
+/// side `l`, in the engine with the paper's laws and default settings.
 fn placed_sim(l: f64) -> Sim {
-    let powder = small_powder();
-    let counts = powder.counts(l, 0.6);
-    let placed = SlabPlacement {
-        type_order: (1..=6).collect(),
-        ..Default::default()
-    }
-    .place(&powder, &counts, l)
-    .unwrap();
+    let placed = common::slabs_six_types(l, 0.6);
     Simulation::new(
         placed.grains,
         placed.domain,

@@ -47,6 +47,10 @@ impl Default for Options {
     }
 }
 
+/// The shear rate γ̇ t_col both codes run at: `dem bench`'s, from the embedded default
+/// study (checked against what it prints), handed to LAMMPS's input.
+const RATE_TCOL: &str = "2.4e-3";
+
 const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out FILE.md]";
 
 fn value<'a>(it: &mut impl Iterator<Item = &'a String>, flag: &str) -> Result<&'a String> {
@@ -121,11 +125,29 @@ fn bench_line(output: &str, name: &str) -> Option<f64> {
         .and_then(|v| v.trim().parse().ok())
 }
 
+/// The shear rate `dem bench` reports in its first line (`gamma_dot t_col = X (...)`).
+fn bench_rate_tcol(output: &str) -> Option<f64> {
+    output
+        .split("gamma_dot t_col = ")
+        .nth(1)
+        .and_then(|t| t.split([' ', ',', '(']).next())
+        .and_then(|t| t.parse().ok())
+}
+
 /// One round's figures: steps/s of LAMMPS and of `dem`, one per count.
 #[derive(Debug, Clone, PartialEq)]
 struct Round {
     lammps: Vec<f64>,
     dem: Vec<f64>,
+}
+
+/// The smallest and the largest of `values`.
+fn range(values: &[f64]) -> (f64, f64) {
+    values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        })
 }
 
 /// The table and its summary, as Markdown.
@@ -157,50 +179,45 @@ fn report(o: &Options, grains: u64, rounds: &[Round], bytes_per_grain: f64) -> S
         }
         s.push('\n');
     }
-    let column = |f: &dyn Fn(&Round) -> f64| -> Vec<f64> { rounds.iter().map(f).collect() };
-    let lammps: Vec<Vec<f64>> = (0..counts.len())
-        .map(|k| column(&|r: &Round| r.lammps[k]))
-        .collect();
-    let dem: Vec<Vec<f64>> = (0..counts.len())
-        .map(|k| column(&|r: &Round| r.dem[k]))
-        .collect();
+    // per count, each code's steps/s over the rounds
+    let columns = |pick: fn(&Round) -> &Vec<f64>| -> Vec<Vec<f64>> {
+        (0..counts.len())
+            .map(|k| rounds.iter().map(|r| pick(r)[k]).collect())
+            .collect()
+    };
+    let (lammps, dem) = (columns(|r| &r.lammps), columns(|r| &r.dem));
     let _ = write!(s, "| median |");
     for v in lammps.iter().chain(&dem) {
         let _ = write!(s, " {:.1} |", median(v));
     }
     s.push_str("\n\n");
+    // (median over the rounds of a / b, round by round)
+    let ratios =
+        |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(x, y)| x / y).collect() };
     for (k, c) in counts.iter().enumerate() {
         let (l, d) = (median(&lammps[k]), median(&dem[k]));
-        let ratios: Vec<f64> = rounds.iter().map(|r| r.dem[k] / r.lammps[k]).collect();
-        let (lo, hi) = ratios
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
+        let per_round = ratios(&dem[k], &lammps[k]);
+        let ((dl, dh), (ll, lh), (lo, hi)) = (range(&dem[k]), range(&lammps[k]), range(&per_round));
         let per_core = |rate: f64| rate * grains as f64 / *c as f64;
         let _ = writeln!(
             s,
-            "- {c} {}: dem {d:.1} steps/s (range {:.1}-{:.1}), LAMMPS {l:.1} ({:.1}-{:.1}): **{:.2}x** as a ratio of medians, rounds' ratios {lo:.2}-{hi:.2} (median {:.2}); grain-steps/s per core {:.3e} against {:.3e}",
+            "- {c} {}: dem {d:.1} steps/s (range {dl:.1}-{dh:.1}), LAMMPS {l:.1} ({ll:.1}-{lh:.1}): **{:.2}x** as a ratio of medians, rounds' ratios {lo:.2}-{hi:.2} (median {:.2}); grain-steps/s per core {:.3e} against {:.3e}",
             if *c == 1 { "core" } else { "cores" },
-            dem[k].iter().cloned().fold(f64::INFINITY, f64::min),
-            dem[k].iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-            lammps[k].iter().cloned().fold(f64::INFINITY, f64::min),
-            lammps[k].iter().cloned().fold(f64::NEG_INFINITY, f64::max),
             d / l,
-            median(&ratios),
+            median(&per_round),
             per_core(d),
             per_core(l),
         );
     }
     if counts.len() > 1 {
         let last = counts.len() - 1;
-        let speed_up = |v: &[Vec<f64>], pick: fn(&Round) -> &Vec<f64>| {
-            let of_medians = median(&v[last]) / median(&v[0]);
-            let per_round: Vec<f64> = rounds.iter().map(|r| pick(r)[last] / pick(r)[0]).collect();
-            (of_medians, median(&per_round))
+        let speed_up = |v: &[Vec<f64>]| {
+            (
+                median(&v[last]) / median(&v[0]),
+                median(&ratios(&v[last], &v[0])),
+            )
         };
-        let (d, dr) = speed_up(&dem, |r| &r.dem);
-        let (l, lr) = speed_up(&lammps, |r| &r.lammps);
+        let ((d, dr), (l, lr)) = (speed_up(&dem), speed_up(&lammps));
         let _ = writeln!(
             s,
             "- speed-up from {} to {}: dem {d:.2}x (rounds' median {dr:.2}), LAMMPS {l:.2}x ({lr:.2})",
@@ -300,7 +317,7 @@ fn lammps_rate(o: &Options, data: &Path, ranks: usize, log: &Path) -> Result<(f6
         .arg("-var")
         .arg("data")
         .arg(data)
-        .args(["-var", "nstyle", "multi", "-var", "rate", "2.4e-3"])
+        .args(["-var", "nstyle", "multi", "-var", "rate", RATE_TCOL])
         .args(["-var", "warmup", &o.warmup.to_string()])
         .args(["-var", "nsteps", &o.steps.to_string()]);
     run_checked(&mut cmd, &format!("LAMMPS on {ranks} ranks"))?;
@@ -329,6 +346,11 @@ fn dem_rate(o: &Options, dem: &Path, data: &Path, threads: usize) -> Result<(f64
             .args(["--threads", &threads.to_string()]),
         &format!("dem bench on {threads} threads"),
     )?;
+    let rate_tcol = bench_rate_tcol(&text);
+    ensure!(
+        rate_tcol == RATE_TCOL.parse().ok(),
+        "dem bench ran at gamma_dot t_col = {rate_tcol:?}, LAMMPS at {RATE_TCOL}: the default study's rate changed, update RATE_TCOL"
+    );
     let rate = bench_line(&text, "steps/s").context("dem bench printed no `steps/s:` line")?;
     let bytes =
         bench_line(&text, "bytes/grain").context("dem bench printed no `bytes/grain:` line")?;
@@ -454,6 +476,10 @@ mod tests {
         assert_eq!(bench_line(bench, "steps/s"), Some(812.5));
         assert_eq!(bench_line(bench, "bytes/grain"), Some(391.6));
         assert_eq!(bench_line(bench, "missing"), None);
+        let head = "bench: 13147 grains, box [54.241, 54.241, 54.241], neighbor hierarchical grid, 2 threads, gamma_dot t_col = 2.4e-3 (v_aff = 5.3674e2), 200 warm-up";
+        assert_eq!(bench_rate_tcol(head), Some(2.4e-3));
+        assert_eq!(bench_rate_tcol(head), RATE_TCOL.parse().ok());
+        assert_eq!(bench_rate_tcol("no rate"), None);
     }
 
     #[test]
