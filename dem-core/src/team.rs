@@ -1,12 +1,11 @@
 //! A team of worker threads for the phases of a step: they wait for the next phase by
 //! spinning for a short while instead of going to sleep.
 //!
-//! A step has three parallel phases (kick and drift, forces, gather) a few hundred
-//! microseconds each, separated by microseconds of serial work. A fork-join pool whose
-//! idle threads sleep pays a wake-up at each phase and at each wait for a stolen task;
-//! on the 2-core virtual machines this project is measured on that costs 15–50 µs per
-//! fork-join (measured: `rayon::join` of two 100 µs tasks took 148 µs, of two spinning
-//! team members 110 µs). The team's members wait actively while a new phase is likely
+//! A step has three parallel phases (kick and drift, forces, gather), each short,
+//! separated by a little serial work. A fork-join pool whose idle threads sleep pays a
+//! wake-up at each phase and at each wait for a stolen task, which on small virtual
+//! machines is a sizeable part of a phase (`dem bench` shows the phases). The team's
+//! members wait actively while a new phase is likely
 //! to come soon (a few microseconds of spin-loop hints, then yielding the core, which
 //! costs nothing when no other thread wants it), and park after
 //! [`SPIN_BEFORE_PARKING`] without work, so that they do not hold a core during
@@ -38,12 +37,16 @@
 
 // The one unsafe operation of the engine: a member calls the caller's closure through a
 // pointer whose lifetime was erased. `Team::run` does not return, nor unwind, before
-// every member has finished with the closure (see `Finish`), so the closure outlives
+// every member has finished with the closure (see `Finish`, which exists before the
+// pointer is published, and `Finished`, which counts a member's end however its call
+// ends), so the closure outlives
 // every use of the pointer — the argument of `std::thread::scope`, kept across calls so
 // that no thread is spawned per phase.
 #![allow(unsafe_code)]
 
-use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::any::Any;
+use std::cell::RefCell;
+use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
@@ -93,8 +96,10 @@ struct Shared {
     job: Mutex<Option<Job>>,
     /// Members (other than the caller) that finished the current generation.
     finished: AtomicUsize,
-    /// Whether a member's call of the job panicked.
-    panicked: AtomicBool,
+    /// The payload of the first member's panic in the current generation, kept (not
+    /// dropped on the member's thread, where a payload that panics when dropped would
+    /// kill the member) so that the caller raises it again.
+    panic: Mutex<Option<Box<dyn Any + Send>>>,
     /// Set when the team is dropped.
     stop: AtomicBool,
     /// Parked members, and the condition they wait on.
@@ -137,7 +142,7 @@ impl Team {
             generation: AtomicU64::new(0),
             job: Mutex::new(None),
             finished: AtomicUsize::new(0),
-            panicked: AtomicBool::new(false),
+            panic: Mutex::new(None),
             stop: AtomicBool::new(false),
             parked: AtomicUsize::new(0),
             lock: Mutex::new(()),
@@ -170,8 +175,20 @@ impl Team {
     /// most [`threads`](Self::threads); the caller is member 0) and returns when all
     /// calls have returned. The other members are not involved (a small job need not
     /// wait for a thread to be scheduled). A panic in any call is raised again here,
-    /// after every member has finished.
+    /// with its own payload, after every member has finished with `job`.
+    ///
+    /// # Panics
+    /// When called from inside a job of this same team (the members are busy with the
+    /// outer job, so the inner one could never be run): a clear panic instead of a
+    /// deadlock.
     pub fn run(&self, members: usize, job: &(dyn Fn(usize) + Sync)) {
+        let id = team_id(&self.shared);
+        assert!(
+            !in_job_of(id),
+            "Team::run called from inside a job of the same team: its members are busy with \
+             the outer job (a job must not start another on its own team)"
+        );
+        let _inside = InJob::enter(id);
         let members = members.clamp(1, self.threads());
         if members == 1 {
             job(0);
@@ -179,33 +196,37 @@ impl Team {
         }
         let _running = lock(&self.running);
         let s = &*self.shared;
-        s.panicked.store(false, Ordering::SeqCst);
+        // The guard exists before the job is visible to any member: whatever happens
+        // from here on (a panic included), its drop waits for every member that was
+        // handed the job and clears the pointer before this borrow of `job` ends.
+        let mut finish = Finish {
+            shared: s,
+            members: 0,
+        };
+        s.finished.store(0, Ordering::SeqCst);
         // SAFETY: only the lifetime is changed. The pointer is used by the members
         // between the generation bump below and their `finished` increment, and
-        // `Finish` (dropped on return and on unwind) waits for every increment and
+        // `finish` (dropped on return and on unwind) waits for every increment and
         // clears the job before this borrow of `job` ends.
         let erased: &'static (dyn Fn(usize) + Sync + 'static) = unsafe {
             std::mem::transmute::<&(dyn Fn(usize) + Sync), &'static (dyn Fn(usize) + Sync)>(job)
         };
         *lock(&s.job) = Some(Job(erased));
-        s.finished.store(0, Ordering::SeqCst);
         // the next generation and how many members it wants, in one word (only the
-        // caller of `run` writes it, one `run` at a time under `running`)
+        // caller of `run` writes it, one `run` at a time under `running`); from this
+        // store on the members may call the job, so the guard waits for them
         let generation = (s.generation.load(Ordering::SeqCst) >> MEMBER_BITS) + 1;
+        finish.members = members - 1;
         s.generation
             .store(generation << MEMBER_BITS | members as u64, Ordering::SeqCst);
         if s.parked.load(Ordering::SeqCst) > 0 {
             let _guard = lock(&s.lock);
             s.wake.notify_all();
         }
-        let finish = Finish {
-            shared: s,
-            members: members - 1,
-        };
         job(0);
         drop(finish);
-        if s.panicked.swap(false, Ordering::SeqCst) {
-            panic!("a worker of the engine's thread team panicked");
+        if let Some(payload) = lock(&s.panic).take() {
+            resume_unwind(payload);
         }
     }
 
@@ -279,6 +300,58 @@ impl Drop for Finish<'_> {
             pause(start.elapsed());
         }
         *lock(&s.job) = None;
+        if std::thread::panicking() {
+            // The caller's own panic is on its way up: a member's payload is not raised
+            // (two panics at once abort), and is leaked rather than dropped here, since
+            // its drop could panic during this unwind.
+            if let Some(payload) = lock(&s.panic).take() {
+                std::mem::forget(payload);
+            }
+        }
+    }
+}
+
+/// Counts a member's part of a generation as finished when dropped, so the count is
+/// advanced however the member's call ends.
+struct Finished<'a>(&'a AtomicUsize);
+
+impl Drop for Finished<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+thread_local! {
+    /// The teams whose jobs this thread is running now (innermost last), to refuse a
+    /// re-entrant `run` instead of waiting for itself.
+    static JOBS: RefCell<Vec<usize>> = const { RefCell::new(Vec::new()) };
+}
+
+/// A team's identity for [`JOBS`]: the address of what its members share.
+fn team_id(s: &Shared) -> usize {
+    std::ptr::from_ref(s) as usize
+}
+
+/// Whether this thread is inside a job of the team `id`.
+fn in_job_of(id: usize) -> bool {
+    JOBS.with(|jobs| jobs.borrow().contains(&id))
+}
+
+/// Marks this thread as inside a job of a team while it lives.
+struct InJob;
+
+impl InJob {
+    fn enter(id: usize) -> Self {
+        JOBS.with(|jobs| jobs.borrow_mut().push(id));
+        InJob
+    }
+}
+
+impl Drop for InJob {
+    fn drop(&mut self) {
+        JOBS.with(|jobs| {
+            jobs.borrow_mut().pop();
+        });
     }
 }
 
@@ -326,16 +399,24 @@ fn work(s: &Shared, member: usize) {
             // not wanted this time: the caller does not wait for this member
             continue;
         }
+        let _finished = Finished(&s.finished);
         let job = *lock(&s.job);
         if let Some(Job(f)) = job {
             // SAFETY: the caller's `Finish` keeps the closure alive until this member
-            // has incremented `finished` below.
+            // has incremented `finished` (when `_finished` drops).
             let f = unsafe { &*f };
-            if catch_unwind(AssertUnwindSafe(|| f(member))).is_err() {
-                s.panicked.store(true, Ordering::SeqCst);
+            let _inside = InJob::enter(team_id(s));
+            if let Err(payload) = catch_unwind(AssertUnwindSafe(|| f(member))) {
+                let mut first = lock(&s.panic);
+                if first.is_none() {
+                    *first = Some(payload);
+                } else {
+                    // a later member's panic: only the first is raised; this payload
+                    // is leaked, since dropping it could panic on this thread
+                    std::mem::forget(payload);
+                }
             }
         }
-        s.finished.fetch_add(1, Ordering::SeqCst);
     }
 }
 
@@ -439,26 +520,156 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_panicking_member_is_reported_after_all_finish() {
-        let team = Team::new(2);
-        let finished = AtomicUsize::new(0);
-        let result = catch_unwind(AssertUnwindSafe(|| {
-            team.run(team.threads(), &|m| {
-                if m == 1 {
-                    panic!("member 1 fails");
-                }
-                std::thread::sleep(Duration::from_millis(5));
-                finished.fetch_add(1, Ordering::SeqCst);
-            })
-        }));
-        assert!(result.is_err());
-        assert_eq!(finished.load(Ordering::SeqCst), 1);
-        // the team still works
-        let calls = AtomicUsize::new(0);
-        team.run(team.threads(), &|_| {
-            calls.fetch_add(1, Ordering::SeqCst);
+    /// Runs `f` on a thread of its own and returns what it returned, or fails the test
+    /// when it has not finished within `limit` (a hang is a failure, never a stuck test).
+    fn within<T: Send + 'static>(
+        limit: Duration,
+        f: impl FnOnce() -> T + Send + 'static,
+    ) -> std::thread::Result<T> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(catch_unwind(AssertUnwindSafe(f)));
         });
-        assert_eq!(calls.load(Ordering::SeqCst), 2);
+        match rx.recv_timeout(limit) {
+            Ok(result) => result,
+            Err(_) => panic!("hung: not finished within {limit:?}"),
+        }
+    }
+
+    /// The text of a panic payload (`panic!` with a literal or a formatted message).
+    fn message(payload: &(dyn Any + Send)) -> String {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_default()
+    }
+
+    const LIMIT: Duration = Duration::from_secs(20);
+
+    #[test]
+    fn a_members_panic_reaches_the_caller_with_its_payload() {
+        let outcome = within(LIMIT, || {
+            let team = Team::new(2);
+            let caller_done = AtomicBool::new(false);
+            let result = catch_unwind(AssertUnwindSafe(|| {
+                team.run(2, &|m| {
+                    if m == 1 {
+                        panic!("member 1 fails at item 7");
+                    }
+                    caller_done.store(true, Ordering::SeqCst);
+                })
+            }));
+            let payload = result.expect_err("the member's panic must be raised on the caller");
+            assert_eq!(message(&*payload), "member 1 fails at item 7");
+            assert!(caller_done.load(Ordering::SeqCst));
+            // the team still works, every member once
+            let calls = AtomicUsize::new(0);
+            team.run(2, &|_| {
+                calls.fetch_add(1, Ordering::SeqCst);
+            });
+            calls.load(Ordering::SeqCst)
+        });
+        assert_eq!(outcome.expect("no panic escapes the test body"), 2);
+    }
+
+    #[test]
+    fn a_panicking_caller_waits_for_a_slow_member_reading_borrowed_data() {
+        let outcome = within(LIMIT, || {
+            let team = Team::new(2);
+            let data: Vec<u64> = (0..1000).collect();
+            let read_by_member = AtomicU64::new(0);
+            let result = catch_unwind(AssertUnwindSafe(|| {
+                team.run(2, &|m| {
+                    if m == 0 {
+                        panic!("the caller fails first");
+                    }
+                    std::thread::sleep(Duration::from_millis(50));
+                    read_by_member.store(data.iter().sum(), Ordering::SeqCst);
+                })
+            }));
+            // `run` unwound only after the member was done with `data` (its sum is there)
+            let payload = result.expect_err("the caller's panic goes on");
+            assert_eq!(message(&*payload), "the caller fails first");
+            read_by_member.load(Ordering::SeqCst)
+        });
+        assert_eq!(outcome.expect("no other panic"), 999 * 1000 / 2);
+    }
+
+    /// A panic payload whose drop panics (rust-lang/rust#86027's hazard).
+    struct PanicsWhenDropped;
+
+    impl Drop for PanicsWhenDropped {
+        fn drop(&mut self) {
+            if !std::thread::panicking() {
+                panic!("the payload panics when dropped");
+            }
+        }
+    }
+
+    #[test]
+    fn a_payload_that_panics_when_dropped_neither_hangs_nor_kills_the_member() {
+        let outcome = within(LIMIT, || {
+            let team = Team::new(2);
+            let result = catch_unwind(AssertUnwindSafe(|| {
+                team.run(2, &|m| {
+                    if m == 1 {
+                        std::panic::panic_any(PanicsWhenDropped);
+                    }
+                })
+            }));
+            let payload = result.expect_err("the member's panic is raised on the caller");
+            assert!(payload.is::<PanicsWhenDropped>(), "the original payload");
+            std::mem::forget(payload);
+            // member 1 survived: it still takes its part
+            let calls: Vec<AtomicUsize> = (0..2).map(|_| AtomicUsize::new(0)).collect();
+            team.run(2, &|m| {
+                calls[m].fetch_add(1, Ordering::SeqCst);
+            });
+            calls
+                .iter()
+                .map(|c| c.load(Ordering::SeqCst))
+                .collect::<Vec<_>>()
+        });
+        assert_eq!(outcome.expect("no other panic"), vec![1, 1]);
+    }
+
+    #[test]
+    fn a_reentrant_run_panics_clearly_on_the_caller_and_on_a_member() {
+        for inner_member in [0, 1] {
+            let outcome = within(LIMIT, move || {
+                let team = Team::new(2);
+                let result = catch_unwind(AssertUnwindSafe(|| {
+                    team.run(2, &|m| {
+                        if m == inner_member {
+                            team.run(2, &|_| {});
+                        }
+                    })
+                }));
+                let payload = result.expect_err("a re-entrant run must panic");
+                let text = message(&*payload);
+                // the team is still usable afterwards
+                team.run(2, &|_| {});
+                text
+            });
+            let text = outcome.expect("the panic is caught in the body");
+            assert!(
+                text.contains("inside a job of the same team"),
+                "member {inner_member}: {text}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_team_with_parked_members_drops_promptly() {
+        let outcome = within(LIMIT, || {
+            let team = Team::new(3);
+            team.run(3, &|_| {});
+            std::thread::sleep(SPIN_BEFORE_PARKING * 20);
+            let start = Instant::now();
+            drop(team);
+            start.elapsed()
+        });
+        assert!(outcome.expect("dropping does not panic") < LIMIT);
     }
 }
