@@ -5,6 +5,7 @@
 
 mod bench_neighbors;
 mod reproduce;
+mod results;
 mod step_scaling;
 mod versus_lammps;
 
@@ -36,7 +37,7 @@ const TASKS: &[Task] = &[
     },
     Task {
         name: "versus-lammps",
-        summary: "dem and LAMMPS (neighbor multi) side by side on the same state in alternated rounds: steps/s table and ratios (--rounds R, --steps N, --counts 1,2, --state F, --out F.md)",
+        summary: "dem and LAMMPS at its tuned best side by side on the same state in alternated rounds: steps/s table and ratios (--rounds R, --steps N, --counts 1,2, --state F, --no-tune, --out bench/RESULTS.md)",
         run: versus_lammps::run,
     },
 ];

@@ -2,18 +2,24 @@
 //! same model and the same skin, in alternated rounds, so that a shared machine's
 //! drifts in speed fall on both alike; prints the table of steps/s and the ratios.
 //!
-//! Each round runs LAMMPS (`bench/lammps/in.shear_bench`, `neighbor 0.4 multi`, the
-//! model of `bench/lammps/common.in`) on every rank count and `dem bench` on every
-//! thread count, for the same warm-up and timed steps from the same data file (walls at
-//! its z bounds, the top one moving at γ̇ t_col = 2.4e-3); odd rounds start with
-//! LAMMPS, even rounds with `dem`. The state defaults to the 13147-grain benchmark
+//! LAMMPS is run at its best for this model: first a tuning pass times
+//! `bench/lammps/in.shear_bench` (the model of `bench/lammps/common.in`) on each rank
+//! count with `neighbor multi` and `comm_modify mode multi vel yes reduce/multi`, and
+//! with `neighbor bin`, at several skins (and `multi` without `reduce/multi` at the
+//! default skin, for reference), each twice, and keeps the fastest configuration per
+//! rank count (`--no-tune`: `multi`, `reduce/multi`, skin 0.4). Each round then runs
+//! LAMMPS in that configuration on every rank count and `dem bench` on every thread
+//! count, for the same warm-up and timed steps from the same data file (walls at its z
+//! bounds, the top one moving at γ̇ t_col = 2.4e-3); odd rounds start with LAMMPS,
+//! even rounds with `dem`. The state defaults to the 13147-grain benchmark
 //! state of issue 7 (`target/bench-state/sheared13147.ckpt`, built by the
 //! `shear_bench` example when missing), exported with `dem convert`.
 //!
 //! Figures: per count, the median steps/s of each code with its range; the ratio of
 //! the medians (dem over LAMMPS) and the median of the rounds' ratios; each code's
 //! speed-up from the first count to the last; grain-steps/s per core; `dem`'s
-//! bytes/grain.
+//! bytes/grain; the tuning table. `--out FILE` replaces this task's section of the
+//! results file (see [`crate::results`]).
 
 use anyhow::{Context, Result, bail, ensure};
 use dem_analysis::median;
@@ -31,6 +37,80 @@ struct Options {
     counts: Vec<usize>,
     lmp: String,
     out: Option<PathBuf>,
+    tune: bool,
+    skins: Vec<f64>,
+    tune_steps: u64,
+}
+
+/// How LAMMPS is run: its neighbor style, skin and (with `multi`) whether ghosts are
+/// reduced per size collection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LammpsConfig {
+    /// `multi` (true) or `bin`.
+    multi: bool,
+    skin: f64,
+    /// `comm_modify … reduce/multi` (only with `multi`).
+    reduce: bool,
+}
+
+impl LammpsConfig {
+    /// The configuration `--no-tune` uses, and the input's defaults.
+    const DEFAULT: Self = Self {
+        multi: true,
+        skin: 0.4,
+        reduce: true,
+    };
+
+    /// The configurations the tuning pass times: `multi` with `reduce/multi` and `bin`
+    /// at every skin, and `multi` without `reduce/multi` at the default skin.
+    fn candidates(skins: &[f64]) -> Vec<Self> {
+        let mut all = Vec::new();
+        for &skin in skins {
+            all.push(Self {
+                multi: true,
+                skin,
+                reduce: true,
+            });
+            all.push(Self {
+                multi: false,
+                skin,
+                reduce: false,
+            });
+        }
+        all.push(Self {
+            reduce: false,
+            ..Self::DEFAULT
+        });
+        all
+    }
+
+    /// The `-var` arguments of `in.shear_bench`.
+    fn vars(&self) -> [String; 9] {
+        let v = |s: &str| s.to_string();
+        [
+            v("-var"),
+            v("nstyle"),
+            v(if self.multi { "multi" } else { "bin" }),
+            v("-var"),
+            v("skin"),
+            self.skin.to_string(),
+            v("-var"),
+            v("reduce"),
+            v(if self.reduce { "yes" } else { "no" }),
+        ]
+    }
+}
+
+impl std::fmt::Display for LammpsConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let style = if self.multi { "multi" } else { "bin" };
+        write!(f, "`neighbor {} {style}`", self.skin)?;
+        if self.multi {
+            let reduce = if self.reduce { " reduce/multi" } else { "" };
+            write!(f, " + `comm_modify mode multi vel yes{reduce}`")?;
+        }
+        Ok(())
+    }
 }
 
 impl Default for Options {
@@ -43,6 +123,9 @@ impl Default for Options {
             counts: vec![1, 2],
             lmp: "lmp".into(),
             out: None,
+            tune: true,
+            skins: vec![0.2, 0.3, 0.4, 0.6],
+            tune_steps: 1000,
         }
     }
 }
@@ -51,7 +134,7 @@ impl Default for Options {
 /// study (checked against what it prints), handed to LAMMPS's input.
 const RATE_TCOL: &str = "2.4e-3";
 
-const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out FILE.md]";
+const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out RESULTS.md] [--no-tune] [--skins 0.2,0.3,0.4,0.6] [--tune-steps N (1000)]";
 
 fn value<'a>(it: &mut impl Iterator<Item = &'a String>, flag: &str) -> Result<&'a String> {
     it.next()
@@ -96,6 +179,24 @@ fn parse_options(args: &[String]) -> Result<Options> {
             }
             "--lmp" => o.lmp = value(&mut it, a)?.clone(),
             "--out" => o.out = Some(value(&mut it, a)?.into()),
+            "--no-tune" => o.tune = false,
+            "--tune-steps" => o.tune_steps = positive(value(&mut it, a)?, a)?,
+            "--skins" => {
+                let text = value(&mut it, a)?;
+                o.skins = text
+                    .split(',')
+                    .map(|c| {
+                        c.trim()
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|s| s.is_finite() && *s > 0.0 && *s <= 5.0)
+                            .with_context(|| {
+                                format!("--skins {text:?}: {c:?}; allowed: numbers in (0, 5]")
+                            })
+                    })
+                    .collect::<Result<_>>()?;
+                ensure!(!o.skins.is_empty(), "--skins: at least one skin");
+            }
             other => bail!("versus-lammps: unknown option {other:?}\n{USAGE}"),
         }
     }
@@ -151,16 +252,26 @@ fn range(values: &[f64]) -> (f64, f64) {
 }
 
 /// The table and its summary, as Markdown.
-fn report(o: &Options, grains: u64, rounds: &[Round], bytes_per_grain: f64) -> String {
+fn report(
+    o: &Options,
+    grains: u64,
+    rounds: &[Round],
+    bytes_per_grain: f64,
+    configs: &[LammpsConfig],
+) -> String {
     let mut s = String::new();
     let counts = &o.counts;
     let _ = writeln!(
         s,
-        "{grains} grains, {} alternated rounds of {} timed steps after {} warm-up steps; LAMMPS `neighbor 0.4 multi` on P ranks, dem on P threads\n",
+        "{grains} grains, {} alternated rounds of {} timed steps after {} warm-up steps; LAMMPS on P ranks, dem on P threads\n",
         rounds.len(),
         o.steps,
         o.warmup
     );
+    for (c, config) in counts.iter().zip(configs) {
+        let _ = writeln!(s, "- LAMMPS on {c}: {config}");
+    }
+    s.push('\n');
     let mut header = String::from("| round |");
     let mut rule = String::from("|---|");
     for c in counts {
@@ -298,8 +409,53 @@ fn data_file(o: &Options, dem: &Path, work: &Path) -> Result<PathBuf> {
     Ok(data)
 }
 
-/// LAMMPS's steps/s on `ranks` ranks, and its atom count.
-fn lammps_rate(o: &Options, data: &Path, ranks: usize, log: &Path) -> Result<(f64, u64)> {
+/// The tuning table: every configuration's best steps/s per rank count (Markdown), the
+/// fastest of each count in bold.
+fn tuning_table(counts: &[usize], candidates: &[LammpsConfig], best: &[Vec<f64>]) -> String {
+    let mut s = String::from("| LAMMPS configuration |");
+    let mut rule = String::from("|---|");
+    for c in counts {
+        let _ = write!(s, " {c} rank{} |", if *c == 1 { "" } else { "s" });
+        rule.push_str("---|");
+    }
+    let _ = writeln!(s, "\n{rule}");
+    let fastest: Vec<usize> = (0..counts.len())
+        .map(|k| argmax(candidates.iter().enumerate().map(|(i, _)| best[i][k])))
+        .collect();
+    for (i, config) in candidates.iter().enumerate() {
+        let _ = write!(s, "| {config} |");
+        for (k, f) in fastest.iter().enumerate() {
+            if *f == i {
+                let _ = write!(s, " **{:.1}** |", best[i][k]);
+            } else {
+                let _ = write!(s, " {:.1} |", best[i][k]);
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The index of the largest value (the first of equal ones; 0 when empty).
+fn argmax(values: impl Iterator<Item = f64>) -> usize {
+    values
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, v)| {
+            if v > bv { (i, v) } else { (bi, bv) }
+        })
+        .0
+}
+
+/// LAMMPS's steps/s on `ranks` ranks in `config` for `steps` timed steps, and its atom
+/// count.
+fn lammps_rate(
+    o: &Options,
+    data: &Path,
+    ranks: usize,
+    config: LammpsConfig,
+    steps: u64,
+    log: &Path,
+) -> Result<(f64, u64)> {
     let dir = root().join("bench/lammps");
     let mut cmd = if ranks == 1 {
         Command::new(&o.lmp)
@@ -317,21 +473,21 @@ fn lammps_rate(o: &Options, data: &Path, ranks: usize, log: &Path) -> Result<(f6
         .arg("-var")
         .arg("data")
         .arg(data)
-        .args(["-var", "nstyle", "multi", "-var", "rate", RATE_TCOL])
+        .args(config.vars())
+        .args(["-var", "rate", RATE_TCOL])
         .args(["-var", "warmup", &o.warmup.to_string()])
-        .args(["-var", "nsteps", &o.steps.to_string()]);
+        .args(["-var", "nsteps", &steps.to_string()]);
     run_checked(&mut cmd, &format!("LAMMPS on {ranks} ranks"))?;
     let text = std::fs::read_to_string(log)
         .with_context(|| format!("LAMMPS wrote no log at {}", log.display()))?;
-    let (seconds, steps, atoms) = lammps_loop(&text)
+    let (seconds, ran, atoms) = lammps_loop(&text)
         .with_context(|| format!("no `Loop time of` line in {}", log.display()))?;
     ensure!(
-        steps == o.steps && seconds > 0.0,
-        "{}: the timed loop ran {steps} steps in {seconds} s, expected {} steps",
+        ran == steps && seconds > 0.0,
+        "{}: the timed loop ran {ran} steps in {seconds} s, expected {steps} steps",
         log.display(),
-        o.steps
     );
-    Ok((steps as f64 / seconds, atoms))
+    Ok((ran as f64 / seconds, atoms))
 }
 
 /// `dem bench`'s steps/s and bytes/grain on `threads` threads.
@@ -395,6 +551,42 @@ pub fn run(args: &[String]) -> Result<()> {
     std::fs::create_dir_all(&work)?;
     let data = data_file(&o, &dem, &work)?;
     println!("LAMMPS: {version}; state: {}", data.display());
+    let (configs, tuning) = if o.tune {
+        let candidates = LammpsConfig::candidates(&o.skins);
+        let mut best = vec![vec![0.0_f64; o.counts.len()]; candidates.len()];
+        for pass in 0..2 {
+            for (k, &c) in o.counts.iter().enumerate() {
+                // the second pass in the reverse order, so that a drift of the machine's
+                // speed does not favour the configurations timed first
+                let order: Vec<usize> = if pass == 0 {
+                    (0..candidates.len()).collect()
+                } else {
+                    (0..candidates.len()).rev().collect()
+                };
+                for i in order {
+                    let log = work.join(format!("tune{pass}_np{c}_{i}.log"));
+                    let (rate, _) = lammps_rate(&o, &data, c, candidates[i], o.tune_steps, &log)?;
+                    best[i][k] = best[i][k].max(rate);
+                    println!(
+                        "tune {}/2, {c} rank(s): {} {rate:.1} steps/s",
+                        pass + 1,
+                        candidates[i]
+                    );
+                }
+            }
+        }
+        let table = tuning_table(&o.counts, &candidates, &best);
+        let chosen: Vec<LammpsConfig> = (0..o.counts.len())
+            .map(|k| candidates[argmax(best.iter().map(|b| b[k]))])
+            .collect();
+        println!(
+            "\nLAMMPS tuning (best of 2 runs of {} steps, steps/s):\n{table}",
+            o.tune_steps
+        );
+        (chosen, Some(table))
+    } else {
+        (vec![LammpsConfig::DEFAULT; o.counts.len()], None)
+    };
     let mut rounds = Vec::with_capacity(o.rounds);
     let (mut grains, mut bytes) = (0, 0.0);
     for r in 0..o.rounds {
@@ -408,7 +600,7 @@ pub fn run(args: &[String]) -> Result<()> {
             for (k, &c) in o.counts.iter().enumerate() {
                 if lammps_now {
                     let log = work.join(format!("round{}_np{c}.log", r + 1));
-                    let (rate, atoms) = lammps_rate(&o, &data, c, &log)?;
+                    let (rate, atoms) = lammps_rate(&o, &data, c, configs[k], o.steps, &log)?;
                     (round.lammps[k], grains) = (rate, atoms);
                 } else {
                     (round.dem[k], bytes) = dem_rate(&o, &dem, &data, c)?;
@@ -429,14 +621,51 @@ pub fn run(args: &[String]) -> Result<()> {
         println!("round {}/{}: steps/s {}", r + 1, o.rounds, cells.join("; "));
         rounds.push(round);
     }
-    let table = report(&o, grains, &rounds, bytes);
+    let table = report(&o, grains, &rounds, bytes, &configs);
     println!("\n{table}");
     if let Some(out) = &o.out {
-        std::fs::write(out, format!("LAMMPS: {version}\n\n{table}"))
-            .with_context(|| format!("could not write {}", out.display()))?;
-        println!("written to {}", out.display());
+        let mut body = format!(
+            "## dem against LAMMPS (`cargo xtask versus-lammps`)\n\n{}, {}; LAMMPS: {version}\n\n{table}",
+            machine(),
+            today()
+        );
+        if let Some(t) = tuning {
+            let _ = write!(
+                body,
+                "\nLAMMPS tuning on this state (best of 2 runs of {} steps each, steps/s; the fastest per rank count, in bold, is the one timed above):\n\n{t}",
+                o.tune_steps
+            );
+        }
+        crate::results::write_section(out, "versus-lammps", &body)?;
+        println!("written to {} (section versus-lammps)", out.display());
     }
     Ok(())
+}
+
+/// The machine, for the results file: CPU model and core count.
+fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, usize::from);
+    format!("{cores} cores of {model}")
+}
+
+/// Today's date (UTC, from `date`), or `unknown date`.
+fn today() -> String {
+    Command::new("date")
+        .args(["-u", "+%Y-%m-%d"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .filter(|d| !d.is_empty())
+        .unwrap_or_else(|| "unknown date".into())
 }
 
 #[cfg(test)]
@@ -460,6 +689,8 @@ mod tests {
             ("--counts 1,2000", "at most 1024"),
             ("--rounds", "needs a value"),
             ("--threads 2", "unknown option"),
+            ("--skins 0.4,-1", "allowed: numbers in (0, 5]"),
+            ("--tune-steps 0", "positive integer"),
         ] {
             let e = parse_options(&args(bad)).unwrap_err().to_string();
             assert!(e.contains(says), "{bad}: {e}");
@@ -502,7 +733,13 @@ mod tests {
                 dem: vec![400.0, 800.0],
             },
         ];
-        let s = report(&o, 1000, &rounds, 391.6);
+        let s = report(&o, 1000, &rounds, 391.6, &[LammpsConfig::DEFAULT; 2]);
+        assert!(
+            s.contains(
+                "LAMMPS on 2: `neighbor 0.4 multi` + `comm_modify mode multi vel yes reduce/multi`"
+            ),
+            "{s}"
+        );
         // 1 core: medians 400 / 150 = 2.67; rounds' ratios 3, 2.5, 2.67 (median 2.67)
         assert!(s.contains("**2.67x**"), "{s}");
         assert!(s.contains("rounds' ratios 2.50-3.00 (median 2.67)"), "{s}");
@@ -517,5 +754,31 @@ mod tests {
             "{s}"
         );
         assert!(s.contains("bytes/grain: 391.6"), "{s}");
+    }
+
+    #[test]
+    fn tuning_covers_both_styles_and_marks_the_fastest() {
+        let c = LammpsConfig::candidates(&[0.3, 0.4]);
+        assert_eq!(c.len(), 5);
+        assert!(c.iter().any(|x| !x.multi && x.skin == 0.3));
+        assert!(c.iter().any(|x| x.multi && !x.reduce && x.skin == 0.4));
+        assert_eq!(
+            LammpsConfig::DEFAULT.vars().join(" "),
+            "-var nstyle multi -var skin 0.4 -var reduce yes"
+        );
+        let best = vec![
+            vec![100.0, 300.0],
+            vec![120.0, 200.0],
+            vec![90.0, 310.0],
+            vec![80.0, 100.0],
+            vec![95.0, 250.0],
+        ];
+        let t = tuning_table(&[1, 2], &c, &best);
+        assert!(
+            t.contains("| `neighbor 0.3 bin` | **120.0** | 200.0 |"),
+            "{t}"
+        );
+        assert!(t.contains("| 90.0 | **310.0** |"), "{t}");
+        assert_eq!(argmax([1.0, 3.0, 3.0, 2.0].into_iter()), 1);
     }
 }
