@@ -7,6 +7,10 @@
 //!   spring with history and Coulomb cap, torques with lever `R − δ/2` (the paper's
 //!   model, LAMMPS `pair granular hertz … tangential mindlin … damping tsuji`);
 //! - [`HertzWall`]: the granular flat wall of LAMMPS `fix wall/gran hertz/history`;
+//! - [`granular`]: the models of LAMMPS `pair granular` and `fix wall/gran granular`
+//!   (Hooke, Hertz, Hertz from the material, DMT, JKR; velocity, mass-velocity,
+//!   viscoelastic, Tsuji damping; linear, Mindlin, rescaled Mindlin friction; rolling and
+//!   twisting resistance), composed as [`GranularLaw`](granular::GranularLaw);
 //! - [`tsuji`]: Tsuji's damping polynomial and the exact damping for a requested
 //!   restitution.
 //!
@@ -34,6 +38,7 @@
 #![warn(clippy::unwrap_used)]
 
 pub mod error;
+pub mod granular;
 pub mod hertz_mindlin;
 pub mod tsuji;
 pub mod wall;
