@@ -84,7 +84,7 @@ fn path() -> impl Strategy<Value = Path> {
 fn check_path<L: PairLaw>(
     law: &L,
     path: &Path,
-    caps: (f64, f64, f64),
+    caps: (f64, f64, &dyn Fn(&PairGeometry) -> f64),
     critical: impl Fn(&PairGeometry, f64) -> f64,
 ) -> Result<(), TestCaseError> {
     let (mu, mu_roll, mu_twist) = caps;
@@ -130,10 +130,10 @@ fn check_path<L: PairLaw>(
         let twist = resistance.dot(&n);
         let rolling = (resistance - n * twist).norm() / g.reduced_radius();
         prop_assert!(
-            twist.abs() <= mu_twist * f_crit * slack + 1e-12 * resistance.norm(),
+            twist.abs() <= mu_twist(&g) * f_crit * slack + 1e-12 * resistance.norm(),
             "|M| {} > {}",
             twist.abs(),
-            mu_twist * f_crit
+            mu_twist(&g) * f_crit
         );
         prop_assert!(
             rolling <= mu_roll * f_crit * slack + 1e-12 * resistance.norm(),
@@ -160,7 +160,7 @@ proptest! {
             ROLLING,
             TWISTING,
         ).unwrap();
-        check_path(&law, &p, (0.4, 0.1, 0.05), plain)?;
+        check_path(&law, &p, (0.4, 0.1, &|_| 0.05), plain)?;
     }
 
     #[test]
@@ -172,9 +172,9 @@ proptest! {
             ROLLING,
             TwistingMarshall {},
         ).unwrap();
-        // Marshall's μ_tw = 2/3 a μ depends on the contact: its cap checked by the
-        // twisting law's own limit below instead
-        check_path(&law, &p, (0.4, 0.1, f64::INFINITY), plain)?;
+        // Marshall's μ_tw = 2/3 a μ, a = sqrt(R* δ)
+        let marshall = |g: &PairGeometry| 2.0 / 3.0 * (g.reduced_radius() * g.overlap).sqrt() * 0.4;
+        check_path(&law, &p, (0.4, 0.1, &marshall), plain)?;
     }
 
     #[test]
@@ -186,7 +186,7 @@ proptest! {
             ROLLING,
             TWISTING,
         ).unwrap();
-        check_path(&law, &p, (0.4, 0.1, 0.05), plain)?;
+        check_path(&law, &p, (0.4, 0.1, &|_| 0.05), plain)?;
     }
 
     #[test]
@@ -198,7 +198,7 @@ proptest! {
             NoRolling {},
             NoTwisting {},
         ).unwrap();
-        check_path(&law, &p, (0.4, 0.0, 0.0), plain)?;
+        check_path(&law, &p, (0.4, 0.0, &|_| 0.0), plain)?;
     }
 
     #[test]
@@ -211,7 +211,7 @@ proptest! {
             ROLLING,
             TWISTING,
         ).unwrap();
-        check_path(&law, &p, (0.4, 0.1, 0.05), |g, _| {
+        check_path(&law, &p, (0.4, 0.1, &|_| 0.05), |g, _| {
             let r = g.reduced_radius();
             (dmt.response(g.overlap, r).force + 2.0 * dmt.pull_off_force(r)).abs()
         })?;
@@ -223,7 +223,7 @@ proptest! {
             ROLLING,
             TWISTING,
         ).unwrap();
-        check_path(&law, &p, (0.4, 0.1, 0.05), |g, _| {
+        check_path(&law, &p, (0.4, 0.1, &|_| 0.05), |g, _| {
             let r = g.reduced_radius();
             (jkr.response(g.overlap, r).force + 2.0 * jkr.pull_off_force(r)).abs()
         })?;
