@@ -84,7 +84,7 @@ fn path() -> impl Strategy<Value = Path> {
 fn check_path<L: PairLaw>(
     law: &L,
     path: &Path,
-    caps: (f64, f64, &dyn Fn(&PairGeometry) -> f64),
+    caps: (f64, f64, &TwistFriction),
     critical: impl Fn(&PairGeometry, f64) -> f64,
 ) -> Result<(), TestCaseError> {
     let (mu, mu_roll, mu_twist) = caps;
@@ -143,6 +143,9 @@ fn check_path<L: PairLaw>(
     }
     Ok(())
 }
+
+/// The twisting friction `μ_tw` of a contact (a length).
+type TwistFriction = dyn Fn(&PairGeometry) -> f64;
 
 fn plain(_: &PairGeometry, normal: f64) -> f64 {
     normal.abs()
