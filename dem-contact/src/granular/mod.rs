@@ -22,7 +22,7 @@
 //!    `τ_j = (R_j − δ/2) F_t × n̂ − M n̂ − R* n̂ × F_r`.
 //!
 //! Batched kernels: none of these laws overrides
-//! [`PairLaw::force_batch`](dem_core::PairLaw::force_batch) yet; they use its default,
+//! [`PairLaw::force_batch`] yet; they use its default,
 //! which evaluates the lanes one by one with the scalar path (the paper's
 //! [`HertzMindlin`](crate::HertzMindlin) keeps its batched kernel).
 //!
@@ -30,6 +30,10 @@
 //! contract), so a JKR contact breaks at `δ = 0` in the engine, not at LAMMPS's
 //! pull-off overlap [`Jkr::pull_off_overlap`]; the law itself is correct for
 //! `δ_c < δ ≤ 0` (tested on the law).
+//!
+//! Replays: `bench/lammps/validation/` holds LAMMPS 29Sep2021 trajectories of these
+//! laws; all replay within 1e-9 except DMT, whose friction limit in that LAMMPS
+//! version is not the documented `μ|F_ne + 2F_pulloff|` used here (see its README).
 
 mod damping;
 mod normal;
