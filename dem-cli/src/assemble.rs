@@ -75,7 +75,7 @@ pub fn engine(config: &Config, grains: Grains, domain: Domain) -> Result<Engine>
         config.engine_settings(),
     )
     .context("cannot build the simulation")?;
-    if config.engine.reorder_every > 0 {
+    if config.engine.settings.reorder_every > 0 {
         sim.set_spatial_order(Some(Box::new(MortonOrder)));
     }
     Ok(sim)

@@ -89,7 +89,7 @@ impl BlowUp {
         let _ = writeln!(
             r,
             "time step: {time_step:e} in this stage (engine.time_step = {:e}, preparation.time_step = {:e}); stability bound {bound:.6e} = engine.max_step_fraction {} x min(t_col = {t_col:.6e}, t_Hertz = {t_hertz:.6e} at v = {speed:.6e}); the time step is {:.1}x the bound",
-            config.engine.time_step,
+            config.engine.settings.time_step,
             config.preparation.time_step,
             config.engine.max_step_fraction,
             time_step / bound
@@ -97,7 +97,7 @@ impl BlowUp {
         let _ = writeln!(
             r,
             "stiffness: material.kn = {:e}; blow-up guard engine.max_overlap_ratio = {}",
-            config.material.kn, config.engine.max_overlap_ratio
+            config.material.kn, config.engine.settings.max_overlap_ratio
         );
         let _ = writeln!(r, "hint: {hint}");
         let _ = writeln!(r, "last good state: {last_good}");

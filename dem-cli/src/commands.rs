@@ -243,7 +243,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     c.shear.strain_rate_tcol,
                     c.shear.strain,
                     c.steps_for_strain(c.shear.strain),
-                    c.engine.time_step,
+                    c.engine.settings.time_step,
                     c.wall_speed()
                 );
                 Ok(ExitCode::SUCCESS)
@@ -507,14 +507,14 @@ fn bench(
         sim.finder().name(),
         config.shear.strain_rate_tcol
     );
-    let mut reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+    let mut reorderer = Reorderer::new(config.engine.settings.reorder_every, &sim);
     let blow_up = |sim: &assemble::Engine, e: dem_core::CoreError| -> anyhow::Error {
         match crate::blowup::BlowUp::from_error(
             &e,
             &config,
             sim,
             "bench",
-            config.engine.time_step,
+            config.engine.settings.time_step,
             "none: bench writes no checkpoint",
         ) {
             Some(b) => anyhow::Error::new(b),

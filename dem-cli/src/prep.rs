@@ -218,7 +218,7 @@ pub fn run_protocol(
     let wall_before = state.wall_time_s;
     let sync = crate::run::sync_every(config);
     let out = &config.output;
-    let mut reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+    let mut reorderer = Reorderer::new(config.engine.settings.reorder_every, &sim);
     let mut shrink = (state.stage == PreparationStage::Shrink)
         .then(|| Progress::new("shrink", state.shrink_steps_done, state.shrink_steps, n));
     let mut relax: Option<Progress> = None;

@@ -272,7 +272,7 @@ pub fn sample_every(config: &Config) -> u64 {
     if config.sampling.interval_steps > 0 {
         config.sampling.interval_steps
     } else {
-        let per_step = config.strain_rate() * config.engine.time_step;
+        let per_step = config.strain_rate() * config.engine.settings.time_step;
         ((config.sampling.interval_strain / per_step).round() as u64).max(1)
     }
 }
@@ -664,7 +664,7 @@ impl<'a> Stage<'a> {
         // the sampling asks for contacts every sample_every steps: they are evaluated
         // again then (to round-off) instead of keeping every pair's force
         sim.set_keep_pair_forces(false);
-        let reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+        let reorderer = Reorderer::new(config.engine.settings.reorder_every, &sim);
         let sim_step = sim.step_count();
         let mut info = RunInfo::load(&rd.root).unwrap_or_default();
         info.grains = sim.grains().len();
@@ -676,7 +676,7 @@ impl<'a> Stage<'a> {
         info.relax_only = relax_only;
         info.shear_steps = shear_steps;
         info.relax_steps = relax_steps;
-        info.time_step = config.engine.time_step;
+        info.time_step = config.engine.settings.time_step;
         info.sample_every = sample_every(config);
         info.threads = rayon::current_num_threads();
         info.status = "running".into();
@@ -891,7 +891,7 @@ impl<'a> Stage<'a> {
             self.config,
             &self.sim,
             stage,
-            self.config.engine.time_step,
+            self.config.engine.settings.time_step,
             &last_good,
         ) else {
             return Err(anyhow::Error::new(e).context("the engine failed"));

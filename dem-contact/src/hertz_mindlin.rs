@@ -108,15 +108,31 @@ impl HertzMindlin {
     }
 
     /// Hertz contact time of an undamped head-on collision of reduced radius `R*` and
-    /// reduced mass `m*` at normal speed `v`, for the force `k_n sqrt(R*) δ^{3/2}`:
-    /// `t_c = 2.9433 δ_max / v` with `δ_max = (5 m* v² / (4 k_n sqrt(R*)))^{2/5}`
-    /// (2.9433 = 2 ∫₀¹ (1 − x^{5/2})^{−1/2} dx).
+    /// reduced mass `m*` at normal speed `v` ([`hertz_contact_time`] with this law's
+    /// `k_n`).
     pub fn contact_time(&self, reduced_radius: f64, reduced_mass: f64, speed: f64) -> f64 {
-        // energy balance: (2/5) k δ_max^{5/2} = m* v² / 2
-        let k = self.normal_stiffness * reduced_radius.sqrt();
-        let delta_max = (1.25 * reduced_mass * speed * speed / k).powf(0.4);
-        2.943_275 * delta_max / speed
+        hertz_contact_time(self.normal_stiffness, reduced_radius, reduced_mass, speed)
     }
+}
+
+/// Duration factor of an undamped Hertz half-oscillation,
+/// `2 ∫₀¹ (1 − x^{5/2})^{−1/2} dx = (4/5) √π Γ(2/5) / Γ(9/10)`, to the nearest `f64`.
+pub const HERTZ_DURATION_FACTOR: f64 = 2.943_275_184_324_705;
+
+/// Hertz contact time of an undamped head-on collision of reduced radius `R*` and
+/// reduced mass `m*` at normal speed `v`, for the force `k_n sqrt(R*) δ^{3/2}`:
+/// `t_c = HERTZ_DURATION_FACTOR δ_max / v` with
+/// `δ_max = (5 m* v² / (4 k_n sqrt(R*)))^{2/5}`.
+pub fn hertz_contact_time(
+    normal_stiffness: f64,
+    reduced_radius: f64,
+    reduced_mass: f64,
+    speed: f64,
+) -> f64 {
+    // energy balance: (2/5) k δ_max^{5/2} = m* v² / 2
+    let k = normal_stiffness * reduced_radius.sqrt();
+    let delta_max = (1.25 * reduced_mass * speed * speed / k).powf(0.4);
+    HERTZ_DURATION_FACTOR * delta_max / speed
 }
 
 /// Reduced radius `R* = R_i R_j/(R_i + R_j)` and mass `m* = m_i m_j/(m_i + m_j)` with

@@ -52,14 +52,17 @@ impl Default for FireSettings {
 }
 
 /// How the packing is brought to mechanical equilibrium after the shrink.
+///
+/// A study file names it `"damped"` or `"fire"` (in this order in its error messages).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum RelaxationMethod {
-    /// The FIRE minimizer (velocity mixing toward the force, quench on negative power).
-    #[default]
-    Fire,
     /// Damped dynamics: velocities and spins scaled by `exp(−ζ δt)` each step, with
     /// `ζ = shrink_damping_rate`.
     Damped,
+    /// The FIRE minimizer (velocity mixing toward the force, quench on negative power).
+    #[default]
+    Fire,
 }
 
 /// Settings of the preparation protocol.

@@ -85,8 +85,10 @@ pub fn force_block_size(grains: usize, target: usize) -> usize {
     grains.div_ceil(blocks).max(1)
 }
 
-/// Settings of the stepping engine, with the paper's values as `Default`.
+/// Settings of the stepping engine, with the paper's values as `Default` (also for the
+/// fields a serialized map leaves out: a study file's `[engine]` section).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct EngineSettings {
     /// Time step `δt` (paper: 1e-5).
     pub time_step: f64,

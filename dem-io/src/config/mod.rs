@@ -1,0 +1,227 @@
+//! The study configuration: one TOML file that sets every parameter of SPEC, with the
+//! paper's values as defaults.
+//!
+//! - [`Config::default`] is the paper's case; [`default_toml`] is the same as a TOML
+//!   file with a comment on every key (unit and SPEC symbol), the text of
+//!   `dem config default`.
+//! - [`Config::from_toml_str`] parses and validates: TOML syntax errors, unknown keys
+//!   (with the closest known key suggested), wrong types and values out of range each
+//!   give a [`ConfigError`] naming the dotted key (`material.friction`), the line and
+//!   column in the file, the value and what is allowed.
+//! - A time step above the stability bound is a [`StabilityWarning`], an error by
+//!   default that a caller may downgrade with [`StabilityPolicy::Warn`].
+//!
+//! ```
+//! use dem_io::config::{Config, ConfigError};
+//!
+//! let config = Config::from_toml_str("[material]\nfriction = 0.3\n").unwrap();
+//! assert_eq!(config.material.friction, 0.3);
+//! assert_eq!(config.engine.settings.time_step, 1e-5);
+//!
+//! let err = Config::from_toml_str("[material]\nfrction = 0.3\n").unwrap_err();
+//! assert!(matches!(err, ConfigError::UnknownKey { .. }));
+//! assert!(err.to_string().contains("material.friction"));
+//! ```
+
+mod error;
+mod schema;
+mod spans;
+mod template;
+mod validate;
+
+pub use dem_analysis::Weighting;
+pub use dem_contact::DampingMode;
+pub use dem_contact::hertz_mindlin::HERTZ_DURATION_FACTOR;
+pub use dem_core::RelaxationMethod;
+pub use error::{ConfigError, Location, StabilityWarning};
+pub use schema::{
+    BoxConfig, Config, DumpFormat, EngineConfig, GrainTypeConfig, MaterialConfig, NeighborKind,
+    OutputConfig, PowderConfig, PreparationConfig, SamplingConfig, ShearConfig, StartState,
+    SweepConfig,
+};
+pub use template::{KEY_DOCS, default_toml};
+pub use validate::{MAX_VOLUME_FRACTION, WEIGHT_PERCENT_TOLERANCE};
+
+use dem_core::{EngineSettings, Powder};
+use error::collect;
+use spans::SpanIndex;
+use std::path::Path;
+
+/// Whether a time step above the stability bound is an error or a warning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StabilityPolicy {
+    /// Fail with [`ConfigError::Unstable`].
+    #[default]
+    Enforce,
+    /// Return the warning beside the configuration.
+    Warn,
+}
+
+/// A parsed and validated configuration with the warnings the policy let through.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parsed {
+    /// The configuration.
+    pub config: Config,
+    /// Warnings (a stability warning under [`StabilityPolicy::Warn`]).
+    pub warnings: Vec<StabilityWarning>,
+}
+
+impl Config {
+    /// Parses and validates a TOML text (stability enforced).
+    pub fn from_toml_str(text: &str) -> Result<Config, ConfigError> {
+        Self::parse_with(text, "<config>", StabilityPolicy::Enforce).map(|p| p.config)
+    }
+
+    /// Reads, parses and validates a TOML file (stability enforced).
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        Self::from_file_with(path, StabilityPolicy::Enforce).map(|p| p.config)
+    }
+
+    /// Reads, parses and validates a TOML file with the given stability policy.
+    pub fn from_file_with(
+        path: impl AsRef<Path>,
+        policy: StabilityPolicy,
+    ) -> Result<Parsed, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse_with(&text, &path.display().to_string(), policy)
+    }
+
+    /// Parses and validates `text`; `origin` names the file in messages.
+    pub fn parse_with(
+        text: &str,
+        origin: &str,
+        policy: StabilityPolicy,
+    ) -> Result<Parsed, ConfigError> {
+        let spans = SpanIndex::build(text, origin)?;
+        let config: Config = toml::from_str(text).map_err(|e| spans.serde_error(&e))?;
+        let mut errors = config.check(&spans);
+        let mut warnings = Vec::new();
+        if errors.is_empty()
+            && let Err(mut w) = config.check_stability()
+        {
+            w.location = spans.locate("engine.time_step");
+            match policy {
+                StabilityPolicy::Enforce => errors.push(ConfigError::Unstable(w)),
+                StabilityPolicy::Warn => warnings.push(w),
+            }
+        }
+        collect(errors)?;
+        Ok(Parsed { config, warnings })
+    }
+
+    /// The configuration as TOML (no comments; see [`default_toml`] for the
+    /// commented default file).
+    pub fn to_toml_string(&self) -> Result<String, ConfigError> {
+        template::to_toml_in_file_order(self).map_err(|e| ConfigError::Type {
+            key: String::new(),
+            location: None,
+            message: format!("cannot write the configuration as TOML: {e}"),
+        })
+    }
+
+    /// The engine settings of dem-core (at least one grain per force block, as the
+    /// validation requires of a file).
+    pub fn engine_settings(&self) -> EngineSettings {
+        let settings = self.engine.settings;
+        EngineSettings {
+            force_block_grains: settings.force_block_grains.max(1),
+            ..settings
+        }
+    }
+
+    /// The powder of dem-core.
+    pub fn powder(&self) -> Powder {
+        self.powder.to_powder()
+    }
+
+    /// Grain counts per type for the box (SPEC's rule).
+    pub fn grain_counts(&self) -> Vec<u64> {
+        self.powder()
+            .counts(self.cell.length, self.powder.volume_fraction)
+    }
+
+    /// Collision time `t_col = sqrt(m / (d k_n))` with `m`, `d` the smallest mass and
+    /// diameter of the powder (SPEC units: type 1, ≈ 2.4254e-4).
+    pub fn t_col(&self) -> f64 {
+        let m = self
+            .powder
+            .types
+            .iter()
+            .map(|t| t.mass)
+            .fold(f64::INFINITY, f64::min);
+        let d = self
+            .powder
+            .types
+            .iter()
+            .map(|t| t.diameter)
+            .fold(f64::INFINITY, f64::min);
+        (m / (d * self.material.kn)).sqrt()
+    }
+
+    /// Strain rate `γ̇ = (γ̇ t_col) / t_col`.
+    pub fn strain_rate(&self) -> f64 {
+        self.shear.strain_rate_tcol / self.t_col()
+    }
+
+    /// Top wall speed `v_aff = γ̇ L`.
+    pub fn wall_speed(&self) -> f64 {
+        self.strain_rate() * self.cell.length
+    }
+
+    /// Steps to reach strain `gamma` at the configured rate: `ceil(γ / (γ̇ δt))`.
+    pub fn steps_for_strain(&self, gamma: f64) -> u64 {
+        let per_step = self.strain_rate() * self.engine.settings.time_step;
+        if per_step > 0.0 && gamma.is_finite() && gamma > 0.0 {
+            (gamma / per_step).ceil() as u64
+        } else {
+            0
+        }
+    }
+
+    /// Hertz contact duration of the smallest pair (two grains of the smallest type by
+    /// diameter) meeting at normal speed `v`, for `F = k_n sqrt(R*) δ^{3/2}` without
+    /// damping (dem-contact's [`hertz_contact_time`](dem_contact::hertz_mindlin::hertz_contact_time)).
+    pub fn hertz_contact_time(&self, speed: f64) -> f64 {
+        let smallest = self
+            .powder
+            .types
+            .iter()
+            .copied()
+            .min_by(|a, b| a.diameter.total_cmp(&b.diameter));
+        let Some(t) = smallest else {
+            return f64::INFINITY;
+        };
+        // two equal grains: R* = d/4, m* = m/2
+        dem_contact::hertz_mindlin::hertz_contact_time(
+            self.material.kn,
+            0.25 * t.diameter,
+            0.5 * t.mass,
+            speed,
+        )
+    }
+
+    /// The time-step bound `fraction · min(t_col, t_Hertz(v_aff))` and its parts
+    /// `(bound, t_col, t_Hertz, v_aff)`.
+    pub fn time_step_bound(&self) -> (f64, f64, f64, f64) {
+        let t_col = self.t_col();
+        let speed = self.wall_speed();
+        let t_hertz = if speed > 0.0 {
+            self.hertz_contact_time(speed)
+        } else {
+            f64::INFINITY
+        };
+        (
+            self.engine.max_step_fraction * t_col.min(t_hertz),
+            t_col,
+            t_hertz,
+            speed,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests;

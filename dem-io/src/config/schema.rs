@@ -1,0 +1,476 @@
+//! The sections of a study file and their defaults (the paper's case). The enums and
+//! settings that a library of the workspace defines are that library's own types, so
+//! each has one definition: [`DampingMode`] (dem-contact), [`RelaxationMethod`]
+//! (dem-core), [`Weighting`] (dem-analysis) and [`EngineSettings`] (dem-core, the
+//! `[engine]` keys it has).
+
+use dem_analysis::Weighting;
+use dem_contact::DampingMode;
+use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod};
+use serde::de::value::StringDeserializer;
+use serde::de::{DeserializeSeed, Error as _, IntoDeserializer, MapAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::fmt;
+
+/// The whole study: every parameter of SPEC. `Default` is the paper's case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Contact law parameters (`[material]`).
+    pub material: MaterialConfig,
+    /// The powder: grain types and volume fraction (`[powder]`).
+    pub powder: PowderConfig,
+    /// The shear cell (`[box]`).
+    #[serde(rename = "box")]
+    pub cell: BoxConfig,
+    /// Integration and neighbor search (`[engine]`).
+    pub engine: EngineConfig,
+    /// Preparation protocol (`[preparation]`).
+    pub preparation: PreparationConfig,
+    /// The shear run (`[shear]`).
+    pub shear: ShearConfig,
+    /// Sampling of observables (`[sampling]`).
+    pub sampling: SamplingConfig,
+    /// Files written (`[output]`).
+    pub output: OutputConfig,
+    /// Optional parameter sweeps (`[sweep]`).
+    pub sweep: SweepConfig,
+}
+
+/// Contact law parameters (SPEC "Pair contact", "Wall contact").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MaterialConfig {
+    /// Normal stiffness `k_n` (pressure units, force/d²). Paper: 17e6.
+    pub kn: f64,
+    /// Tangential stiffness `k_t` (pressure units). Paper: 6.5e6.
+    pub kt: f64,
+    /// Restitution coefficient `e` of the Tsuji damping, in (0, 1]. Paper: 0.5.
+    pub restitution: f64,
+    /// How `α(e)` is computed. Default: the paper's polynomial.
+    pub damping_mode: DampingMode,
+    /// Tangential damping ratio `η_t/η_n`. Paper: 0.9.
+    pub tangential_damping_ratio: f64,
+    /// Friction coefficient `μ` between grains. Paper: 0.5.
+    pub friction: f64,
+    /// Friction coefficient `μ` between a grain and a wall. Paper: 0.5.
+    pub wall_friction: f64,
+    /// Wall normal damping `γ_w` (force term `−γ_w m_i v_n`, 1/time). Paper: 50.
+    pub wall_normal_damping: f64,
+}
+
+impl Default for MaterialConfig {
+    fn default() -> Self {
+        Self {
+            kn: 17e6,
+            kt: 6.5e6,
+            restitution: 0.5,
+            damping_mode: DampingMode::PaperPolynomial,
+            tangential_damping_ratio: 0.9,
+            friction: 0.5,
+            wall_friction: 0.5,
+            wall_normal_damping: 50.0,
+        }
+    }
+}
+
+/// One grain type of the powder table (SPEC Table I); the type number is the position
+/// in the list, starting at 1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GrainTypeConfig {
+    /// Diameter `d_s` (length unit d = diameter of type 1).
+    pub diameter: f64,
+    /// Mass `m_s` (mass unit m = mass of type 1); given, not derived from a density.
+    pub mass: f64,
+    /// Weight percent `100 w_s`; the list must sum to 100.
+    pub weight_percent: f64,
+}
+
+/// The powder (`[powder]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PowderConfig {
+    /// Grain types, type 1 first. Default: the paper's Table I.
+    pub types: Vec<GrainTypeConfig>,
+    /// Solid volume fraction `φ`, in (0, 0.74]. Paper: 0.6.
+    pub volume_fraction: f64,
+}
+
+impl Default for PowderConfig {
+    fn default() -> Self {
+        let types = Powder::paper()
+            .types
+            .iter()
+            .map(|t| GrainTypeConfig {
+                diameter: t.diameter,
+                mass: t.mass,
+                weight_percent: PAPER_WEIGHT_PERCENT[(t.id - 1) as usize],
+            })
+            .collect();
+        Self {
+            types,
+            volume_fraction: 0.6,
+        }
+    }
+}
+
+/// Table I's weight percents as written in the paper (kept exact, not `100 w_s`).
+const PAPER_WEIGHT_PERCENT: [f64; 7] = [0.3, 1.5, 4.7, 55.4, 27.0, 10.8, 0.2];
+
+impl PowderConfig {
+    /// The powder as dem-core's [`Powder`] (weight fractions `w_s = percent / 100`).
+    pub fn to_powder(&self) -> Powder {
+        Powder {
+            types: self
+                .types
+                .iter()
+                .enumerate()
+                .map(|(k, t)| GrainType {
+                    id: k as u32 + 1,
+                    diameter: t.diameter,
+                    mass: t.mass,
+                    weight_fraction: t.weight_percent / 100.0,
+                })
+                .collect(),
+        }
+    }
+
+    /// Largest diameter of the table (0 for an empty table).
+    pub fn max_diameter(&self) -> f64 {
+        self.types.iter().map(|t| t.diameter).fold(0.0, f64::max)
+    }
+}
+
+/// The shear cell (`[box]`): `[0,L)² × [0,L]`, periodic in x and y, walls in z.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoxConfig {
+    /// Cube side `L` (length unit d). Paper: 54.241 (N = 13147).
+    pub length: f64,
+}
+
+impl Default for BoxConfig {
+    fn default() -> Self {
+        Self { length: 54.241 }
+    }
+}
+
+/// Which neighbor structure the engine uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum NeighborKind {
+    /// Hierarchical multi-level grid (for broad size distributions).
+    #[default]
+    Hierarchical,
+    /// Uniform cell list sized by the largest grain.
+    Cells,
+    /// Every pair (the test oracle; small systems only).
+    Brute,
+}
+
+/// Integration and neighbor search (`[engine]`): dem-core's [`EngineSettings`], whose
+/// fields are keys of this section with `EngineSettings::default()` as defaults, and the
+/// keys that only a study has.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EngineConfig {
+    /// The stepping engine's settings (`time_step`, `global_damping`, `skin`,
+    /// `reorder_every`, `force_block_grains`, `inner_skin`, `max_overlap_ratio`).
+    #[serde(flatten)]
+    pub settings: EngineSettings,
+    /// Neighbor structure.
+    pub neighbor: NeighborKind,
+    /// Worker threads (0: all cores).
+    pub threads: u32,
+    /// Stability bound: `δt` must not exceed this fraction of
+    /// `min(t_col, t_Hertz)` (see [`Config::time_step_bound`]).
+    pub max_step_fraction: f64,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        Self {
+            settings: EngineSettings::default(),
+            neighbor: NeighborKind::default(),
+            threads: 0,
+            max_step_fraction: 0.1,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for EngineConfig {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_map(EngineVisitor)
+    }
+}
+
+/// Reads the `[engine]` table: `EngineSettings`' own `Deserialize` reads its keys from
+/// the file's map (so a wrong value is reported at its key, as for any other), while
+/// [`StudyKeys`] takes the study's keys out on the way.
+struct EngineVisitor;
+
+impl<'de> Visitor<'de> for EngineVisitor {
+    type Value = EngineConfig;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("struct EngineConfig")
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<EngineConfig, A::Error> {
+        let mut keys = StudyKeys {
+            map,
+            study: EngineConfig::default(),
+            settings_fields: &[],
+        };
+        let settings = EngineSettings::deserialize(&mut keys)?;
+        Ok(EngineConfig {
+            settings,
+            ..keys.study
+        })
+    }
+}
+
+/// The `[engine]` map as `EngineSettings` sees it: the keys of [`EngineConfig`]'s own
+/// fields are read into `study` and skipped, the others passed on.
+struct StudyKeys<A> {
+    map: A,
+    study: EngineConfig,
+    /// The field names `EngineSettings` asked for.
+    settings_fields: &'static [&'static str],
+}
+
+impl<'de, A: MapAccess<'de>> Deserializer<'de> for &mut StudyKeys<A> {
+    type Error = A::Error;
+
+    fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, A::Error> {
+        visitor.visit_map(self)
+    }
+
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        _name: &'static str,
+        fields: &'static [&'static str],
+        visitor: V,
+    ) -> Result<V::Value, A::Error> {
+        self.settings_fields = fields;
+        visitor.visit_map(self)
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
+        byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map enum
+        identifier ignored_any
+    }
+}
+
+impl<'de, A: MapAccess<'de>> MapAccess<'de> for StudyKeys<A> {
+    type Error = A::Error;
+
+    fn next_key_seed<K: DeserializeSeed<'de>>(
+        &mut self,
+        seed: K,
+    ) -> Result<Option<K::Value>, A::Error> {
+        while let Some(key) = self.map.next_key::<String>()? {
+            match key.as_str() {
+                "neighbor" => self.study.neighbor = self.map.next_value()?,
+                "threads" => self.study.threads = self.map.next_value()?,
+                "max_step_fraction" => self.study.max_step_fraction = self.map.next_value()?,
+                k if self.settings_fields.contains(&k) => {
+                    let key: StringDeserializer<A::Error> = key.into_deserializer();
+                    return seed.deserialize(key).map(Some);
+                }
+                _ => return Err(A::Error::unknown_field(&key, self.settings_fields)),
+            }
+        }
+        Ok(None)
+    }
+
+    fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, A::Error> {
+        self.map.next_value_seed(seed)
+    }
+}
+
+/// How the preparation starts (SPEC "Preparation protocol").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartState {
+    /// Types stacked in slabs along x, in `type_order`.
+    #[default]
+    Unmixed,
+    /// Grains placed at random.
+    Mixed,
+}
+
+/// Preparation protocol (`[preparation]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PreparationConfig {
+    /// Start state: slabs of one type each (`unmixed`) or random (`mixed`).
+    pub start: StartState,
+    /// Order of the type slabs along x (a permutation of 1..=number of types).
+    pub type_order: Vec<u32>,
+    /// Initial box length along x as a multiple of `L` (≥ 1; y and z stay `L`), for the
+    /// mixed start; the unmixed slabs set their own length (one lattice per type).
+    pub elongation: f64,
+    /// Steps over which x is shrunk from `elongation·L` to `L`.
+    pub shrink_steps: u64,
+    /// Seed of the random generator (placement).
+    pub seed: u64,
+    /// Relaxation method to mechanical equilibrium.
+    pub method: RelaxationMethod,
+    /// Equilibrium: `max_i |F_i| / ⟨|F_contact|⟩` must fall below this (dimensionless).
+    pub max_force_ratio: f64,
+    /// Equilibrium: kinetic energy per grain must fall below this (energy unit m d²/τ²).
+    pub kinetic_energy_per_grain: f64,
+    /// Give up relaxing after this many steps (an error, not a silent result).
+    pub max_steps: u64,
+    /// Check the equilibrium criteria every this many steps.
+    pub check_every: u64,
+    /// Time step of the preparation (softer than the shear's: contacts are barely
+    /// loaded while packing). dem-core's default: 5e-5.
+    pub time_step: f64,
+    /// Damping rate `ζ` of the shrink: velocities and spins scaled by `exp(−ζ δt)` each
+    /// step (1/time). dem-core's default: 50.
+    pub shrink_damping_rate: f64,
+    /// Largest FIRE time step, as a multiple of `preparation.time_step`. Default 2.
+    pub fire_max_time_step_factor: f64,
+    /// Start from a prepared state instead of preparing: a checkpoint (`.dem`) or a
+    /// LAMMPS data file (`.data`, `.lmp`), relative to the study file's folder. Empty:
+    /// prepare.
+    pub from: String,
+}
+
+impl Default for PreparationConfig {
+    fn default() -> Self {
+        Self {
+            start: StartState::Unmixed,
+            type_order: (1..=7).collect(),
+            elongation: 2.0,
+            shrink_steps: 20_000,
+            seed: 1,
+            method: RelaxationMethod::Fire,
+            max_force_ratio: 1e-3,
+            kinetic_energy_per_grain: 1e-8,
+            max_steps: 5_000_000,
+            check_every: 1000,
+            time_step: 5e-5,
+            shrink_damping_rate: 50.0,
+            fire_max_time_step_factor: 2.0,
+            from: String::new(),
+        }
+    }
+}
+
+/// The shear run (`[shear]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ShearConfig {
+    /// Dimensionless strain rate `γ̇ t_col`; the top wall moves at `v_aff = γ̇ L`.
+    /// Default 2.4e-3 (the paper's size study uses 2.4e-5, ~100× more steps).
+    pub strain_rate_tcol: f64,
+    /// Total shear strain `γ` to run.
+    pub strain: f64,
+    /// After the shear, switch it off and record the pressure relaxation.
+    pub relax: bool,
+    /// Steps of the relaxation run (when `relax`).
+    pub relax_steps: u64,
+}
+
+impl Default for ShearConfig {
+    fn default() -> Self {
+        Self {
+            strain_rate_tcol: 2.4e-3,
+            strain: 20.0,
+            relax: false,
+            relax_steps: 100_000,
+        }
+    }
+}
+
+/// Sampling of observables (`[sampling]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SamplingConfig {
+    /// Sample every this many steps; 0: use `interval_strain` instead.
+    pub interval_steps: u64,
+    /// Sample every this much strain `γ` (used when `interval_steps` = 0).
+    pub interval_strain: f64,
+    /// Mixing cube side `a` (length unit d). Paper: 27.
+    pub cube: f64,
+    /// Densities of the mixing index `δΘ`: by `mass` or by `number`.
+    pub weighting: Weighting,
+    /// Number of equal z-layers of the velocity profile `v_x/v_aff` against `z/L`.
+    pub profile_layers: u32,
+    /// Number of z-layers for the streaming velocity `v̄_x(z)` removed from `T`.
+    pub temperature_layers: u32,
+    /// Steady state: average over the last this much strain (paper: 300 of 6000).
+    pub steady_window_strain: f64,
+    /// Blocks for the block-averaging error of steady-state means (≥ 2).
+    pub error_blocks: u32,
+}
+
+impl Default for SamplingConfig {
+    fn default() -> Self {
+        Self {
+            interval_steps: 0,
+            interval_strain: 0.1,
+            cube: 27.0,
+            weighting: Weighting::Mass,
+            profile_layers: 20,
+            temperature_layers: 20,
+            steady_window_strain: 10.0,
+            error_blocks: 10,
+        }
+    }
+}
+
+/// Dump file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "kebab-case")]
+pub enum DumpFormat {
+    /// LAMMPS `dump custom` text (OVITO).
+    Lammps,
+    /// VTK XML unstructured grid plus a `.pvd` series (ParaView).
+    Vtu,
+}
+
+/// Files written (`[output]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Output directory (created if missing).
+    pub dir: String,
+    /// Dump every this many steps (0: no dumps).
+    pub dump_interval: u64,
+    /// Dump formats: any of `lammps`, `vtu`.
+    pub dump_format: Vec<DumpFormat>,
+    /// Checkpoint every this many steps (0: not by steps).
+    pub checkpoint_interval_steps: u64,
+    /// Checkpoint every this many minutes of wall-clock time (0: not by time).
+    pub checkpoint_interval_minutes: f64,
+    /// Checkpoints kept (older ones are deleted), ≥ 1.
+    pub keep_checkpoints: u32,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            dir: "out".into(),
+            dump_interval: 100_000,
+            dump_format: vec![DumpFormat::Lammps, DumpFormat::Vtu],
+            checkpoint_interval_steps: 0,
+            checkpoint_interval_minutes: 30.0,
+            keep_checkpoints: 3,
+        }
+    }
+}
+
+/// Optional sweeps (`[sweep]`): each listed value makes one run; empty lists: no sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SweepConfig {
+    /// Values of `γ̇ t_col` (the paper sweeps four decades on N = 13147).
+    pub strain_rates_tcol: Vec<f64>,
+    /// Values of the box side `L` (paper: 54.241, 114.94, 247.26).
+    pub box_lengths: Vec<f64>,
+}

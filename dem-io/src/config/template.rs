@@ -1,0 +1,392 @@
+//! The study file as text: the documentation of every key ([`KEY_DOCS`], in file order),
+//! the commented default file ([`default_toml`]) and a configuration written back with
+//! its sections and keys in that same order.
+
+use super::Config;
+use super::spans::schema;
+use serde::ser::{Serialize, SerializeMap, Serializer};
+
+/// Documentation of every key, in file order: `(section, key, comment)`.
+pub const KEY_DOCS: &[(&str, &str, &str)] = &[
+    (
+        "material",
+        "kn",
+        "normal stiffness k_n, pressure units (force / d^2); Hertz F_ne = k_n sqrt(R* delta) delta",
+    ),
+    (
+        "material",
+        "kt",
+        "tangential stiffness k_t, pressure units; Mindlin F_t = -k_t a xi - eta_t v_t",
+    ),
+    (
+        "material",
+        "restitution",
+        "restitution coefficient e of the Tsuji damping, in (0, 1]",
+    ),
+    (
+        "material",
+        "damping_mode",
+        "Tsuji alpha(e): \"paper-polynomial\" (the paper's fit, alpha(0.5) = 0.34074, rebounds with e ~ 0.616) or \"exact\" (solved numerically for e)",
+    ),
+    (
+        "material",
+        "tangential_damping_ratio",
+        "eta_t / eta_n, dimensionless",
+    ),
+    (
+        "material",
+        "friction",
+        "Coulomb friction mu between grains, dimensionless, >= 0",
+    ),
+    (
+        "material",
+        "wall_friction",
+        "Coulomb friction mu between grains and walls, dimensionless, >= 0",
+    ),
+    (
+        "material",
+        "wall_normal_damping",
+        "wall normal damping gamma_w, 1/time: force term -gamma_w m_i v_n",
+    ),
+    (
+        "powder",
+        "types",
+        "grain types, type 1 first: diameter d_s (unit d), mass m_s (unit m, given, not derived), weight_percent 100 w_s (sum 100 +- 0.5; Table I sums to 99.9)",
+    ),
+    (
+        "powder",
+        "volume_fraction",
+        "solid volume fraction phi, in (0, 0.74]",
+    ),
+    (
+        "box",
+        "length",
+        "cube side L (unit d); box [0,L)^2 x [0,L], periodic in x and y, walls at z = 0 and z = L; must exceed 2 (largest diameter + skin)",
+    ),
+    (
+        "engine",
+        "time_step",
+        "time step delta_t (time unit; t_col = sqrt(m/(d k_n)) ~ 2.4254e-4)",
+    ),
+    (
+        "engine",
+        "global_damping",
+        "global viscous damping c (mass/time): force -c v_i",
+    ),
+    (
+        "engine",
+        "skin",
+        "Verlet skin (unit d): candidate pairs within R_i + R_j + skin",
+    ),
+    (
+        "engine",
+        "neighbor",
+        "neighbor structure: \"hierarchical\", \"cells\" or \"brute\"",
+    ),
+    (
+        "engine",
+        "reorder_every",
+        "re-order grains along a space-filling curve every this many neighbor rebuilds (0: never)",
+    ),
+    (
+        "engine",
+        "force_block_grains",
+        "target grains per force block: larger blocks have fewer cross-block pairs (faster on few cores), more blocks share out among more threads; results are bitwise the same for any thread count at one value",
+    ),
+    (
+        "engine",
+        "inner_skin",
+        "inner skin (unit d) of the screened list: between rebuilds only candidates within R_i + R_j + inner_skin are evaluated until grains could have closed that gap; bitwise the same results at any value; 0 or >= skin: off",
+    ),
+    ("engine", "threads", "worker threads (0: all cores)"),
+    (
+        "engine",
+        "max_step_fraction",
+        "stability bound: delta_t <= this fraction of min(t_col, Hertz contact time of the smallest pair at v_aff)",
+    ),
+    (
+        "engine",
+        "max_overlap_ratio",
+        "blow-up guard: stop when an overlap exceeds this fraction of R* (or a value turns non-finite)",
+    ),
+    (
+        "preparation",
+        "start",
+        "start state: \"unmixed\" (one slab per type along x) or \"mixed\" (random placement)",
+    ),
+    (
+        "preparation",
+        "type_order",
+        "order of the type slabs along x (permutation of 1..=number of types)",
+    ),
+    (
+        "preparation",
+        "elongation",
+        "initial x length as a multiple of L (>= 1) for the mixed start; y and z stay L (unmixed slabs set their own length)",
+    ),
+    (
+        "preparation",
+        "shrink_steps",
+        "steps over which x shrinks from elongation * L to L",
+    ),
+    ("preparation", "seed", "seed of the random generator"),
+    (
+        "preparation",
+        "method",
+        "relaxation to equilibrium: \"fire\" (FIRE minimizer) or \"damped\" (velocities scaled by exp(-shrink_damping_rate dt) each step)",
+    ),
+    (
+        "preparation",
+        "max_force_ratio",
+        "equilibrium when max_i |F_i| / <|F_contact|> falls below this (dimensionless) ...",
+    ),
+    (
+        "preparation",
+        "kinetic_energy_per_grain",
+        "... and the kinetic energy per grain below this (energy unit m d^2 / tau^2)",
+    ),
+    (
+        "preparation",
+        "max_steps",
+        "give up relaxing after this many steps (an error)",
+    ),
+    (
+        "preparation",
+        "check_every",
+        "check the equilibrium criteria every this many steps",
+    ),
+    (
+        "preparation",
+        "time_step",
+        "time step of the preparation (time unit; softer than the shear's)",
+    ),
+    (
+        "preparation",
+        "shrink_damping_rate",
+        "damping rate zeta of the shrink (1/time): v and omega scaled by exp(-zeta dt) each step",
+    ),
+    (
+        "preparation",
+        "fire_max_time_step_factor",
+        "largest FIRE time step as a multiple of preparation.time_step",
+    ),
+    (
+        "preparation",
+        "from",
+        "start from a prepared state instead: a checkpoint (.dem) or LAMMPS data file (.data), relative to the study file (\"\": prepare)",
+    ),
+    (
+        "shear",
+        "strain_rate_tcol",
+        "dimensionless strain rate gamma_dot t_col; the top wall moves at v_aff = gamma_dot L along +x (the paper's size study: 2.4e-5)",
+    ),
+    (
+        "shear",
+        "strain",
+        "total shear strain gamma = v_aff t / L to run",
+    ),
+    (
+        "shear",
+        "relax",
+        "after the shear, switch it off and record the pressure relaxation P(t) ~ exp(-t/tau_r)",
+    ),
+    ("shear", "relax_steps", "steps of the relaxation run"),
+    (
+        "sampling",
+        "interval_steps",
+        "sample observables every this many steps (0: use interval_strain)",
+    ),
+    (
+        "sampling",
+        "interval_strain",
+        "sample every this much strain gamma (when interval_steps = 0)",
+    ),
+    (
+        "sampling",
+        "cube",
+        "mixing cube side a (unit d); whole cubes tile the box from the origin",
+    ),
+    (
+        "sampling",
+        "weighting",
+        "densities of the mixing index delta_Theta: \"mass\" or \"number\"",
+    ),
+    (
+        "sampling",
+        "profile_layers",
+        "equal z-layers of the velocity profile v_x / v_aff against z / L",
+    ),
+    (
+        "sampling",
+        "temperature_layers",
+        "z-layers of the streaming velocity v_x(z) removed from the temperature T",
+    ),
+    (
+        "sampling",
+        "steady_window_strain",
+        "steady state: time averages over the last this much strain (the paper: 300)",
+    ),
+    (
+        "sampling",
+        "error_blocks",
+        "blocks of the block-averaging error of steady means (>= 2)",
+    ),
+    ("output", "dir", "output directory (created if missing)"),
+    (
+        "output",
+        "dump_interval",
+        "dump the grains every this many steps (0: never)",
+    ),
+    (
+        "output",
+        "dump_format",
+        "dump formats: \"lammps\" (dump custom, OVITO) and/or \"vtu\" (ParaView, with a .pvd series)",
+    ),
+    (
+        "output",
+        "checkpoint_interval_steps",
+        "checkpoint every this many steps (0: not by steps)",
+    ),
+    (
+        "output",
+        "checkpoint_interval_minutes",
+        "checkpoint every this many wall-clock minutes (0: not by time)",
+    ),
+    (
+        "output",
+        "keep_checkpoints",
+        "checkpoints kept; older ones are deleted (>= 1)",
+    ),
+    (
+        "sweep",
+        "strain_rates_tcol",
+        "one run per value of gamma_dot t_col (empty: no sweep)",
+    ),
+    (
+        "sweep",
+        "box_lengths",
+        "one run per box side L (empty: no sweep; the paper: 54.241, 114.94, 247.26)",
+    ),
+];
+
+/// Section comments of the default file.
+pub(super) const SECTION_DOCS: &[(&str, &str)] = &[
+    (
+        "material",
+        "Contact law (SPEC \"Pair contact\", \"Wall contact\")",
+    ),
+    (
+        "powder",
+        "The powder (SPEC Table I) and its volume fraction",
+    ),
+    ("box", "The shear cell"),
+    (
+        "engine",
+        "Integration (velocity Verlet) and neighbor search",
+    ),
+    (
+        "preparation",
+        "Preparation protocol: place, shrink x to L, relax to equilibrium",
+    ),
+    ("shear", "The shear run"),
+    ("sampling", "Observables"),
+    ("output", "Files written"),
+    ("sweep", "Optional sweeps"),
+];
+
+/// The default configuration (the paper's case) as a TOML file with a comment on every
+/// key: the output of `dem config default`. Parsing it gives [`Config::default`].
+pub fn default_toml() -> String {
+    let root = schema();
+    let mut out = String::from(
+        "# dem study configuration. Every key is optional; the values below are the defaults\n\
+         # (the paper's case). Units: mass m = mass of type 1, length d = diameter of type 1,\n\
+         # pressure in units of the force per d^2 (so P/k_n is dimensionless).\n",
+    );
+    for &(section, section_doc) in SECTION_DOCS {
+        out.push_str(&format!("\n# {section_doc}\n[{section}]\n"));
+        let table = root.get(section).and_then(|v| v.as_table());
+        for &(s, key, doc) in KEY_DOCS.iter().filter(|(s, _, _)| *s == section) {
+            let value = table.and_then(|t| t.get(key));
+            out.push_str(&format!("# {doc}\n"));
+            match value {
+                Some(toml::Value::Array(items)) if items.first().is_some_and(|v| v.is_table()) => {
+                    out.push_str(&format!("{key} = [\n"));
+                    for (k, item) in items.iter().enumerate() {
+                        out.push_str(&format!("    {item}, # type {}\n", k + 1));
+                    }
+                    out.push_str("]\n");
+                }
+                Some(v) => out.push_str(&format!("{key} = {v}\n")),
+                None => out.push_str(&format!("# {s}.{key}: no default\n")),
+            }
+        }
+    }
+    out
+}
+
+/// `config` as TOML, sections and keys in the order of the default file; a key the
+/// documentation does not list (none, the tests check) would follow its section's.
+///
+/// The order is part of the format: a sweep's preparation checkpoint stores its study
+/// written this way and is resumed only if the text is the same.
+pub(super) fn to_toml_in_file_order(config: &Config) -> Result<String, String> {
+    let root = match toml::Value::try_from(config) {
+        Ok(toml::Value::Table(root)) => root,
+        Ok(_) => return Err("the configuration is not a table".into()),
+        Err(e) => return Err(e.to_string()),
+    };
+    toml::to_string(&InFileOrder {
+        table: &root,
+        section: None,
+    })
+    .map_err(|e| e.to_string())
+}
+
+/// A table serialized in file order: the root's sections as [`SECTION_DOCS`] lists
+/// them, a section's keys as [`KEY_DOCS`] does.
+struct InFileOrder<'a> {
+    table: &'a toml::Table,
+    /// The section this table is (None: the root).
+    section: Option<&'a str>,
+}
+
+impl Serialize for InFileOrder<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let documented: Vec<&str> = match self.section {
+            None => SECTION_DOCS.iter().map(|(s, _)| *s).collect(),
+            Some(section) => KEY_DOCS
+                .iter()
+                .filter(|(s, _, _)| *s == section)
+                .map(|(_, k, _)| *k)
+                .collect(),
+        };
+        let keys = documented
+            .iter()
+            .copied()
+            .filter(|k| self.table.contains_key(*k))
+            .chain(
+                self.table
+                    .keys()
+                    .map(String::as_str)
+                    .filter(|k| !documented.contains(k)),
+            );
+        let mut map = serializer.serialize_map(Some(self.table.len()))?;
+        for key in keys {
+            let Some(value) = self.table.get(key) else {
+                continue;
+            };
+            match (self.section, value) {
+                (None, toml::Value::Table(table)) => map.serialize_entry(
+                    key,
+                    &InFileOrder {
+                        table,
+                        section: Some(key),
+                    },
+                )?,
+                _ => map.serialize_entry(key, value)?,
+            }
+        }
+        map.end()
+    }
+}

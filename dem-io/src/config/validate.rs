@@ -1,0 +1,400 @@
+//! The range checks of a study: every value against what SPEC allows, each failure a
+//! [`ConfigError::Invalid`] at the key's place in the file, all reported together; and
+//! the time step against the stability bound.
+
+use super::Config;
+use super::error::{ConfigError, StabilityWarning, collect};
+use super::spans::SpanIndex;
+use dem_contact::DampingMode;
+use std::fmt;
+
+/// Largest volume fraction accepted (close packing of equal spheres, ≈ 0.7405).
+pub const MAX_VOLUME_FRACTION: f64 = 0.74;
+
+/// Allowed deviation of the weight percents' sum from 100, in percentage points.
+///
+/// The paper's Table I sums to 99.9 (rounding), so the check cannot be tight. The
+/// percents are used as given: SPEC's count rule is invariant under a common scale of
+/// the weight fractions.
+pub const WEIGHT_PERCENT_TOLERANCE: f64 = 0.5;
+
+impl Config {
+    /// Validates a configuration built in code (no file locations; stability not
+    /// checked: see [`Config::check_stability`]).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        collect(self.check(&SpanIndex::empty()))
+    }
+
+    /// Checks `δt` against [`Config::time_step_bound`].
+    pub fn check_stability(&self) -> Result<(), StabilityWarning> {
+        let (bound, t_col, t_hertz, speed) = self.time_step_bound();
+        if self.engine.settings.time_step <= bound {
+            Ok(())
+        } else {
+            Err(StabilityWarning {
+                time_step: self.engine.settings.time_step,
+                bound,
+                t_col,
+                t_hertz,
+                speed,
+                fraction: self.engine.max_step_fraction,
+                location: None,
+            })
+        }
+    }
+
+    pub(super) fn check(&self, spans: &SpanIndex) -> Vec<ConfigError> {
+        let mut c = Checker {
+            spans,
+            errors: Vec::new(),
+        };
+        const POS: &str = "must be a finite number > 0";
+        const NONNEG: &str = "must be a finite number >= 0";
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+
+        let m = &self.material;
+        c.check("material.kn", pos(m.kn), m.kn, POS);
+        c.check("material.kt", pos(m.kt), m.kt, POS);
+        c.check(
+            "material.restitution",
+            m.restitution.is_finite() && m.restitution > 0.0 && m.restitution <= 1.0,
+            m.restitution,
+            "must lie in (0, 1]",
+        );
+        if m.damping_mode == DampingMode::Exact {
+            c.check(
+                "material.restitution",
+                m.restitution < 1.0,
+                m.restitution,
+                "must be < 1 with damping_mode = \"exact\"",
+            );
+        }
+        c.check(
+            "material.tangential_damping_ratio",
+            nonneg(m.tangential_damping_ratio),
+            m.tangential_damping_ratio,
+            NONNEG,
+        );
+        c.check("material.friction", nonneg(m.friction), m.friction, NONNEG);
+        c.check(
+            "material.wall_friction",
+            nonneg(m.wall_friction),
+            m.wall_friction,
+            NONNEG,
+        );
+        c.check(
+            "material.wall_normal_damping",
+            nonneg(m.wall_normal_damping),
+            m.wall_normal_damping,
+            NONNEG,
+        );
+
+        let p = &self.powder;
+        if p.types.is_empty() {
+            c.invalid("powder.types", "[]", "must list at least one grain type");
+        }
+        let mut table_ok = true;
+        for (k, t) in p.types.iter().enumerate() {
+            let key = |f: &str| format!("powder.types[{k}].{f}");
+            table_ok &= c.check(&key("diameter"), pos(t.diameter), t.diameter, POS);
+            table_ok &= c.check(&key("mass"), pos(t.mass), t.mass, POS);
+            table_ok &= c.check(
+                &key("weight_percent"),
+                nonneg(t.weight_percent) && t.weight_percent <= 100.0,
+                t.weight_percent,
+                "must lie in [0, 100]",
+            );
+        }
+        if table_ok && !p.types.is_empty() {
+            let sum: f64 = p.types.iter().map(|t| t.weight_percent).sum();
+            c.check(
+                "powder.types",
+                (sum - 100.0).abs() <= WEIGHT_PERCENT_TOLERANCE,
+                format!("weight percents summing to {sum}"),
+                format!("the weight percents must sum to 100 (±{WEIGHT_PERCENT_TOLERANCE})"),
+            );
+        }
+        c.check(
+            "powder.volume_fraction",
+            p.volume_fraction.is_finite()
+                && p.volume_fraction > 0.0
+                && p.volume_fraction <= MAX_VOLUME_FRACTION,
+            p.volume_fraction,
+            format!("must lie in (0, {MAX_VOLUME_FRACTION}]"),
+        );
+
+        let e = &self.engine.settings;
+        c.check("engine.time_step", pos(e.time_step), e.time_step, POS);
+        c.check(
+            "engine.global_damping",
+            nonneg(e.global_damping),
+            e.global_damping,
+            NONNEG,
+        );
+        c.check("engine.skin", nonneg(e.skin), e.skin, NONNEG);
+        c.check(
+            "engine.force_block_grains",
+            e.force_block_grains >= 1,
+            e.force_block_grains,
+            "must be an integer >= 1",
+        );
+        c.check(
+            "engine.inner_skin",
+            nonneg(e.inner_skin),
+            e.inner_skin,
+            "must be a finite number >= 0 (0, or at least engine.skin, turns the inner list off)",
+        );
+        c.check(
+            "engine.max_step_fraction",
+            pos(self.engine.max_step_fraction),
+            self.engine.max_step_fraction,
+            POS,
+        );
+        c.check(
+            "engine.max_overlap_ratio",
+            e.max_overlap_ratio > 0.0,
+            e.max_overlap_ratio,
+            POS,
+        );
+
+        let d_max = p.max_diameter();
+        let min_length = |c: &mut Checker<'_>, key: &str, l: f64| {
+            if c.check(key, pos(l), l, POS) && table_ok && d_max > 0.0 {
+                let ok = c.check(
+                    key,
+                    l > d_max,
+                    l,
+                    format!("must exceed the largest diameter {d_max}"),
+                );
+                if ok && e.skin.is_finite() {
+                    let search = d_max + e.skin.max(0.0);
+                    c.check(
+                        key,
+                        l > 2.0 * search,
+                        l,
+                        format!(
+                            "must exceed 2 × (largest diameter + skin) = {} so that the minimum image along x and y is unique",
+                            2.0 * search
+                        ),
+                    );
+                }
+            }
+        };
+        min_length(&mut c, "box.length", self.cell.length);
+
+        let pr = &self.preparation;
+        let n_types = p.types.len() as u32;
+        let mut sorted = pr.type_order.clone();
+        sorted.sort_unstable();
+        let expected: Vec<u32> = (1..=n_types).collect();
+        c.check(
+            "preparation.type_order",
+            sorted == expected || n_types == 0,
+            format!("{:?}", pr.type_order),
+            format!("must be a permutation of 1..={n_types} (each type once)"),
+        );
+        c.check(
+            "preparation.elongation",
+            pr.elongation.is_finite() && pr.elongation >= 1.0,
+            pr.elongation,
+            "must be a finite number >= 1",
+        );
+        c.check(
+            "preparation.shrink_steps",
+            pr.shrink_steps > 0,
+            pr.shrink_steps,
+            "must be > 0",
+        );
+        c.check(
+            "preparation.max_force_ratio",
+            pos(pr.max_force_ratio),
+            pr.max_force_ratio,
+            POS,
+        );
+        c.check(
+            "preparation.kinetic_energy_per_grain",
+            pos(pr.kinetic_energy_per_grain),
+            pr.kinetic_energy_per_grain,
+            POS,
+        );
+        c.check(
+            "preparation.max_steps",
+            pr.max_steps > 0,
+            pr.max_steps,
+            "must be > 0",
+        );
+        c.check(
+            "preparation.time_step",
+            pos(pr.time_step),
+            pr.time_step,
+            POS,
+        );
+        c.check(
+            "preparation.shrink_damping_rate",
+            nonneg(pr.shrink_damping_rate),
+            pr.shrink_damping_rate,
+            NONNEG,
+        );
+        c.check(
+            "preparation.fire_max_time_step_factor",
+            pos(pr.fire_max_time_step_factor),
+            pr.fire_max_time_step_factor,
+            POS,
+        );
+        c.check(
+            "preparation.check_every",
+            pr.check_every > 0 && pr.check_every <= pr.max_steps.max(1),
+            pr.check_every,
+            "must be > 0 and <= preparation.max_steps",
+        );
+
+        let s = &self.shear;
+        c.check(
+            "shear.strain_rate_tcol",
+            pos(s.strain_rate_tcol),
+            s.strain_rate_tcol,
+            POS,
+        );
+        c.check("shear.strain", pos(s.strain), s.strain, POS);
+        if s.relax {
+            c.check(
+                "shear.relax_steps",
+                s.relax_steps > 0,
+                s.relax_steps,
+                "must be > 0 when shear.relax = true",
+            );
+        }
+
+        let sa = &self.sampling;
+        if sa.interval_steps == 0 {
+            c.check(
+                "sampling.interval_strain",
+                pos(sa.interval_strain),
+                sa.interval_strain,
+                "must be a finite number > 0 (or set sampling.interval_steps > 0)",
+            );
+            if pos(sa.interval_strain) && pos(s.strain) {
+                c.check(
+                    "sampling.interval_strain",
+                    sa.interval_strain <= s.strain,
+                    sa.interval_strain,
+                    format!("must not exceed shear.strain = {}", s.strain),
+                );
+            }
+        }
+        if c.check("sampling.cube", pos(sa.cube), sa.cube, POS) && pos(self.cell.length) {
+            c.check(
+                "sampling.cube",
+                sa.cube <= self.cell.length,
+                sa.cube,
+                format!(
+                    "must not exceed box.length = {} (only whole cubes are sampled)",
+                    self.cell.length
+                ),
+            );
+        }
+        c.check(
+            "sampling.profile_layers",
+            sa.profile_layers > 0,
+            sa.profile_layers,
+            "must be > 0",
+        );
+        c.check(
+            "sampling.temperature_layers",
+            sa.temperature_layers > 0,
+            sa.temperature_layers,
+            "must be > 0",
+        );
+        if c.check(
+            "sampling.steady_window_strain",
+            pos(sa.steady_window_strain),
+            sa.steady_window_strain,
+            POS,
+        ) && pos(s.strain)
+        {
+            c.check(
+                "sampling.steady_window_strain",
+                sa.steady_window_strain <= s.strain,
+                sa.steady_window_strain,
+                format!("must not exceed shear.strain = {}", s.strain),
+            );
+        }
+        c.check(
+            "sampling.error_blocks",
+            sa.error_blocks >= 2,
+            sa.error_blocks,
+            "must be >= 2",
+        );
+
+        let o = &self.output;
+        c.check(
+            "output.dir",
+            !o.dir.trim().is_empty(),
+            format!("{:?}", o.dir),
+            "must be a non-empty path",
+        );
+        let mut formats = o.dump_format.clone();
+        formats.sort_unstable();
+        formats.dedup();
+        c.check(
+            "output.dump_format",
+            formats.len() == o.dump_format.len(),
+            format!("{:?}", o.dump_format),
+            "must list each format at most once",
+        );
+        c.check(
+            "output.checkpoint_interval_minutes",
+            nonneg(o.checkpoint_interval_minutes),
+            o.checkpoint_interval_minutes,
+            NONNEG,
+        );
+        c.check(
+            "output.keep_checkpoints",
+            o.keep_checkpoints >= 1,
+            o.keep_checkpoints,
+            "must be >= 1",
+        );
+
+        let sw = &self.sweep;
+        for (k, &r) in sw.strain_rates_tcol.iter().enumerate() {
+            c.check(&format!("sweep.strain_rates_tcol[{k}]"), pos(r), r, POS);
+        }
+        for (k, &l) in sw.box_lengths.iter().enumerate() {
+            min_length(&mut c, &format!("sweep.box_lengths[{k}]"), l);
+        }
+        c.errors
+    }
+}
+
+struct Checker<'a> {
+    spans: &'a SpanIndex,
+    errors: Vec<ConfigError>,
+}
+
+impl Checker<'_> {
+    /// Records an error for `key` unless `ok`; returns `ok`.
+    fn check(
+        &mut self,
+        key: &str,
+        ok: bool,
+        value: impl fmt::Debug,
+        allowed: impl Into<String>,
+    ) -> bool {
+        if !ok {
+            let value = format!("{value:?}");
+            let value = value.trim_matches('"').to_string();
+            self.invalid(key, &value, allowed);
+        }
+        ok
+    }
+
+    fn invalid(&mut self, key: &str, value: &str, allowed: impl Into<String>) {
+        self.errors.push(ConfigError::Invalid {
+            key: key.to_string(),
+            location: self.spans.locate(key),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        });
+    }
+}
