@@ -1,0 +1,239 @@
+//! The byte layout of a checkpoint: header (magic, version, length, CRC-32) and the
+//! postcard payload, [`SavedState`] first and the histories last; older versions read.
+
+use super::CheckpointError;
+use crate::state::State;
+use dem_core::{Domain, EngineSettings, Grains, Vec3};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// Magic bytes at the start of every checkpoint.
+pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
+/// The format version this crate writes and reads.
+pub const FORMAT_VERSION: u32 = 4;
+/// The oldest format version this crate still reads (version 3 had no
+/// [`SavedState::preparation`]; it reads as `None`).
+pub const OLDEST_READABLE_VERSION: u32 = 3;
+/// Bytes of the header before the payload.
+pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
+
+/// Everything of a run but the contact histories.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SavedState {
+    /// Grains, forces and torques included.
+    pub grains: Grains,
+    /// The box with its walls (and their velocities).
+    pub domain: Domain,
+    /// Engine settings.
+    pub settings: EngineSettings,
+    /// Step number.
+    pub step: u64,
+    /// Simulated time.
+    pub time: f64,
+    /// Accumulated shear strain `γ`.
+    pub strain: f64,
+    /// State of the random generator (serialized by its owner).
+    pub rng_state: Vec<u8>,
+    /// The study configuration, as TOML text.
+    pub config_toml: String,
+    /// Free-form stage name (`"prepared-unmixed"`, `"shear"`, …).
+    pub stage: String,
+    /// Where the preparation protocol stood, for a checkpoint taken during it (format
+    /// version 4 on).
+    pub preparation: Option<dem_core::PreparationState>,
+}
+
+/// [`SavedState`] as format version 3 wrote it.
+#[derive(Deserialize)]
+struct SavedStateV3 {
+    grains: Grains,
+    domain: Domain,
+    settings: EngineSettings,
+    step: u64,
+    time: f64,
+    strain: f64,
+    rng_state: Vec<u8>,
+    config_toml: String,
+    stage: String,
+}
+
+impl From<SavedStateV3> for SavedState {
+    fn from(v: SavedStateV3) -> Self {
+        Self {
+            grains: v.grains,
+            domain: v.domain,
+            settings: v.settings,
+            step: v.step,
+            time: v.time,
+            strain: v.strain,
+            rng_state: v.rng_state,
+            config_toml: v.config_toml,
+            stage: v.stage,
+            preparation: None,
+        }
+    }
+}
+
+/// Decodes the state at the start of a payload of format `version`.
+fn take_state(version: u32, payload: &[u8]) -> Result<(SavedState, &[u8]), CheckpointError> {
+    if version == 3 {
+        let (v3, rest): (SavedStateV3, _) =
+            postcard::take_from_bytes(payload).map_err(decode_error)?;
+        Ok((v3.into(), rest))
+    } else {
+        postcard::take_from_bytes(payload).map_err(decode_error)
+    }
+}
+
+impl Default for SavedState {
+    fn default() -> Self {
+        Self {
+            grains: Grains::new(),
+            domain: Domain::open(Vec3::zeros(), Vec3::repeat(1.0)),
+            settings: EngineSettings::default(),
+            step: 0,
+            time: 0.0,
+            strain: 0.0,
+            rng_state: Vec::new(),
+            config_toml: String::new(),
+            stage: String::new(),
+            preparation: None,
+        }
+    }
+}
+
+impl SavedState {
+    /// The part the file formats exchange.
+    pub fn to_state(&self) -> State {
+        State {
+            grains: self.grains.clone(),
+            domain: self.domain.clone(),
+            step: self.step,
+            time: self.time,
+        }
+    }
+
+    /// A saved state of `state` with default settings and the given stage.
+    pub fn from_state(state: &State, stage: &str) -> Self {
+        Self {
+            grains: state.grains.clone(),
+            domain: state.domain.clone(),
+            step: state.step,
+            time: state.time,
+            stage: stage.to_string(),
+            ..Self::default()
+        }
+    }
+}
+
+/// A full checkpoint, generic over the pair history `H` and the wall history `W`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint<H, W> {
+    /// Grains, box, settings, clock, generator, configuration, stage.
+    pub state: SavedState,
+    /// Non-default pair histories keyed by ordered ids `(id_i, id_j)`.
+    pub pair_histories: Vec<(u64, u64, H)>,
+    /// Non-default wall histories keyed by grain id and wall side.
+    pub wall_histories: Vec<(u64, dem_core::WallSide, W)>,
+}
+
+/// Encodes a checkpoint into the file layout of the module docs.
+pub fn encode<H: Serialize, W: Serialize>(
+    ckpt: &Checkpoint<H, W>,
+) -> Result<Vec<u8>, CheckpointError> {
+    let enc = |e: postcard::Error| CheckpointError::Encode(e.to_string());
+    let mut payload = postcard::to_stdvec(&ckpt.state).map_err(enc)?;
+    let histories =
+        postcard::to_stdvec(&(&ckpt.pair_histories, &ckpt.wall_histories)).map_err(enc)?;
+    payload.extend_from_slice(&histories);
+    let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    out.extend_from_slice(&payload);
+    Ok(out)
+}
+
+/// Checks magic, version, length and checksum; returns the version and the payload.
+fn verified_payload(bytes: &[u8]) -> Result<(u32, &[u8]), CheckpointError> {
+    if bytes.len() < MAGIC.len() || bytes[..MAGIC.len()] != MAGIC {
+        return Err(if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
+            CheckpointError::Truncated {
+                expected: HEADER_LEN as u64,
+                found: bytes.len() as u64,
+            }
+        } else {
+            CheckpointError::BadMagic
+        });
+    }
+    if bytes.len() < HEADER_LEN {
+        return Err(CheckpointError::Truncated {
+            expected: HEADER_LEN as u64,
+            found: bytes.len() as u64,
+        });
+    }
+    let u32_at =
+        |k: usize| u32::from_le_bytes([bytes[k], bytes[k + 1], bytes[k + 2], bytes[k + 3]]);
+    let version = u32_at(8);
+    if !(OLDEST_READABLE_VERSION..=FORMAT_VERSION).contains(&version) {
+        return Err(CheckpointError::UnsupportedVersion {
+            found: version,
+            supported: FORMAT_VERSION,
+        });
+    }
+    let mut len_bytes = [0u8; 8];
+    len_bytes.copy_from_slice(&bytes[12..20]);
+    let len = u64::from_le_bytes(len_bytes);
+    let stored = u32_at(20);
+    let available = (bytes.len() - HEADER_LEN) as u64;
+    if len > available {
+        return Err(CheckpointError::Truncated {
+            expected: HEADER_LEN as u64 + len,
+            found: bytes.len() as u64,
+        });
+    }
+    if len < available {
+        return Err(CheckpointError::TrailingBytes(available - len));
+    }
+    let payload = &bytes[HEADER_LEN..];
+    let computed = crc32fast::hash(payload);
+    if computed != stored {
+        return Err(CheckpointError::Checksum { stored, computed });
+    }
+    Ok((version, payload))
+}
+
+fn decode_error(e: postcard::Error) -> CheckpointError {
+    CheckpointError::Decode(e.to_string())
+}
+
+/// Pair and wall histories as stored after the state.
+type Histories<H, W> = (Vec<(u64, u64, H)>, Vec<(u64, dem_core::WallSide, W)>);
+
+/// Decodes a checkpoint, checking magic, version, length and checksum first.
+pub fn decode<H: DeserializeOwned, W: DeserializeOwned>(
+    bytes: &[u8],
+) -> Result<Checkpoint<H, W>, CheckpointError> {
+    let (version, payload) = verified_payload(bytes)?;
+    let (state, rest) = take_state(version, payload)?;
+    let ((pair_histories, wall_histories), rest): (Histories<H, W>, _) =
+        postcard::take_from_bytes(rest).map_err(decode_error)?;
+    if !rest.is_empty() {
+        return Err(CheckpointError::Decode(format!(
+            "{} bytes left after the histories",
+            rest.len()
+        )));
+    }
+    Ok(Checkpoint {
+        state,
+        pair_histories,
+        wall_histories,
+    })
+}
+
+/// Decodes only the [`SavedState`] (no history types needed).
+pub fn decode_state(bytes: &[u8]) -> Result<SavedState, CheckpointError> {
+    let (version, payload) = verified_payload(bytes)?;
+    Ok(take_state(version, payload)?.0)
+}
