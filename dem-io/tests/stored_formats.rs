@@ -128,4 +128,8 @@ fn vtu_bytes_are_unchanged_and_read_back() {
     check_fixture("grains.vtu", &bytes);
     let stored = std::fs::read(fixture("grains.vtu")).unwrap();
     assert_eq!(read_vtu(stored.as_slice()).unwrap(), grains());
+    let mut bytes = Vec::new();
+    write_vtu(&mut bytes, &Grains::new()).unwrap();
+    check_fixture("empty.vtu", &bytes);
+    assert_eq!(read_vtu(bytes.as_slice()).unwrap(), Grains::new());
 }
