@@ -3,30 +3,36 @@
 //!
 //! Each grain is a point (its centre) and a `VTK_VERTEX` cell; point data: `id`
 //! (UInt64), `type` (UInt32), `radius`, `mass`, `velocity` (3), `omega` (3), `force`
-//! (3), `torque` (3), all Float64 and stored in binary (base64), so values round-trip
-//! bitwise. A VTU file does not carry the box: give one when converting from it.
+//! (3), `torque` (3), all Float64 and stored in binary (base64 of a UInt64 byte count
+//! and the little-endian values), so values round-trip bitwise. A VTU file does not
+//! carry the box: give one when converting from it.
 //! In ParaView, glyph the points with spheres scaled by `radius` (Scale Factor 2 for
 //! diameters: the Sphere glyph has radius 0.5).
+//!
+//! The writer builds the XML itself (a fixed layout); the reader parses with quick-xml
+//! and reads inline `binary` (uncompressed, UInt32 or UInt64 headers, either byte
+//! order) and `ascii` arrays of any VTK number type, so files of other writers that
+//! store grains this way read too.
 
 use crate::state::safe_capacity;
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
 use dem_core::{Grains, Vec3};
+use quick_xml::events::{BytesStart, Event};
+use std::fmt::Write as _;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
-use vtkio::model::{
-    Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, IOBuffer, Piece,
-    UnstructuredGridPiece, Version, VertexNumbers, Vtk,
-};
 
 /// What can go wrong with VTU and PVD files.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum VtuError {
-    /// vtkio could not write or parse the XML.
+    /// The XML is malformed, or not a VTK file.
     #[error("{path}: VTK XML: {message}")]
     Vtk {
         /// The path (or `<stream>`).
         path: String,
-        /// vtkio's message.
+        /// What is wrong.
         message: String,
     },
     /// The file is valid VTK but not what this reader understands.
@@ -54,51 +60,100 @@ fn io(path: &Path, e: std::io::Error) -> VtuError {
     }
 }
 
-fn flat(v: &[Vec3]) -> Vec<f64> {
-    v.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
+/// VTK's cell type of a single point.
+const VTK_VERTEX: u8 = 1;
+
+/// Appends a `binary` `DataArray`: base64 of the byte count (UInt64) and the bytes.
+fn data_array(
+    xml: &mut String,
+    vtk_type: &str,
+    name: Option<&str>,
+    components: usize,
+    bytes: &[u8],
+) {
+    let mut block = Vec::with_capacity(8 + bytes.len());
+    block.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    block.extend_from_slice(bytes);
+    let _ = write!(xml, "<DataArray type=\"{vtk_type}\"");
+    if let Some(name) = name {
+        let _ = write!(xml, " Name=\"{name}\"");
+    }
+    let _ = write!(
+        xml,
+        " format=\"binary\" NumberOfComponents=\"{components}\">{}</DataArray>",
+        BASE64.encode(&block)
+    );
 }
 
-/// The grains as a vtkio model.
-pub fn grains_to_vtk(grains: &Grains) -> Vtk {
-    let n = grains.len() as u64;
-    let point = vec![
-        Attribute::scalars("id", 1).with_data(IOBuffer::U64(grains.id.clone())),
-        Attribute::scalars("type", 1).with_data(IOBuffer::U32(grains.grain_type.clone())),
-        Attribute::scalars("radius", 1).with_data(IOBuffer::F64(grains.radius.clone())),
-        Attribute::scalars("mass", 1).with_data(IOBuffer::F64(grains.mass.clone())),
-        Attribute::vectors("velocity").with_data(IOBuffer::F64(flat(&grains.velocity))),
-        Attribute::vectors("omega").with_data(IOBuffer::F64(flat(&grains.spin))),
-        Attribute::vectors("force").with_data(IOBuffer::F64(flat(&grains.force))),
-        Attribute::vectors("torque").with_data(IOBuffer::F64(flat(&grains.torque))),
-    ];
-    let piece = UnstructuredGridPiece {
-        points: IOBuffer::F64(flat(&grains.position)),
-        cells: Cells {
-            cell_verts: VertexNumbers::XML {
-                connectivity: (0..n).collect(),
-                offsets: (1..=n).collect(),
-            },
-            types: vec![CellType::Vertex; grains.len()],
-        },
-        data: Attributes {
-            point,
-            cell: Vec::new(),
-        },
+fn le_f64(values: &[f64]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn le_vec3(values: &[Vec3]) -> Vec<u8> {
+    values
+        .iter()
+        .flat_map(|v| [v.x, v.y, v.z])
+        .flat_map(f64::to_le_bytes)
+        .collect()
+}
+
+/// The grains as a `.vtu` document.
+pub fn vtu_text(grains: &Grains) -> String {
+    let n = grains.len();
+    let mut xml = String::from(
+        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\"><UnstructuredGrid>",
+    );
+    // no NumberOfCells attribute for no cells (it defaults to 0), as vtkio wrote it
+    let cells = if n > 0 {
+        format!(" NumberOfCells=\"{n}\"")
+    } else {
+        String::new()
     };
-    Vtk {
-        version: Version::new((1, 0)),
-        title: String::new(),
-        byte_order: ByteOrder::LittleEndian,
-        data: DataSet::inline(piece),
-        file_path: None,
+    let _ = write!(
+        xml,
+        "<Piece NumberOfPoints=\"{n}\"{cells} NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\" NumberOfVerts=\"0\">"
+    );
+    xml.push_str("<PointData Scalars=\"id\" Vectors=\"velocity\">");
+    let ids: Vec<u8> = grains.id.iter().flat_map(|v| v.to_le_bytes()).collect();
+    data_array(&mut xml, "UInt64", Some("id"), 1, &ids);
+    let types: Vec<u8> = grains
+        .grain_type
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    data_array(&mut xml, "UInt32", Some("type"), 1, &types);
+    data_array(
+        &mut xml,
+        "Float64",
+        Some("radius"),
+        1,
+        &le_f64(&grains.radius),
+    );
+    data_array(&mut xml, "Float64", Some("mass"), 1, &le_f64(&grains.mass));
+    for (name, v) in [
+        ("velocity", &grains.velocity),
+        ("omega", &grains.spin),
+        ("force", &grains.force),
+        ("torque", &grains.torque),
+    ] {
+        data_array(&mut xml, "Float64", Some(name), 3, &le_vec3(v));
     }
+    xml.push_str("</PointData><CellData/><Points>");
+    data_array(&mut xml, "Float64", None, 3, &le_vec3(&grains.position));
+    xml.push_str("</Points><Cells>");
+    let connectivity: Vec<u8> = (0..n as u64).flat_map(u64::to_le_bytes).collect();
+    data_array(&mut xml, "UInt64", Some("connectivity"), 1, &connectivity);
+    let offsets: Vec<u8> = (1..=n as u64).flat_map(u64::to_le_bytes).collect();
+    data_array(&mut xml, "UInt64", Some("offsets"), 1, &offsets);
+    data_array(&mut xml, "UInt8", Some("types"), 1, &vec![VTK_VERTEX; n]);
+    xml.push_str("</Cells></Piece></UnstructuredGrid></VTKFile>");
+    xml
 }
 
 /// Writes the grains as a `.vtu` document into `out`.
-pub fn write_vtu(out: impl Write, grains: &Grains) -> Result<(), VtuError> {
-    grains_to_vtk(grains)
-        .write_xml(out)
-        .map_err(|e| VtuError::Vtk {
+pub fn write_vtu(mut out: impl Write, grains: &Grains) -> Result<(), VtuError> {
+    out.write_all(vtu_text(grains).as_bytes())
+        .map_err(|e| VtuError::Io {
             path: "<stream>".into(),
             message: e.to_string(),
         })
@@ -107,15 +162,7 @@ pub fn write_vtu(out: impl Write, grains: &Grains) -> Result<(), VtuError> {
 /// Writes the grains to a `.vtu` file (atomically: a temporary file renamed).
 pub fn write_vtu_file(path: impl AsRef<Path>, grains: &Grains) -> Result<(), VtuError> {
     let path = path.as_ref();
-    let mut buf = Vec::new();
-    write_vtu(&mut buf, grains).map_err(|e| match e {
-        VtuError::Vtk { message, .. } => VtuError::Vtk {
-            path: path.display().to_string(),
-            message,
-        },
-        e => e,
-    })?;
-    crate::atomic::write_atomically(path, &buf).map_err(|e| io(path, e))
+    crate::atomic::write_atomically(path, vtu_text(grains).as_bytes()).map_err(|e| io(path, e))
 }
 
 /// Reads grains from a `.vtu` document as written by [`write_vtu`] (`id`, `radius`,
@@ -132,44 +179,374 @@ pub fn read_vtu_file(path: impl AsRef<Path>) -> Result<Grains, VtuError> {
     read_vtu_named(std::io::BufReader::new(file), &path.display().to_string())
 }
 
-fn read_vtu_named(input: impl BufRead, name: &str) -> Result<Grains, VtuError> {
-    let content = |message: String| VtuError::Content {
+fn read_vtu_named(mut input: impl BufRead, name: &str) -> Result<Grains, VtuError> {
+    let mut text = String::new();
+    input.read_to_string(&mut text).map_err(|e| VtuError::Io {
         path: name.to_string(),
-        message,
-    };
-    // vtkio's XML layer is not hardened against every malformed input; contain any
-    // panic so that a bad file is an error, never a crash.
-    let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Vtk::parse_xml(input)))
-        .map_err(|_| content("malformed VTK XML (the parser gave up)".into()))?
-        .map_err(|e| VtuError::Vtk {
+        message: e.to_string(),
+    })?;
+    parse_vtu(&text).map_err(|e| match e {
+        ParseError::Xml(message) => VtuError::Vtk {
             path: name.to_string(),
-            message: e.to_string(),
-        })?;
-    let DataSet::UnstructuredGrid { pieces, .. } = parsed.data else {
-        return Err(content("not an UnstructuredGrid".into()));
-    };
-    let mut grains = Grains::new();
-    for piece in pieces {
-        let Piece::Inline(piece) = piece else {
-            return Err(content("only inline pieces are read".into()));
+            message,
+        },
+        ParseError::Content(message) => VtuError::Content {
+            path: name.to_string(),
+            message,
+        },
+    })
+}
+
+/// Why a `.vtu` text was not read: bad XML, or XML that does not hold grains.
+enum ParseError {
+    Xml(String),
+    Content(String),
+}
+
+/// The numbers of one `DataArray`, in the widest type of their kind.
+enum Numbers {
+    Float(Vec<f64>),
+    Unsigned(Vec<u64>),
+    Signed(Vec<i64>),
+}
+
+impl Numbers {
+    fn len(&self) -> usize {
+        match self {
+            Numbers::Float(v) => v.len(),
+            Numbers::Unsigned(v) => v.len(),
+            Numbers::Signed(v) => v.len(),
+        }
+    }
+
+    fn to_f64(&self) -> Vec<f64> {
+        match self {
+            Numbers::Float(v) => v.clone(),
+            Numbers::Unsigned(v) => v.iter().map(|&x| x as f64).collect(),
+            Numbers::Signed(v) => v.iter().map(|&x| x as f64).collect(),
+        }
+    }
+
+    /// The values as non-negative integers (None if any is not one).
+    fn to_u64(&self) -> Option<Vec<u64>> {
+        match self {
+            Numbers::Unsigned(v) => Some(v.clone()),
+            Numbers::Signed(v) => v.iter().map(|&x| u64::try_from(x).ok()).collect(),
+            Numbers::Float(_) => None,
+        }
+    }
+}
+
+/// A VTK number type: its size in bytes and how its bytes read.
+#[derive(Clone, Copy)]
+enum Scalar {
+    Float(usize),
+    Unsigned(usize),
+    Signed(usize),
+}
+
+impl Scalar {
+    fn parse(name: &str) -> Option<Self> {
+        Some(match name {
+            "Float32" => Scalar::Float(4),
+            "Float64" => Scalar::Float(8),
+            "UInt8" => Scalar::Unsigned(1),
+            "UInt16" => Scalar::Unsigned(2),
+            "UInt32" => Scalar::Unsigned(4),
+            "UInt64" => Scalar::Unsigned(8),
+            "Int8" => Scalar::Signed(1),
+            "Int16" => Scalar::Signed(2),
+            "Int32" => Scalar::Signed(4),
+            "Int64" => Scalar::Signed(8),
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Scalar::Float(s) | Scalar::Unsigned(s) | Scalar::Signed(s) => s,
+        }
+    }
+
+    /// Decodes `bytes` (a whole number of values) in the given byte order.
+    fn decode(self, bytes: &[u8], little: bool) -> Numbers {
+        let size = self.size();
+        let word = |chunk: &[u8]| -> [u8; 8] {
+            let mut w = [0u8; 8];
+            if little {
+                w[..size].copy_from_slice(chunk);
+            } else {
+                for (k, b) in chunk.iter().rev().enumerate() {
+                    w[k] = *b;
+                }
+            }
+            w
         };
-        append_piece(&mut grains, *piece).map_err(content)?;
+        let chunks = bytes.chunks_exact(size);
+        match self {
+            Scalar::Float(4) => Numbers::Float(
+                chunks
+                    .map(|c| {
+                        let w = word(c);
+                        f64::from(f32::from_le_bytes([w[0], w[1], w[2], w[3]]))
+                    })
+                    .collect(),
+            ),
+            Scalar::Float(_) => {
+                Numbers::Float(chunks.map(|c| f64::from_le_bytes(word(c))).collect())
+            }
+            Scalar::Unsigned(_) => {
+                Numbers::Unsigned(chunks.map(|c| u64::from_le_bytes(word(c))).collect())
+            }
+            Scalar::Signed(_) => {
+                // sign-extend from `size` bytes
+                let shift = 64 - 8 * size as u32;
+                Numbers::Signed(
+                    chunks
+                        .map(|c| (i64::from_le_bytes(word(c)) << shift) >> shift)
+                        .collect(),
+                )
+            }
+        }
+    }
+
+    /// Parses whitespace-separated values of an `ascii` array.
+    fn parse_ascii(self, text: &str) -> Result<Numbers, String> {
+        let bad = |t: &str| format!("`{t}` is not a number of the array's type");
+        let words = text.split_ascii_whitespace();
+        Ok(match self {
+            Scalar::Float(_) => Numbers::Float(
+                words
+                    .map(|t| t.parse::<f64>().map_err(|_| bad(t)))
+                    .collect::<Result<_, _>>()?,
+            ),
+            Scalar::Unsigned(_) => Numbers::Unsigned(
+                words
+                    .map(|t| t.parse::<u64>().map_err(|_| bad(t)))
+                    .collect::<Result<_, _>>()?,
+            ),
+            Scalar::Signed(_) => Numbers::Signed(
+                words
+                    .map(|t| t.parse::<i64>().map_err(|_| bad(t)))
+                    .collect::<Result<_, _>>()?,
+            ),
+        })
+    }
+}
+
+/// What the file header says about the binary arrays.
+struct Encoding {
+    little: bool,
+    /// Bytes of the byte-count header of a binary array (4: UInt32, 8: UInt64).
+    header: usize,
+}
+
+/// The attributes of a start tag, names and values as text (`None` if not UTF-8).
+fn attributes(tag: &BytesStart<'_>) -> Result<Vec<(String, String)>, ParseError> {
+    let mut out = Vec::new();
+    for a in tag.attributes() {
+        let a = a.map_err(|e| ParseError::Xml(e.to_string()))?;
+        let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+        let value = xml_unescape(&String::from_utf8_lossy(&a.value));
+        out.push((key, value));
+    }
+    Ok(out)
+}
+
+fn attribute<'a>(attrs: &'a [(String, String)], key: &str) -> Option<&'a str> {
+    attrs
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
+}
+
+/// Decodes the text of a `DataArray` with attributes `attrs`.
+fn decode_array(
+    attrs: &[(String, String)],
+    text: &str,
+    encoding: &Encoding,
+) -> Result<Numbers, String> {
+    let name = attribute(attrs, "Name").unwrap_or("points");
+    let scalar = attribute(attrs, "type")
+        .and_then(Scalar::parse)
+        .ok_or_else(|| format!("array `{name}` has no VTK number type"))?;
+    match attribute(attrs, "format").unwrap_or("ascii") {
+        "ascii" => scalar
+            .parse_ascii(text)
+            .map_err(|e| format!("array `{name}`: {e}")),
+        "binary" => {
+            let b64: String = text.chars().filter(|c| !c.is_ascii_whitespace()).collect();
+            let bytes = base64_block(&b64, encoding.header)
+                .ok_or_else(|| format!("array `{name}` is not valid base64"))?;
+            let (head, data) = bytes
+                .split_at_checked(encoding.header)
+                .ok_or_else(|| format!("array `{name}` is shorter than its header"))?;
+            let mut count = [0u8; 8];
+            if encoding.little {
+                count[..head.len()].copy_from_slice(head);
+            } else {
+                for (k, b) in head.iter().rev().enumerate() {
+                    count[k] = *b;
+                }
+            }
+            let count = u64::from_le_bytes(count);
+            if count != data.len() as u64 || data.len() % scalar.size() != 0 {
+                return Err(format!(
+                    "array `{name}` holds {} bytes, its header says {count}",
+                    data.len()
+                ));
+            }
+            Ok(scalar.decode(data, encoding.little))
+        }
+        other => Err(format!(
+            "array `{name}` is in format `{other}`; only inline binary and ascii arrays are read"
+        )),
+    }
+}
+
+/// Decodes a binary array's base64: the header and the data as one block, or as two
+/// (the header padded on its own, as some writers do).
+fn base64_block(b64: &str, header: usize) -> Option<Vec<u8>> {
+    if let Ok(bytes) = BASE64.decode(b64) {
+        return Some(bytes);
+    }
+    let split = header.div_ceil(3) * 4;
+    let (head, data) = (b64.get(..split)?, b64.get(split..)?);
+    let mut bytes = BASE64.decode(head).ok()?;
+    bytes.extend(BASE64.decode(data).ok()?);
+    Some(bytes)
+}
+
+/// The arrays of one `Piece` read so far.
+#[derive(Default)]
+struct PieceArrays {
+    points: Option<Numbers>,
+    point_data: Vec<(String, Numbers)>,
+}
+
+/// Parses a `.vtu` text into grains, piece by piece.
+fn parse_vtu(text: &str) -> Result<Grains, ParseError> {
+    let xml = |e: quick_xml::Error| ParseError::Xml(e.to_string());
+    let content = |m: &str| ParseError::Content(m.to_string());
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut encoding = None;
+    let mut path: Vec<String> = Vec::new();
+    let mut piece: Option<PieceArrays> = None;
+    // the open DataArray: its attributes and text so far
+    let mut array: Option<(Vec<(String, String)>, String)> = None;
+    let mut grains = Grains::new();
+    loop {
+        let event = reader.read_event().map_err(xml)?;
+        let (tag, empty) = match &event {
+            Event::Start(t) => (Some(t), false),
+            Event::Empty(t) => (Some(t), true),
+            _ => (None, false),
+        };
+        if let Some(tag) = tag {
+            let name = String::from_utf8_lossy(tag.name().as_ref()).into_owned();
+            let attrs = attributes(tag)?;
+            match name.as_str() {
+                "VTKFile" => {
+                    if attribute(&attrs, "type") != Some("UnstructuredGrid") {
+                        return Err(content("not an UnstructuredGrid"));
+                    }
+                    if attribute(&attrs, "compressor").is_some_and(|c| !c.is_empty()) {
+                        return Err(content("compressed VTK files are not read"));
+                    }
+                    encoding = Some(Encoding {
+                        little: attribute(&attrs, "byte_order") != Some("BigEndian"),
+                        header: match attribute(&attrs, "header_type") {
+                            None | Some("UInt32") => 4,
+                            Some("UInt64") => 8,
+                            Some(other) => {
+                                return Err(ParseError::Content(format!(
+                                    "header_type `{other}` is not UInt32 or UInt64"
+                                )));
+                            }
+                        },
+                    });
+                }
+                "Piece" if path.last().is_some_and(|p| p == "UnstructuredGrid") => {
+                    piece = Some(PieceArrays::default());
+                }
+                "DataArray" => array = Some((attrs, String::new())),
+                "AppendedData" => return Err(content("appended data is not read")),
+                _ => {}
+            }
+            if !empty {
+                path.push(name);
+                continue;
+            }
+        }
+        match &event {
+            Event::Text(t) => {
+                if let Some((_, text)) = &mut array {
+                    text.push_str(&String::from_utf8_lossy(t));
+                }
+            }
+            Event::CData(t) => {
+                if let Some((_, text)) = &mut array {
+                    text.push_str(&String::from_utf8_lossy(t));
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+        // an end tag, or an empty element's end
+        let closed = match &event {
+            Event::End(_) => path.pop(),
+            Event::Empty(t) => Some(String::from_utf8_lossy(t.name().as_ref()).into_owned()),
+            _ => None,
+        };
+        match closed.as_deref() {
+            Some("DataArray") => {
+                let (attrs, text) = array.take().unwrap_or_default();
+                let Some(piece) = piece.as_mut() else {
+                    continue;
+                };
+                let encoding = encoding
+                    .as_ref()
+                    .ok_or_else(|| content("a DataArray outside a VTKFile"))?;
+                match path.last().map(String::as_str) {
+                    Some("Points") => {
+                        piece.points = Some(
+                            decode_array(&attrs, &text, encoding).map_err(ParseError::Content)?,
+                        );
+                    }
+                    Some("PointData") => {
+                        let numbers =
+                            decode_array(&attrs, &text, encoding).map_err(ParseError::Content)?;
+                        let name = attribute(&attrs, "Name").unwrap_or_default().to_string();
+                        piece.point_data.push((name, numbers));
+                    }
+                    _ => {}
+                }
+            }
+            Some("Piece") => {
+                if let Some(p) = piece.take() {
+                    append_piece(&mut grains, p).map_err(ParseError::Content)?;
+                }
+            }
+            _ => {}
+        }
+    }
+    if encoding.is_none() {
+        return Err(ParseError::Xml("no VTKFile element".into()));
+    }
+    if !path.is_empty() {
+        return Err(ParseError::Xml(format!(
+            "`{}` is not closed",
+            path.join("/")
+        )));
     }
     Ok(grains)
 }
 
-fn to_f64(buf: IOBuffer, what: &str) -> Result<Vec<f64>, String> {
-    match buf {
-        IOBuffer::F64(v) => Ok(v),
-        IOBuffer::F32(v) => Ok(v.into_iter().map(f64::from).collect()),
-        other => other
-            .cast_into::<f64>()
-            .ok_or_else(|| format!("array `{what}` is not numeric")),
-    }
-}
-
-fn append_piece(grains: &mut Grains, piece: UnstructuredGridPiece) -> Result<(), String> {
-    let points = to_f64(piece.points, "points")?;
+fn append_piece(grains: &mut Grains, piece: PieceArrays) -> Result<(), String> {
+    let points = piece
+        .points
+        .ok_or_else(|| "a piece has no Points".to_string())?
+        .to_f64();
     if points.len() % 3 != 0 {
         return Err(format!(
             "{} point coordinates, not a multiple of 3",
@@ -177,45 +554,40 @@ fn append_piece(grains: &mut Grains, piece: UnstructuredGridPiece) -> Result<(),
         ));
     }
     let n = points.len() / 3;
-    let mut arrays: Vec<(String, IOBuffer)> = Vec::new();
-    for a in piece.data.point {
-        if let Attribute::DataArray(d) = a {
-            arrays.push((d.name, d.data));
-        }
-    }
-    let mut take = |name: &str| -> Option<IOBuffer> {
+    let mut arrays = piece.point_data;
+    let mut take = |name: &str| -> Option<Numbers> {
         arrays
             .iter()
             .position(|(k, _)| k == name)
             .map(|i| arrays.swap_remove(i).1)
     };
-    let scalars = |buf: Option<IOBuffer>, name: &str, required: bool| -> Result<Vec<f64>, String> {
-        match buf {
-            Some(b) => {
-                let v = to_f64(b, name)?;
-                if v.len() != n {
-                    return Err(format!(
-                        "array `{name}` has {} values for {n} points",
-                        v.len()
-                    ));
+    let scalars =
+        |numbers: Option<Numbers>, name: &str, required: bool| -> Result<Vec<f64>, String> {
+            match numbers {
+                Some(b) => {
+                    if b.len() != n {
+                        return Err(format!(
+                            "array `{name}` has {} values for {n} points",
+                            b.len()
+                        ));
+                    }
+                    Ok(b.to_f64())
                 }
-                Ok(v)
+                None if required => Err(format!("point data `{name}` is missing")),
+                None => Ok(vec![0.0; n]),
             }
-            None if required => Err(format!("point data `{name}` is missing")),
-            None => Ok(vec![0.0; n]),
-        }
-    };
-    let vectors = |buf: Option<IOBuffer>, name: &str| -> Result<Vec<Vec3>, String> {
-        match buf {
+        };
+    let vectors = |numbers: Option<Numbers>, name: &str| -> Result<Vec<Vec3>, String> {
+        match numbers {
             Some(b) => {
-                let v = to_f64(b, name)?;
-                if v.len() != 3 * n {
+                if b.len() != 3 * n {
                     return Err(format!(
                         "array `{name}` has {} values for {n} points × 3",
-                        v.len()
+                        b.len()
                     ));
                 }
-                Ok(v.chunks_exact(3)
+                Ok(b.to_f64()
+                    .chunks_exact(3)
                     .map(|c| Vec3::new(c[0], c[1], c[2]))
                     .collect())
             }
@@ -224,7 +596,7 @@ fn append_piece(grains: &mut Grains, piece: UnstructuredGridPiece) -> Result<(),
     };
     let ids: Vec<u64> = match take("id") {
         Some(b) => b
-            .cast_into::<u64>()
+            .to_u64()
             .ok_or_else(|| "array `id` is not of non-negative integers".to_string())?,
         None => return Err("point data `id` is missing".into()),
     };
@@ -236,7 +608,8 @@ fn append_piece(grains: &mut Grains, piece: UnstructuredGridPiece) -> Result<(),
     }
     let types: Vec<u32> = match take("type") {
         Some(b) => b
-            .cast_into::<u32>()
+            .to_u64()
+            .and_then(|v| v.into_iter().map(|t| u32::try_from(t).ok()).collect())
             .ok_or_else(|| "array `type` is not of non-negative integers".to_string())?,
         None => vec![1; n],
     };
@@ -447,5 +820,95 @@ mod tests {
         assert!(read_vtu("<VTKFile type=\"PolyData\"></VTKFile>".as_bytes()).is_err());
         let e = read_vtu_file("/nonexistent.vtu").unwrap_err();
         assert!(e.to_string().contains("/nonexistent.vtu"));
+    }
+
+    /// A one-grain file in another writer's style: Float32 points, UInt32 headers,
+    /// ascii and binary arrays, a header encoded apart from its data, whitespace.
+    #[test]
+    fn other_encodings_read() {
+        let b64 = |header: &[u8], data: &[u8]| {
+            format!("{}{}", BASE64.encode(header), BASE64.encode(data))
+        };
+        let points: Vec<u8> = [1.5f32, 2.0, -3.25]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let mass = 2.5f64.to_le_bytes();
+        let text = format!(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n\
+             <UnstructuredGrid><Piece NumberOfPoints=\"1\" NumberOfCells=\"0\">\n\
+             <PointData>\n\
+             <DataArray type=\"Int32\" Name=\"id\" format=\"ascii\"> 7 </DataArray>\n\
+             <DataArray type=\"Float64\" Name=\"radius\" format=\"ascii\">0.5</DataArray>\n\
+             <DataArray type=\"Float64\" Name=\"mass\" format=\"binary\">\n  {}\n</DataArray>\n\
+             </PointData>\n\
+             <Points><DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"binary\">{}</DataArray></Points>\n\
+             </Piece></UnstructuredGrid></VTKFile>\n",
+            b64(&8u32.to_le_bytes(), &mass),
+            b64(&12u32.to_le_bytes(), &points),
+        );
+        let g = read_vtu(text.as_bytes()).unwrap();
+        assert_eq!(g.id, [7]);
+        assert_eq!(g.grain_type, [1]);
+        assert_eq!(g.radius, [0.5]);
+        assert_eq!(g.mass, [2.5]);
+        assert_eq!(g.position[0], Vec3::new(1.5, 2.0, -3.25));
+        // big-endian, UInt64 headers, one block
+        let mut be_mass = 8u64.to_be_bytes().to_vec();
+        be_mass.extend_from_slice(&(-0.75f64).to_be_bytes());
+        let mut be_points = 12u64.to_be_bytes().to_vec();
+        for v in [1.5f32, 2.0, -3.25] {
+            be_points.extend_from_slice(&v.to_be_bytes());
+        }
+        let big = text
+            .replace("LittleEndian\"", "BigEndian\" header_type=\"UInt64\"")
+            .replace(&b64(&8u32.to_le_bytes(), &mass), &BASE64.encode(&be_mass))
+            .replace(
+                &b64(&12u32.to_le_bytes(), &points),
+                &BASE64.encode(&be_points),
+            );
+        let g = read_vtu(big.as_bytes()).unwrap();
+        assert_eq!(g.mass, [-0.75]);
+        assert_eq!(g.position[0], Vec3::new(1.5, 2.0, -3.25));
+    }
+
+    #[test]
+    fn wrong_arrays_are_content_errors() {
+        let good = String::from_utf8({
+            let mut buf = Vec::new();
+            write_vtu(&mut buf, &sample()).unwrap();
+            buf
+        })
+        .unwrap();
+        for (from, to, says) in [
+            ("Name=\"mass\"", "Name=\"weight\"", "`mass` is missing"),
+            (
+                "format=\"binary\"",
+                "format=\"appended\"",
+                "format `appended`",
+            ),
+            (
+                "type=\"UInt64\" Name=\"id\"",
+                "type=\"Float64\" Name=\"id\"",
+                "non-negative integers",
+            ),
+            (
+                "header_type=\"UInt64\"",
+                "header_type=\"UInt32\"",
+                "header says",
+            ),
+            (
+                "type=\"UInt32\" Name=\"type\"",
+                "type=\"Complex\" Name=\"type\"",
+                "no VTK number type",
+            ),
+        ] {
+            let bad = good.replacen(from, to, 1);
+            let e = read_vtu(bad.as_bytes()).unwrap_err();
+            assert!(matches!(e, VtuError::Content { .. }), "{from}: {e}");
+            assert!(e.to_string().contains(says), "{from}: {e}");
+        }
+        let cut = &good[..good.len() / 2];
+        assert!(read_vtu(cut.as_bytes()).is_err());
     }
 }
