@@ -104,7 +104,7 @@ pub struct DataAtom {
     pub velocity: Vec3,
     /// Angular velocity.
     pub spin: Vec3,
-    /// The exact mass where `density · V` cannot reproduce it (about 8% of masses:
+    /// The exact mass where `density · V` cannot reproduce it (some masses cannot be:
     /// `f64` products skip some values); written as a trailing comment `# mass M`,
     /// which LAMMPS ignores, and used by [`LammpsData::to_grains`] when it agrees with
     /// `density · V` to 1e-12.

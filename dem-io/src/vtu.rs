@@ -341,7 +341,7 @@ struct Encoding {
     header: usize,
 }
 
-/// The attributes of a start tag, names and values as text (`None` if not UTF-8).
+/// The attributes of a start tag, names and values as text (entities replaced).
 fn attributes(tag: &BytesStart<'_>) -> Result<Vec<(String, String)>, ParseError> {
     let mut out = Vec::new();
     for a in tag.attributes() {

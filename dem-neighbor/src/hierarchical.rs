@@ -54,7 +54,8 @@ pub struct LevelInfo {
     pub cells: [u32; 3],
 }
 
-/// Hierarchical multi-level grid: see the [module docs](self).
+/// Hierarchical multi-level grid: grains sorted into levels by radius, one cell grid per
+/// level, and each pair across levels found once, from the coarser level.
 #[derive(Debug, Clone)]
 pub struct HierarchicalGrid {
     grid: MultiGrid,
