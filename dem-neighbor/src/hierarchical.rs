@@ -55,7 +55,7 @@ pub struct LevelInfo {
 }
 
 /// Hierarchical multi-level grid: grains sorted into levels by radius, one cell grid per
-/// level, and each pair across levels found once, from the coarser level.
+/// level, and each pair across levels found once (by default from the coarser level).
 #[derive(Debug, Clone)]
 pub struct HierarchicalGrid {
     grid: MultiGrid,
