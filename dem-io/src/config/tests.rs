@@ -84,6 +84,21 @@ fn partial_file_keeps_defaults() {
     // dotted keys
     let c = Config::from_toml_str("material.friction = 0.25\n").unwrap();
     assert_eq!(c.material.friction, 0.25);
+    // [engine]: dem-core's keys and the study's, mixed, the others EngineSettings' defaults
+    let c = Config::from_toml_str(
+        "[engine]\nthreads = 2\nskin = 1\nmax_step_fraction = 1\nreorder_every = 0\n",
+    )
+    .unwrap();
+    assert_eq!(c.engine.threads, 2);
+    assert_eq!(c.engine.max_step_fraction, 1.0);
+    assert_eq!(
+        c.engine.settings,
+        EngineSettings {
+            skin: 1.0,
+            reorder_every: 0,
+            ..EngineSettings::default()
+        }
+    );
 }
 
 #[test]
