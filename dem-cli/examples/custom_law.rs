@@ -1,24 +1,25 @@
-//! A contact law of your own, plugged into the engine: a linear spring-dashpot with a
-//! Coulomb-capped tangential spring (Cundall–Strack), implemented here against
-//! `dem_core::PairLaw`, used with the paper's wall law, a hierarchical grid and a small
-//! random packing sheared for a few hundred steps.
+//! A contact law of your own, run through the whole study: a linear spring-dashpot
+//! with a Coulomb-capped tangential spring (Cundall–Strack), implemented here against
+//! `dem_core::PairLaw`, used with the paper's wall law and a hierarchical grid. One
+//! call into `dem-study` prepares a small random packing, shears it, relaxes it and
+//! writes the series, checkpoints, summary and figures; called again on a stopped
+//! folder it continues from the newest checkpoint, bitwise as if never stopped.
 //!
-//! `cargo run --release -p dem-cli --example custom_law`
+//! `cargo run --release -p dem-cli --example custom_law -- [DIR]`
 //!
-//! `main` runs [`run`] with [`Settings::default`]; `dem-cli/tests/examples.rs` runs the
-//! same [`run`] on a smaller box and checks the physics.
+//! `dem-cli/tests/examples.rs` runs the same [`run`] on a smaller box, stops and
+//! resumes it, and checks the physics.
 
-use dem_analysis::{ThermoRow, ThermoSettings};
 use dem_contact::HertzWall;
-use dem_core::{
-    EngineSettings, MixedPlacement, PairForce, PairGeometry, PairLaw, Powder, PreparationOutcome,
-    PreparationSettings, Simulation, StepInfo, Vec3, WallSide, prepare,
-};
+use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo};
+use dem_io::config::Config;
 use dem_neighbor::HierarchicalGrid;
-use std::error::Error;
+use dem_study::{Outcome, RunOptions, StudyError};
+use std::path::Path;
 
 /// Linear spring-dashpot: `F_n = (k δ − η v_n) n̂`, tangential spring `−k_t ξ` capped at
 /// `μ |F_n|`.
+#[derive(Debug, Clone, Copy)]
 pub struct LinearSpringDashpot {
     /// Normal stiffness `k` (force per length).
     pub stiffness: f64,
@@ -78,115 +79,72 @@ impl PairLaw for LinearSpringDashpot {
     }
 }
 
-/// The size of the example's run.
-#[derive(Debug, Clone, Copy)]
-pub struct Settings {
-    /// Box side `L` (in `d`).
-    pub box_length: f64,
-    /// Steps of the preparation's shrink.
-    pub shrink_steps: u64,
-    /// Most steps of the preparation's relaxation.
-    pub max_relax_steps: u64,
-    /// Samples of the shear after the first (at strain 0).
-    pub samples: usize,
-    /// Steps between samples.
-    pub steps_per_sample: u64,
-    /// `γ̇ t_col` of the shear.
-    pub strain_rate_tcol: f64,
+/// The example's study: types 1–6 of the paper's powder (weight percents renormalized
+/// without type 7) placed at random in a box of side `box_length`, a short preparation,
+/// a shear at `γ̇ t_col = 2.4e-3` and a short relaxation.
+pub fn study(box_length: f64) -> Result<Config, dem_io::ConfigError> {
+    Config::from_toml_str(&format!(
+        r#"
+[powder]
+volume_fraction = 0.6
+types = [
+    {{ diameter = 1.0, mass = 1.0, weight_percent = 0.3009 }},
+    {{ diameter = 1.23, mass = 2.504, weight_percent = 1.5045 }},
+    {{ diameter = 1.944, mass = 5.161, weight_percent = 4.7141 }},
+    {{ diameter = 2.212, mass = 4.12, weight_percent = 55.5667 }},
+    {{ diameter = 3.998, mass = 41.85, weight_percent = 27.0812 }},
+    {{ diameter = 4.269, mass = 48.16, weight_percent = 10.8326 }},
+]
+
+[box]
+length = {box_length}
+
+[preparation]
+start = "mixed"
+shrink_steps = 1500
+max_steps = 8000
+check_every = 250
+kinetic_energy_per_grain = 1e-6
+
+[shear]
+strain_rate_tcol = 2.4e-3
+strain = 0.05
+relax = true
+relax_steps = 300
+
+[sampling]
+interval_steps = 150
+cube = 5.0
+profile_layers = 5
+temperature_layers = 5
+steady_window_strain = 0.025
+
+[output]
+dump_interval = 0
+checkpoint_interval_steps = 250
+checkpoint_interval_minutes = 0.0
+"#
+    ))
 }
 
-impl Default for Settings {
-    fn default() -> Self {
-        Self {
-            box_length: 14.0,
-            shrink_steps: 3000,
-            max_relax_steps: 20_000,
-            samples: 4,
-            steps_per_sample: 250,
-            strain_rate_tcol: 2.4e-3,
-        }
-    }
-}
-
-/// What the run found.
-#[derive(Debug, Clone)]
-pub struct Outcome {
-    /// Number of grains.
-    pub grains: usize,
-    /// The preparation's report (equilibrium reached, force ratio, kinetic energy).
-    pub preparation: PreparationOutcome,
-    /// Speed of the top wall `v_aff = γ̇ L` along +x.
-    pub wall_speed: f64,
-    /// The thermo rows of the shear, at strain 0 then every `steps_per_sample` steps.
-    pub rows: Vec<ThermoRow>,
-}
-
-/// A small random packing of the paper's types 1–6 prepared with the linear law and
-/// sheared at `settings.strain_rate_tcol`.
-pub fn run(settings: &Settings) -> Result<Outcome, Box<dyn Error>> {
-    // a small box of the paper's types 1-6 (type 7 would not fit), placed at random
-    let mut powder = Powder::paper();
-    powder.types.truncate(6);
-    let l = settings.box_length;
-    let counts = powder.counts(l, 0.6);
-    let placed = MixedPlacement::default().place(&powder, &counts, l)?;
-    let mut sim = Simulation::new(
-        placed.grains,
-        placed.domain,
+/// Runs `config` with the linear law into `dir` (continuing what a stopped run left
+/// there).
+pub fn run(config: &Config, dir: &Path, options: &RunOptions<'_>) -> Result<Outcome, StudyError> {
+    dem_study::run(
+        config,
         LinearSpringDashpot::example(),
         HertzWall::paper(),
-        HierarchicalGrid::new(),
-        EngineSettings::default(),
-    )?;
-    let preparation = prepare(
-        &mut sim,
-        l,
-        &PreparationSettings {
-            shrink_steps: settings.shrink_steps,
-            max_relax_steps: settings.max_relax_steps,
-            max_kinetic_energy_per_grain: 1e-6,
-            ..PreparationSettings::default()
-        },
-        &mut |_| {},
-    )?;
-    // shear: top wall at v_aff = (γ̇ t_col / t_col) L
-    let t_col = (1.0 / 17e6f64).sqrt();
-    let v_aff = settings.strain_rate_tcol / t_col * l;
-    sim.set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
-    sim.set_clock(0, 0.0);
-    let mut rows = Vec::with_capacity(settings.samples + 1);
-    for k in 0..=settings.samples {
-        if k > 0 {
-            sim.run(settings.steps_per_sample)?;
-        }
-        let strain = v_aff * sim.time() / l;
-        rows.push(
-            sim.with_snapshot(|s| ThermoRow::measure(s, &ThermoSettings::default(), strain))?,
-        );
-    }
-    Ok(Outcome {
-        grains: sim.grains().len(),
-        preparation,
-        wall_speed: v_aff,
-        rows,
-    })
+        HierarchicalGrid::new,
+        dir,
+        options,
+    )
 }
 
-fn main() -> Result<(), Box<dyn Error>> {
-    let out = run(&Settings::default())?;
-    println!(
-        "prepared {} grains with the linear law: converged {}, max|F|/<F> {:.2e}",
-        out.grains, out.preparation.converged, out.preparation.force_ratio
-    );
-    for row in &out.rows {
-        println!(
-            "step {:4}  gamma {:.4}  P/k_n {:.4e}  tau/k_n {:.4e}  contacts {}",
-            row.step,
-            row.strain,
-            row.P_kn,
-            row.shear_stress_kn(),
-            row.contacts
-        );
-    }
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "runs/custom_law".into());
+    let outcome = run(&study(14.0)?, Path::new(&dir), &RunOptions::default())?;
+    println!("{outcome:?}: thermo.csv, summary.json and plots/ in {dir}");
     Ok(())
 }

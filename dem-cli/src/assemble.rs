@@ -1,19 +1,18 @@
-//! From a study configuration to the concrete engine: the paper's contact laws with
-//! the configured parameters, the neighbor structure chosen by `engine.neighbor`
-//! (boxed: `dyn` at the edge), the Morton re-ordering, and the thread pool.
+//! The concrete types the command line runs the study with: the paper's contact laws
+//! with the configured parameters, the neighbor structure chosen by `engine.neighbor`
+//! (boxed: `dyn` at the edge), and the thread pool.
 
 use anyhow::{Context, Result};
-use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
-use dem_core::{Domain, Grains, NeighborFinder, Simulation};
+use dem_contact::{HertzMindlin, HertzWall};
+use dem_core::NeighborFinder;
 use dem_io::config::{Config, NeighborKind};
-use dem_io::{Checkpoint, SavedState};
-use dem_neighbor::{BruteForce, CellList, HierarchicalGrid, MortonOrder};
+use dem_neighbor::{BruteForce, CellList, HierarchicalGrid};
 
-/// The engine the CLI runs: the paper's laws, a neighbor structure picked at run time.
-pub type Engine = Simulation<HertzMindlin, HertzWall, Box<dyn NeighborFinder>>;
+/// The study the CLI runs: the paper's laws, a neighbor structure picked at run time.
+pub type PaperStudy = dem_study::Study<HertzMindlin, HertzWall, Box<dyn NeighborFinder>>;
 
-/// A checkpoint of [`Engine`]: tangential displacements of pairs and walls.
-pub type EngineCheckpoint = Checkpoint<TangentialDisplacement, WallDisplacement>;
+/// The engine of [`PaperStudy`].
+pub type Engine = dem_study::Engine<HertzMindlin, HertzWall, Box<dyn NeighborFinder>>;
 
 /// The pair law of the configuration: Hertz–Mindlin–Tsuji with `α` from the
 /// restitution by dem-contact's rule for the chosen damping mode.
@@ -62,53 +61,20 @@ pub fn finder(kind: NeighborKind) -> Box<dyn NeighborFinder> {
     }
 }
 
-/// Builds the engine for `grains` in `domain` with the configuration's laws, neighbor
-/// structure, settings and Morton re-ordering every `engine.reorder_every` rebuilds
-/// (done by the engine itself; used for the preparation).
-pub fn engine(config: &Config, grains: Grains, domain: Domain) -> Result<Engine> {
-    let mut sim = Simulation::new(
-        grains,
-        domain,
+/// The study of `config`: its laws and its neighbor structure.
+pub fn study(config: &Config) -> Result<PaperStudy> {
+    let kind = config.engine.neighbor;
+    Ok(dem_study::Study::new(
         pair_law(config)?,
         wall_law(config)?,
-        finder(config.engine.neighbor),
-        config.engine_settings(),
-    )
-    .context("cannot build the simulation")?;
-    if config.engine.reorder_every > 0 {
-        sim.set_spatial_order(Some(Box::new(MortonOrder)));
-    }
-    Ok(sim)
-}
-
-/// As [`engine`], but the engine does not re-order by itself: the run loop re-orders
-/// on its own schedule ([`crate::run::Reorderer`]), which a checkpoint can restart
-/// exactly (the engine's rebuild counter is not part of a checkpoint).
-pub fn engine_loop_reordered(config: &Config, grains: Grains, domain: Domain) -> Result<Engine> {
-    let mut sim = engine(config, grains, domain)?;
-    let mut settings = *sim.settings();
-    settings.reorder_every = 0;
-    sim.set_settings(settings)?;
-    sim.set_spatial_order(None);
-    Ok(sim)
-}
-
-/// Builds the engine from a checkpoint and restores its clock and contact histories,
-/// so that stepping continues exactly as if never interrupted (re-ordering by the run
-/// loop, see [`engine_loop_reordered`]). The engine settings are the configuration's
-/// (they equal the checkpoint's for a resumed run).
-pub fn engine_from_checkpoint(config: &Config, ckpt: &EngineCheckpoint) -> Result<Engine> {
-    let state: &SavedState = &ckpt.state;
-    let mut sim = engine_loop_reordered(config, state.grains.clone(), state.domain.clone())?;
-    ckpt.restore_into(&mut sim)
-        .context("cannot restore the contact histories of the checkpoint")?;
-    Ok(sim)
+        move || finder(kind),
+    ))
 }
 
 /// Sets up the global rayon pool: `threads` workers (0: one per core), the calling
 /// thread being one of them, so that the engine's parallel loops start on a worker
-/// instead of handing each one over to the pool and waiting (a futex wake-up and
-/// sleep per loop, five loops a step: 8% of a 1-thread run's time, seen with perf).
+/// instead of handing each one over to the pool and waiting (a wake-up and sleep per
+/// loop).
 /// Returns the number of threads in use.
 pub fn thread_pool(threads: u32) -> Result<usize> {
     let mut builder = rayon::ThreadPoolBuilder::new().use_current_thread();

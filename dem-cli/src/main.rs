@@ -3,9 +3,9 @@
 //! A TOML study file in, a folder of results out: the Discrete Element Method
 //! simulation of a polydisperse powder sheared between two frictional walls (the top
 //! one moving), as in the paper SPEC.md reproduces. The binary is thin: it parses
-//! arguments, assembles the concrete engine (`dem-core` + `dem-contact` +
-//! `dem-neighbor`), runs the stages with progress and checkpoints, and hands the
-//! states to `dem-analysis` and `dem-io`.
+//! arguments, chooses the concrete laws and neighbor finder (`dem-contact`,
+//! `dem-neighbor`), shows progress and handles Ctrl-C; the protocol (stages, outputs,
+//! checkpoints, resume, sweeps, summary, figures) is `dem-study`'s.
 //!
 //! Units everywhere: mass m = mass of the smallest grain, length d = its diameter,
 //! time in the units where m = 1 and d = 1 (`t_col = sqrt(m/(d k_n)) ≈ 2.4254e-4`);
@@ -16,12 +16,9 @@
 //! take about ten minutes on 2 cores.
 
 mod assemble;
-mod blowup;
+mod bench;
 mod commands;
-mod post;
-mod prep;
 mod progress;
-mod run;
 mod signal;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -118,6 +115,11 @@ enum Command {
         /// that blows up stops with exit status 3 and DIR/blowup.txt.
         #[arg(long)]
         allow_unstable: bool,
+        /// Continue with DIR/study.toml's engine.time_step even when the checkpoint
+        /// was written with another one (without it, resume takes the time step from
+        /// the checkpoint and a study asking for another is an error naming both).
+        #[arg(long)]
+        time_step_override: bool,
     },
     /// Prepare a packing: place the powder (unmixed slabs or mixed), shrink the box
     /// along x to L with damped dynamics, relax with FIRE to mechanical equilibrium.
@@ -304,9 +306,13 @@ fn main() -> ExitCode {
     match commands::dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
-            if let Some(b) = blowup::find(&e) {
+            let blow_up = e
+                .chain()
+                .find_map(|c| c.downcast_ref::<dem_study::StudyError>())
+                .and_then(dem_study::StudyError::blow_up);
+            if let Some(b) = blow_up {
                 eprintln!("{b}");
-                return ExitCode::from(blowup::EXIT_BLOW_UP);
+                return ExitCode::from(dem_study::EXIT_BLOW_UP);
             }
             eprintln!("error: {e:#}");
             ExitCode::from(1)

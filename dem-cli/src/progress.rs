@@ -6,7 +6,7 @@ use std::io::IsTerminal;
 use std::time::{Duration, Instant};
 
 /// Reports the progress of one stage (preparation, shear, relaxation, bench).
-pub struct Progress {
+pub struct StageProgress {
     stage: String,
     total: u64,
     grains: usize,
@@ -17,7 +17,7 @@ pub struct Progress {
     next_fraction: f64,
 }
 
-impl Progress {
+impl StageProgress {
     /// Starts reporting `stage`, planned to reach step `total`, from step `start_step`,
     /// on `grains` grains.
     pub fn new(stage: &str, start_step: u64, total: u64, grains: usize) -> Self {
@@ -54,7 +54,7 @@ impl Progress {
     }
 
     /// Grain-steps per second since the stage started (in this process).
-    pub fn grain_steps_per_second(&self, step: u64) -> f64 {
+    fn grain_steps_per_second(&self, step: u64) -> f64 {
         let dt = self.start.elapsed().as_secs_f64();
         if dt > 0.0 {
             (step.saturating_sub(self.start_step)) as f64 * self.grains as f64 / dt
@@ -64,7 +64,7 @@ impl Progress {
     }
 
     /// Seconds since the stage started.
-    pub fn elapsed(&self) -> f64 {
+    fn elapsed(&self) -> f64 {
         self.start.elapsed().as_secs_f64()
     }
 
@@ -116,5 +116,29 @@ impl Progress {
             self.stage,
             self.elapsed()
         );
+    }
+}
+
+/// The progress of the study's stages on this terminal (a bar) or in plain lines.
+pub struct Terminal;
+
+impl dem_study::Monitor for Terminal {
+    fn start(
+        &self,
+        stage: &str,
+        start_step: u64,
+        total: u64,
+        grains: usize,
+    ) -> Box<dyn dem_study::Progress> {
+        Box::new(StageProgress::new(stage, start_step, total, grains))
+    }
+}
+
+impl dem_study::Progress for StageProgress {
+    fn update(&mut self, step: u64, detail: &str) {
+        StageProgress::update(self, step, detail);
+    }
+    fn finish(&mut self, step: u64, detail: &str) {
+        StageProgress::finish(self, step, detail);
     }
 }

@@ -26,3 +26,8 @@ pub fn install() {
 pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
 }
+
+/// The flag the first Ctrl-C raises, for the study's runner to stop at.
+pub fn flag() -> &'static AtomicBool {
+    &INTERRUPTED
+}

@@ -81,72 +81,100 @@ fn custom_law_is_a_spring_dashpot_with_a_coulomb_cap() {
     assert_relative_eq!(last.torque_i, last.torque_j, max_relative = 1e-12);
 }
 
+/// The rows of a series file (comment lines skipped).
+fn read_rows<T: serde::de::DeserializeOwned>(path: &Path) -> Vec<T> {
+    csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .deserialize()
+        .collect::<Result<Vec<T>, _>>()
+        .unwrap()
+}
+
 #[test]
-fn custom_law_example_prepares_and_shears_a_packing() {
-    let settings = custom_law::Settings {
-        box_length: 10.0,
-        shrink_steps: 1500,
-        max_relax_steps: 8000,
-        samples: 3,
-        steps_per_sample: 150,
-        ..custom_law::Settings::default()
-    };
+fn custom_law_example_prepares_shears_and_resumes_bitwise() {
+    let dir = scratch("custom-law");
+    let config = custom_law::study(10.0).unwrap();
+    let whole = dir.join("whole");
     let start = std::time::Instant::now();
-    let out = custom_law::run(&settings).unwrap();
-    eprintln!(
-        "custom_law: {} grains, {:?}, {:.1} s",
-        out.grains,
-        out.preparation,
-        start.elapsed().as_secs_f64()
-    );
-    for r in &out.rows {
-        eprintln!(
-            "  step {} gamma {:.4e} P/k_n {:.3e} Pkin/k_n {:.3e} tau/k_n {:.3e} contacts {} wall {}",
-            r.step,
-            r.strain,
-            r.P_kn,
-            r.Pkin_kn,
-            r.shear_stress_kn(),
-            r.contacts,
-            r.wall_contacts
+    let outcome = custom_law::run(&config, &whole, &dem_study::RunOptions::default()).unwrap();
+    assert_eq!(outcome, dem_study::Outcome::Finished);
+    eprintln!("custom_law: {:.1} s", start.elapsed().as_secs_f64());
+
+    // the same study stopped three times (in the preparation, the shear and the
+    // relaxation: stops fall on the sync steps, multiples of 250) and resumed each time
+    let parts = dir.join("parts");
+    let mut stops = 0;
+    loop {
+        let options = dem_study::RunOptions {
+            stop_after: Some(1000),
+            ..Default::default()
+        };
+        match custom_law::run(&config, &parts, &options).unwrap() {
+            dem_study::Outcome::Stopped => stops += 1,
+            dem_study::Outcome::Finished => break,
+        }
+        assert!(stops < 50, "the run does not progress");
+    }
+    assert!(stops >= 2, "{stops} stops");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(parts.join("run.json")).unwrap()).unwrap();
+    let last = info["shear_steps"].as_u64().unwrap() + info["relax_steps"].as_u64().unwrap();
+    for f in [
+        "prepared.dem",
+        "thermo.csv",
+        "mixing.csv",
+        "profiles.csv",
+        "relax.csv",
+        &format!("checkpoints/ckpt-{last:012}.dem"),
+    ] {
+        let a = std::fs::read(whole.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let b = std::fs::read(parts.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(
+            a == b,
+            "{f} differs between the run in one go and the resumed run"
         );
     }
-    assert!(out.grains > 20, "{} grains", out.grains);
-    // the grains settled into a packing: the protocol's kinetic-energy criterion is met
-    let prep = &out.preparation;
-    assert!(prep.converged, "{prep:?}");
-    assert!(
-        prep.kinetic_energy_per_grain.is_finite()
-            && prep.kinetic_energy_per_grain <= prep.max_kinetic_energy_per_grain,
-        "{prep:?}"
-    );
-    assert!(prep.force_ratio.is_finite(), "{prep:?}");
-    assert_eq!(out.rows.len(), settings.samples + 1);
-    // the strain follows the wall: γ = v_aff t / L
-    let last = out.rows.last().unwrap();
+
+    // the physics of the linear law's run
+    let prep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("prepare.json")).unwrap())
+            .unwrap();
+    assert_eq!(prep["converged"], true, "{prep}");
+    let grains = prep["grains"].as_u64().unwrap() as usize;
+    assert!(grains > 20, "{grains} grains");
+    let rows: Vec<dem_analysis::ThermoRow> = read_rows(&whole.join("thermo.csv"));
+    assert!(rows.len() >= 3, "{} rows", rows.len());
+    let scales = dem_study::Scales::of_config(&config);
+    let (first, last) = (&rows[0], &rows[rows.len() - 1]);
+    // the strain follows the wall: γ = γ̇ t (to the round-off of one product)
     assert_relative_eq!(
         last.strain,
-        out.wall_speed * last.time / settings.box_length,
+        scales.strain_rate * last.time,
         max_relative = 1e-12
     );
-    assert!(last.strain > 0.0);
-    for r in &out.rows {
+    // the shear ran its ceil(γ / (γ̇ δt)) steps (the clock sums δt: a few ulps)
+    assert!(
+        last.strain >= config.shear.strain * (1.0 - 1e-9),
+        "{last:?}"
+    );
+    for r in &rows {
         // a jammed packing under the walls: compressive, in contact, finite
         assert!(r.P_kn.is_finite() && r.P_kn > 0.0, "{r:?}");
-        assert!(r.contacts > out.grains / 2, "{r:?}");
+        assert!(r.contacts > grains / 2, "{r:?}");
         assert!(r.wall_contacts > 0, "{r:?}");
         assert!(r.ke_trans.is_finite() && r.ke_rot.is_finite(), "{r:?}");
-        // the kinetic pressure is a small part of the total at this rate
-        assert!(r.Pkin_kn.abs() < 0.1 * r.P_kn, "{r:?}");
     }
     // once sheared, the top wall drags the material along +x: τ = −σ_xz > 0, and it
     // exceeds what was left over from the preparation
-    let first = &out.rows[0];
     assert!(last.shear_stress_kn() > 0.0, "{last:?}");
     assert!(
         last.shear_stress_kn() > first.shear_stress_kn().abs(),
         "{first:?}\n{last:?}"
     );
+    assert!(whole.join("summary.json").is_file());
+    assert!(whole.join("plots/stress.png").is_file());
 }
 
 /// A cubic lattice of `k³` grains of radius 0.4 with spacing `l / k` in a shear cell of

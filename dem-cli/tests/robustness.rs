@@ -582,3 +582,49 @@ fn killed_runs_resume_to_the_same_bits() {
         );
     }
 }
+
+#[test]
+fn resume_takes_the_time_step_from_the_checkpoint() {
+    let dir = scratch("resume-dt");
+    let out_dir = dir.join("run");
+    let study = dir.join("small.toml");
+    std::fs::write(&study, small_text()).unwrap();
+    // 2800 steps of preparation, then the shear stops at its step 500 (a sync step)
+    let first = ok(&[
+        "run",
+        s(&study),
+        "--out",
+        s(&out_dir),
+        "--stop-after",
+        "3300",
+    ]);
+    assert!(first.contains("dem resume"), "{first}");
+    assert!(out_dir.join("checkpoints/ckpt-000000000500.dem").is_file());
+    // the run folder's study now asks for another time step than the checkpoint's
+    let in_folder = out_dir.join("study.toml");
+    let changed = small_text().replacen("threads = 2", "threads = 2\ntime_step = 8e-6", 1);
+    assert_ne!(changed, small_text());
+    std::fs::write(&in_folder, &changed).unwrap();
+    let before = std::fs::read(out_dir.join("thermo.csv")).unwrap();
+    let out = run(&["resume", s(&out_dir)]);
+    let (stdout, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    // the error names both values and the way out
+    for needle in [
+        "1e-5",
+        "8e-6",
+        "--time-step-override",
+        "ckpt-000000000500.dem",
+    ] {
+        assert!(stderr.contains(needle), "{needle} missing:\n{stderr}");
+    }
+    // and nothing in the folder changed
+    assert_eq!(std::fs::read(out_dir.join("thermo.csv")).unwrap(), before);
+    // with the explicit override the run continues with the study's time step
+    let out = ok(&["resume", s(&out_dir), "--time-step-override"]);
+    assert!(out.contains("done: results in"), "{out}");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["status"], "finished");
+    assert_eq!(info["time_step"].as_f64(), Some(8e-6));
+}

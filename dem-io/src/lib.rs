@@ -12,9 +12,8 @@
 //! - [`checkpoint`]: versioned, checksummed, atomically written and rotated checkpoints
 //!   of the whole state, contact histories included;
 //! - [`convert`](mod@convert): conversions between these formats by file extension;
-//! - [`plot`]: the figures as PNG (time series, per-plane averages, velocity profile,
-//!   relaxation, rate dependence with its power-law fits, the configuration coloured by
-//!   type), drawn with a shipped font;
+//! - [`plot`]: line charts as PNG, and the canvas, font and colours the study's
+//!   figures (in `dem-study`) are drawn with;
 //! - [`state`]: the [`State`] the formats exchange and the [`Boundary`] a format may
 //!   not store; [`atomic`]: atomic file replacement.
 //!

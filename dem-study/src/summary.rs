@@ -1,17 +1,18 @@
 //! After a run: the steady-state summary, the steady velocity profile, the relaxation
-//! fit, the figures and the folder's README, all from the folder's CSV files (so
-//! `dem plot DIR` can redo them); and the table and Bagnold fit of a sweep.
+//! fit, the figures and the folder's README, all from the folder's CSV files (so they
+//! can be redone, [`crate::redraw`]).
 
-use crate::prep::write_json;
-use crate::run::{RunInfo, weighting};
+use crate::figures::{self, RunData};
+use crate::output::weighting;
+use crate::rundir::{RunInfo, read_csv, write_json};
+use crate::scales::Scales;
 use anyhow::{Context, Result};
 use dem_analysis::{
-    MixingRow, PowerLawFit, ProfileRow, RelaxationFit, RelaxationSettings, SteadyStateSummary,
-    Summary, ThermoRow, bagnold_fit, power_law_prefactor_fit, relaxation_fit,
+    MixingRow, ProfileRow, RelaxationFit, RelaxationSettings, SteadyStateSummary, Summary,
+    ThermoRow, relaxation_fit,
 };
 use dem_io::SeriesWriter;
 use dem_io::config::Config;
-use dem_io::plot::{self, RatePoint, RunData};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -50,18 +51,6 @@ pub struct RunSummary {
     pub notes: Vec<String>,
 }
 
-/// Reads a CSV file with `#` comment lines into rows.
-pub fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
-    let mut reader = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .from_path(path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    reader
-        .deserialize()
-        .collect::<Result<Vec<T>, _>>()
-        .with_context(|| format!("cannot parse {}", path.display()))
-}
-
 fn read_optional<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
     if path.exists() {
         read_csv(path)
@@ -81,7 +70,7 @@ fn steady_window(config: &Config, max_strain: f64) -> f64 {
 }
 
 /// Analyses a run folder: `summary.json`, `profile.csv`, `plots/*.png`, `README.txt`.
-pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
+pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     let thermo: Vec<ThermoRow> = read_optional(&dir.join("thermo.csv"))?;
     let mixing: Vec<MixingRow> = read_optional(&dir.join("mixing.csv"))?;
     let samples: Vec<ProfileSample> = read_optional(&dir.join("profiles.csv"))?;
@@ -138,7 +127,7 @@ pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
             w.write(row)?;
         }
     }
-    let t_col = config.t_col();
+    let t_col = Scales::of_config(config).t_col;
     let relaxation: Option<RelaxationFit> = if relax.len() >= 4 {
         let times: Vec<f64> = relax.iter().map(|r| r.time).collect();
         let p: Vec<f64> = relax.iter().map(|r| r.P_kn).collect();
@@ -180,7 +169,7 @@ pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     write_json(&dir.join("summary.json"), &summary)?;
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots)?;
-    let figures = plot::run_figures(
+    let figures = figures::run_figures(
         &plots,
         &RunData {
             thermo: &thermo,
@@ -198,7 +187,7 @@ pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     if !plots.join("snapshot.png").exists()
         && let Some(state) = newest_state(dir)
     {
-        plot::snapshot_figure(
+        figures::snapshot_figure(
             &state.grains,
             &state.domain,
             &plots.join("snapshot.png"),
@@ -210,7 +199,7 @@ pub fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
 }
 
 /// The newest state of a run folder: its newest checkpoint, else the prepared state.
-pub fn newest_state(dir: &Path) -> Option<dem_io::State> {
+pub(crate) fn newest_state(dir: &Path) -> Option<dem_io::State> {
     let store = dem_io::CheckpointStore {
         dir: dir.join("checkpoints"),
         keep: 1,
@@ -275,175 +264,4 @@ fn write_readme(dir: &Path, info: Option<&RunInfo>, summary: &RunSummary) -> Res
          checkpoints/      rotated checkpoints (dem resume DIR continues from the newest good one)\n",
     );
     std::fs::write(dir.join("README.txt"), text).context("cannot write README.txt")
-}
-
-/// One row of a sweep's `steady.csv`.
-#[allow(non_snake_case)]
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct SteadyRow {
-    /// Box side `L`.
-    pub box_length: f64,
-    /// Number of grains.
-    pub grains: usize,
-    /// `γ̇ t_col`.
-    pub strain_rate_tcol: f64,
-    /// Steady `P/k_n`.
-    pub P_kn: f64,
-    /// Its error.
-    pub P_kn_error: f64,
-    /// Steady kinetic `P/k_n`.
-    pub Pkin_kn: f64,
-    /// Its error.
-    pub Pkin_kn_error: f64,
-    /// Steady `τ/k_n = −σ_xz/k_n`.
-    pub tau_kn: f64,
-    /// Its error.
-    pub tau_kn_error: f64,
-    /// The run folder.
-    pub run: String,
-}
-
-/// `summary.json` of a sweep.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct SweepSummary {
-    /// Weighting of the mixing index.
-    pub weighting: String,
-    /// Bagnold fit `P/k_n = A (γ̇ t_col)^b` per box size, over its rates.
-    pub bagnold_pressure: Vec<(f64, PowerLawFit)>,
-    /// Bagnold fit of `τ/k_n = −σ_xz/k_n` per box size.
-    pub bagnold_shear_stress: Vec<(f64, PowerLawFit)>,
-    /// Prefactor of `P/k_n` at `b = 2`, per box size.
-    pub bagnold_pressure_fixed_exponent: Vec<(f64, dem_analysis::PrefactorFit)>,
-    /// Prefactor of `τ/k_n` at `b = 2`, per box size.
-    pub bagnold_shear_stress_fixed_exponent: Vec<(f64, dem_analysis::PrefactorFit)>,
-    /// What could not be computed.
-    pub notes: Vec<String>,
-}
-
-/// Gathers the steady table `steady.csv`, the Bagnold fits (`summary.json`) and the
-/// rate figure of a sweep.
-pub fn gather_sweep(config: &Config, dir: &Path, runs: &[(f64, f64, PathBuf)]) -> Result<()> {
-    let mut rows = Vec::new();
-    let mut out = SweepSummary {
-        weighting: weighting(config).name().into(),
-        ..Default::default()
-    };
-    for (l, rate, sub) in runs {
-        let path = sub.join("summary.json");
-        let s: RunSummary = serde_json::from_str(
-            &std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read {}", path.display()))?,
-        )
-        .with_context(|| format!("cannot parse {}", path.display()))?;
-        match &s.summary.steady_state {
-            Some(st) => rows.push(SteadyRow {
-                box_length: *l,
-                grains: s.grains,
-                strain_rate_tcol: *rate,
-                P_kn: st.pressure_kn.mean,
-                P_kn_error: st.pressure_kn.error,
-                Pkin_kn: st.kinetic_pressure_kn.mean,
-                Pkin_kn_error: st.kinetic_pressure_kn.error,
-                tau_kn: st.shear_stress_kn.mean,
-                tau_kn_error: st.shear_stress_kn.error,
-                run: sub.display().to_string(),
-            }),
-            None => out
-                .notes
-                .push(format!("{}: no steady state, left out", sub.display())),
-        }
-    }
-    let mut w = SeriesWriter::create(
-        dir.join("steady.csv"),
-        &[
-            "steady-state values of each sweep run over its last steady window; tau = -sigma_xz; values over k_n",
-        ],
-    )?;
-    for r in &rows {
-        w.write(r)?;
-    }
-    let mut lengths: Vec<f64> = rows.iter().map(|r| r.box_length).collect();
-    lengths.sort_by(f64::total_cmp);
-    lengths.dedup();
-    for &l in &lengths {
-        let pts: Vec<&SteadyRow> = rows.iter().filter(|r| r.box_length == l).collect();
-        let x: Vec<f64> = pts.iter().map(|r| r.strain_rate_tcol).collect();
-        for (name, y, e) in [
-            (
-                "P",
-                pts.iter().map(|r| r.P_kn).collect::<Vec<_>>(),
-                pts.iter().map(|r| r.P_kn_error).collect::<Vec<_>>(),
-            ),
-            (
-                "tau",
-                pts.iter().map(|r| r.tau_kn).collect(),
-                pts.iter().map(|r| r.tau_kn_error).collect(),
-            ),
-        ] {
-            let errors = e
-                .iter()
-                .all(|v| *v > 0.0 && v.is_finite())
-                .then_some(e.as_slice());
-            match bagnold_fit(&x, &y, errors) {
-                Ok(f) => {
-                    if name == "P" {
-                        out.bagnold_pressure.push((l, f));
-                    } else {
-                        out.bagnold_shear_stress.push((l, f));
-                    }
-                }
-                Err(err) => out
-                    .notes
-                    .push(format!("L = {l}: no Bagnold fit of {name}: {err}")),
-            }
-            match power_law_prefactor_fit(&x, &y, errors, 2.0) {
-                Ok(f) => {
-                    if name == "P" {
-                        out.bagnold_pressure_fixed_exponent.push((l, f));
-                    } else {
-                        out.bagnold_shear_stress_fixed_exponent.push((l, f));
-                    }
-                }
-                Err(err) => out
-                    .notes
-                    .push(format!("L = {l}: no b = 2 prefactor fit of {name}: {err}")),
-            }
-        }
-    }
-    write_json(&dir.join("summary.json"), &out)?;
-    let plots = dir.join("plots");
-    std::fs::create_dir_all(&plots)?;
-    rate_figure(&plots.join("rate_dependence.png"), &rows, &out)?;
-    println!(
-        "sweep: {} runs gathered into {} and {}",
-        rows.len(),
-        dir.join("steady.csv").display(),
-        dir.join("plots/rate_dependence.png").display()
-    );
-    Ok(())
-}
-
-/// The rate figure of a sweep's rows and fits (`dem_io::plot::rate_figure`); with no
-/// positive steady value to draw, a note instead of the figure.
-pub fn rate_figure(path: &Path, rows: &[SteadyRow], fits: &SweepSummary) -> Result<()> {
-    let points: Vec<RatePoint> = rows
-        .iter()
-        .map(|r| RatePoint {
-            strain_rate_tcol: r.strain_rate_tcol,
-            pressure_kn: r.P_kn,
-            shear_stress_kn: r.tau_kn,
-        })
-        .collect();
-    match plot::rate_figure(
-        path,
-        &points,
-        &fits.bagnold_pressure,
-        &fits.bagnold_shear_stress,
-    ) {
-        Err(e) if e.is_no_data() => {
-            eprintln!("note: {e}");
-            Ok(())
-        }
-        r => Ok(r?),
-    }
 }

@@ -1,9 +1,10 @@
-//! The report of a run that blew up (`CoreError::BlowUp`): printed, written to
-//! `DIR/blowup.txt`, and the process exits with [`EXIT_BLOW_UP`]. No checkpoint of the
-//! broken state is written and no older checkpoint is deleted.
+//! The report of a run that blew up (`CoreError::BlowUp`): returned as
+//! [`StudyError::BlowUp`](crate::StudyError::BlowUp), written to `DIR/blowup.txt`; a
+//! command line exits with [`EXIT_BLOW_UP`]. No checkpoint of the broken state is
+//! written and no older checkpoint is deleted.
 
-use crate::assemble::Engine;
-use dem_core::CoreError;
+use crate::scales::Scales;
+use dem_core::{CoreError, Grains};
 use dem_io::config::Config;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -15,7 +16,7 @@ pub const EXIT_BLOW_UP: u8 = 3;
 pub const REPORT_FILE: &str = "blowup.txt";
 
 /// A blow-up, with its report.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct BlowUp {
     /// The whole report (several lines).
     pub report: String,
@@ -40,15 +41,16 @@ fn v(x: &dem_core::Vec3) -> String {
 }
 
 impl BlowUp {
-    /// The report of `err` if it is a blow-up (`None` otherwise). `stage` names the
-    /// stage (`preparation`, `shear`, `relax`, `bench`), `time_step` the time step it
-    /// ran with, `last_good` the sentence on the last good state kept.
+    /// The report of `err` if it is a blow-up (`None` otherwise), for the engine at
+    /// time `time` holding `grains`. `stage` names the stage (`preparation`, `shear`,
+    /// `relax`, `bench`), `scales` the run's (the stability bound), `time_step` the
+    /// time step it ran with, `last_good` the sentence on the last good state kept.
     pub fn from_error(
         err: &CoreError,
         config: &Config,
-        sim: &Engine,
-        stage: &str,
-        time_step: f64,
+        (time, state): (f64, &Grains),
+        scales: &Scales,
+        (stage, time_step): (&str, f64),
         last_good: &str,
     ) -> Option<Self> {
         let CoreError::BlowUp {
@@ -63,13 +65,12 @@ impl BlowUp {
         let mut r = String::new();
         let _ = writeln!(
             r,
-            "BLOW-UP: the {stage} stage blew up at step {step} (time {:.6e})",
-            sim.time()
+            "BLOW-UP: the {stage} stage blew up at step {step} (time {time:.6e})"
         );
         let _ = writeln!(r, "what: {what}");
         let ids: Vec<String> = grains.iter().map(u64::to_string).collect();
         let _ = writeln!(r, "grains (ids): {}", ids.join(", "));
-        let g = sim.grains();
+        let g = state;
         for id in grains.iter().take(16) {
             if let Some(i) = g.id.iter().position(|x| x == id) {
                 let _ = writeln!(
@@ -85,7 +86,12 @@ impl BlowUp {
                 );
             }
         }
-        let (bound, t_col, t_hertz, speed) = config.time_step_bound();
+        let (bound, t_col, t_hertz, speed) = (
+            scales.time_step_bound,
+            scales.t_col,
+            scales.hertz_time,
+            scales.wall_speed,
+        );
         let _ = writeln!(
             r,
             "time step: {time_step:e} in this stage (engine.time_step = {:e}, preparation.time_step = {:e}); stability bound {bound:.6e} = engine.max_step_fraction {} x min(t_col = {t_col:.6e}, t_Hertz = {t_hertz:.6e} at v = {speed:.6e}); the time step is {:.1}x the bound",
@@ -105,7 +111,7 @@ impl BlowUp {
             r,
             "no checkpoint of the broken state was written and no older checkpoint was deleted"
         );
-        if stage == crate::prep::STAGE {
+        if stage == crate::prepare::STAGE {
             let _ = writeln!(
                 r,
                 "next: lower preparation.time_step (the study check bounds only engine.time_step; {bound:.3e} is that bound) or check material.kn, then run the corrected study again"
@@ -140,6 +146,6 @@ impl BlowUp {
 }
 
 /// The blow-up in an error's chain, if any.
-pub fn find(e: &anyhow::Error) -> Option<&BlowUp> {
+pub(crate) fn find(e: &anyhow::Error) -> Option<&BlowUp> {
     e.chain().find_map(|c| c.downcast_ref::<BlowUp>())
 }

@@ -1,0 +1,271 @@
+//! `dem bench`: times the engine in the shear of the study's system.
+
+use crate::assemble::{self, Engine};
+use crate::commands::{read_study, start_threads};
+use anyhow::{Context, Result, bail};
+use dem_analysis::median;
+use dem_contact::{HertzMindlin, HertzWall};
+use dem_core::{Vec3, WallSide};
+use dem_study::{BlowUp, Reorderer, Scales};
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// What `dem bench` times: `steps` steps after `warmup`, on `threads` threads, or
+/// `rounds` rounds of `steps` steps on each of the `compare` thread counts in turn.
+pub struct BenchPlan {
+    /// Steps timed.
+    pub steps: u64,
+    /// Warm-up steps before.
+    pub warmup: u64,
+    /// Worker threads.
+    pub threads: Option<u32>,
+    /// Thread counts to compare.
+    pub compare: Vec<u32>,
+    /// Rounds of the comparison.
+    pub rounds: u32,
+}
+
+/// Most threads `dem bench --compare-threads` accepts per count.
+const MAX_COMPARED_THREADS: u32 = 1024;
+
+impl BenchPlan {
+    /// Checks the comparison's thread counts and rounds; returns the counts (0
+    /// resolved to all cores).
+    fn compared_counts(&self) -> Result<Vec<usize>> {
+        let list = || {
+            self.compare
+                .iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        if self.compare.len() < 2 {
+            bail!(
+                "--compare-threads {}: give at least two thread counts to compare, e.g. 1,2",
+                list()
+            );
+        }
+        if self.rounds == 0 {
+            bail!("--rounds 0: the comparison needs at least one round");
+        }
+        if self.steps == 0 {
+            bail!("--steps 0: each round needs at least one step per thread count");
+        }
+        let cores = std::thread::available_parallelism().map_or(1, usize::from);
+        self.compare
+            .iter()
+            .map(|&t| match t {
+                0 => Ok(cores),
+                t if t <= MAX_COMPARED_THREADS => Ok(t as usize),
+                t => bail!(
+                    "--compare-threads {}: {t} threads is above the most allowed, {MAX_COMPARED_THREADS} (0 means all cores)",
+                    list()
+                ),
+            })
+            .collect()
+    }
+}
+
+/// Runs `dem bench`.
+pub fn bench(
+    state: Option<&Path>,
+    config: Option<&Path>,
+    plan: BenchPlan,
+    allow_unstable: bool,
+) -> Result<ExitCode> {
+    let BenchPlan { steps, warmup, .. } = plan;
+    let compared = if plan.compare.is_empty() {
+        None
+    } else {
+        Some(plan.compared_counts()?)
+    };
+    let (text, _, name) = read_study(config)?;
+    let config = dem_study::parse(&text, &name, allow_unstable)?;
+    let study = assemble::study(&config)?;
+    let threads = match &compared {
+        Some(counts) => {
+            let list: Vec<String> = counts.iter().map(usize::to_string).collect();
+            format!("{} threads compared", list.join(", "))
+        }
+        None => format!("{} threads", start_threads(plan.threads, &config)?),
+    };
+    let mut sim = match state {
+        Some(path) => {
+            let ckpt = dem_study::load_state::<HertzMindlin, HertzWall>(path)?;
+            study.engine_for(&config, &ckpt)?
+        }
+        None => {
+            println!("bench: no --state given; preparing the study's system first");
+            study.prepare_in_memory(&config, &text)?
+        }
+    };
+    // as in the shear stage of a run
+    sim.set_keep_pair_forces(false);
+    let scales = Scales::of_domain(&config, sim.domain());
+    let v_aff = scales.wall_speed;
+    sim.set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
+    let n = sim.grains().len();
+    println!(
+        "bench: {n} grains, box {:?}, neighbor {}, {threads}, gamma_dot t_col = {:e} (v_aff = {v_aff:.4e}), {warmup} warm-up + {steps} timed steps",
+        sim.domain().lengths().as_slice(),
+        sim.finder().name(),
+        config.shear.strain_rate_tcol
+    );
+    let mut reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+    let blow_up = |sim: &Engine, e: dem_core::CoreError| -> anyhow::Error {
+        match BlowUp::from_error(
+            &e,
+            &config,
+            (sim.time(), sim.grains()),
+            &scales,
+            ("bench", config.engine.time_step),
+            "none: bench writes no checkpoint",
+        ) {
+            Some(b) => anyhow::Error::new(b),
+            None => anyhow::Error::new(e).context("the engine failed"),
+        }
+    };
+    // the steps run as in `dem run`: the engine runs until a rebuild makes a
+    // re-ordering due, which follows
+    let run = |sim: &mut Engine, reorderer: &mut Reorderer, n: u64| -> Result<()> {
+        let end = sim.step_count() + n;
+        while sim.step_count() < end {
+            let left = end - sim.step_count();
+            if let Err(e) = sim.run_until_rebuilds(left, reorderer.due_at()) {
+                return Err(blow_up(sim, e));
+            }
+            reorderer.after_step(sim)?;
+        }
+        Ok(())
+    };
+    if let Some(counts) = compared {
+        return compare_threads(
+            &mut sim,
+            &mut reorderer,
+            &run,
+            &counts,
+            plan.rounds,
+            (steps, warmup),
+        );
+    }
+    run(&mut sim, &mut reorderer, warmup)?;
+    let rebuilds = sim.counters().rebuilds;
+    let inner_lists = sim.counters().inner_lists;
+    sim.reset_phase_times();
+    let start = Instant::now();
+    run(&mut sim, &mut reorderer, steps)?;
+    let t = start.elapsed().as_secs_f64();
+    let rate = steps as f64 / t.max(1e-12);
+    println!(
+        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} candidate pairs ({} across force blocks), {} contacts",
+        sim.counters().rebuilds - rebuilds,
+        sim.counters().inner_lists - inner_lists,
+        sim.pair_list().len(),
+        sim.boundary_pairs(),
+        sim.contacts().pairs.len()
+    );
+    let phases = sim.phase_times();
+    let us = |seconds: f64| 1e6 * seconds / steps.max(1) as f64;
+    println!(
+        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; integration is the first step of each run of steps, the others' kick and drift are in the gather; the rest is the loop's re-ordering)",
+        us(phases.integration),
+        us(phases.neighbor),
+        us(phases.pair),
+        us(phases.wall),
+        us(phases.gather)
+    );
+    bench_totals(&sim, rate)
+}
+
+/// The last lines of `dem bench`, for a rate of `rate` steps/s: `steps/s`,
+/// `grain-steps/s` and `bytes/grain`.
+fn bench_totals(sim: &Engine, rate: f64) -> Result<ExitCode> {
+    let n = sim.grains().len();
+    println!("steps/s: {rate:.2}");
+    println!("grain-steps/s: {:.4e}", rate * n as f64);
+    println!(
+        "bytes/grain: {:.1}",
+        sim.heap_bytes() as f64 / n.max(1) as f64
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `dem bench --compare-threads`: the warm-up on the first count, then `rounds`
+/// rounds of `steps` steps on each count in turn, each on a thread pool of its own
+/// (the engine's team follows the pool it runs in).
+fn compare_threads(
+    sim: &mut Engine,
+    reorderer: &mut Reorderer,
+    run: &(dyn Fn(&mut Engine, &mut Reorderer, u64) -> Result<()> + Sync),
+    counts: &[usize],
+    rounds: u32,
+    (steps, warmup): (u64, u64),
+) -> Result<ExitCode> {
+    let pools = counts
+        .iter()
+        .map(|&t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .with_context(|| format!("cannot start a pool of {t} threads"))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let list = counts
+        .iter()
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(", ");
+    println!(
+        "compare threads: {rounds} rounds of {steps} steps on {list} threads in turn (one trajectory, bitwise the same on every count)"
+    );
+    pools[0].install(|| run(sim, reorderer, warmup))?;
+    // per count: steps/s of each round, and the phases' µs per step
+    let mut rates = vec![Vec::new(); counts.len()];
+    let mut phases = vec![Vec::new(); counts.len()];
+    let us = |seconds: f64| 1e6 * seconds / steps as f64;
+    for round in 1..=rounds {
+        let mut line = Vec::new();
+        for (k, pool) in pools.iter().enumerate() {
+            sim.reset_phase_times();
+            let start = Instant::now();
+            pool.install(|| run(sim, reorderer, steps))?;
+            let rate = steps as f64 / start.elapsed().as_secs_f64().max(1e-12);
+            let p = sim.phase_times();
+            rates[k].push(rate);
+            phases[k].push([p.neighbor, p.pair, p.wall, p.gather].map(us));
+            line.push(format!("{rate:.1}"));
+        }
+        println!(
+            "round {round}: steps/s {} on {list} threads",
+            line.join(", ")
+        );
+    }
+    let medians: Vec<f64> = rates.iter().map(|r| median(r)).collect();
+    for (k, &t) in counts.iter().enumerate() {
+        let r = &rates[k];
+        let (lo, hi) = r.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+        let phase = |c: usize| median(&phases[k].iter().map(|p| p[c]).collect::<Vec<_>>());
+        println!(
+            "threads {t}: median {:.2} steps/s (range {lo:.2}-{hi:.2}); per step (us, medians): neighbor {:.1}, pair {:.1} (of which walls {:.1}), gather {:.1}",
+            medians[k],
+            phase(0),
+            phase(1),
+            phase(2),
+            phase(3)
+        );
+    }
+    for k in 1..counts.len() {
+        let per_round: Vec<f64> = rates[k].iter().zip(&rates[0]).map(|(a, b)| a / b).collect();
+        println!(
+            "speed-up {} -> {} threads: {:.3} (ratio of medians); median of the rounds' ratios {:.3}",
+            counts[0],
+            counts[k],
+            medians[k] / medians[0],
+            median(&per_round)
+        );
+    }
+    bench_totals(sim, medians[counts.len() - 1])
+}

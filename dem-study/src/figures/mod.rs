@@ -1,0 +1,349 @@
+//! The study's figure catalogue, drawn with dem-io's chart primitive
+//! ([`dem_io::plot::line_chart`]) and plotters:
+//!
+//! - [`run_figures`]: the figures of one run (stresses, mixing index, local strain rate
+//!   and coordination per z-plane against strain, the steady velocity profile, the
+//!   pressure relaxation) from dem-analysis's rows;
+//! - [`rate_figure`]: steady `P/k_n` and `τ/k_n` against `γ̇ t_col` (log-log) with the
+//!   fitted power laws;
+//! - [`snapshot_figure`]: the configuration coloured by grain type, cut through: a side
+//!   view (x–z) and the planes next to the bottom and top walls (x–y), each grain cut
+//!   by a panel's plane drawn as its cross-section ([`section_discs`]).
+//!
+//! A figure with nothing to draw is not written and gives [`PlotError::NoData`].
+
+mod snapshot;
+
+pub use snapshot::{
+    SNAPSHOT_SIZE, SectionAxis, SectionDisc, SnapshotPlanes, section_discs, snapshot_figure,
+    snapshot_planes, snapshot_size,
+};
+
+use dem_analysis::{MixingRow, PowerLawFit, ProfileRow, RelaxationFit, ThermoRow};
+use dem_io::PlotError;
+use dem_io::plot::{
+    CHART_SIZE, FAMILY, SERIES_COLOURS, Series, draw_legend, line_chart, line_mark, render,
+};
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// The rows of one run that [`run_figures`] draws.
+#[derive(Debug, Clone, Copy)]
+pub struct RunData<'a> {
+    /// The thermo series of the shear (pressure, kinetic pressure, `σ_xz` against `γ`).
+    pub thermo: &'a [ThermoRow],
+    /// The per-plane mixing rows (`⟨δΘ⟩`, `⟨γ̇_loc⟩`, `⟨n_c⟩` against `γ`).
+    pub mixing: &'a [MixingRow],
+    /// The steady velocity profile.
+    pub profile: &'a [ProfileRow],
+    /// The thermo series of the relaxation after the shear stops (empty: none ran).
+    pub relax: &'a [ThermoRow],
+    /// The fit of the relaxation, drawn over its points.
+    pub relaxation: Option<&'a RelaxationFit>,
+    /// The collision time `t_col`, unit of the local strain rate and relaxation time.
+    pub t_col: f64,
+    /// Name of the mixing index's weighting, for the title.
+    pub weighting: &'a str,
+}
+
+/// The figures [`run_figures`] wrote and those it left out for want of data.
+#[derive(Debug, Default)]
+pub struct Figures {
+    /// The PNG files written.
+    pub written: Vec<PathBuf>,
+    /// The figures not written because they had nothing to draw (each a
+    /// [`PlotError::NoData`] naming the file).
+    pub skipped: Vec<PlotError>,
+}
+
+impl Figures {
+    fn record(&mut self, path: PathBuf, result: Result<(), PlotError>) -> Result<(), PlotError> {
+        match result {
+            Ok(()) => self.written.push(path),
+            Err(e) if e.is_no_data() => self.skipped.push(e),
+            Err(e) => return Err(e),
+        }
+        Ok(())
+    }
+}
+
+/// The figures of one run, into `dir`: `stress.png`, `mixing.png`,
+/// `local_strain_rate.png`, `coordination.png`, `profile.png` and, when
+/// [`RunData::relax`] has rows, `relaxation.png`.
+///
+/// A figure with nothing to draw is left out and listed in [`Figures::skipped`]; any
+/// other failure is the error.
+pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError> {
+    let mut figures = Figures::default();
+    let pick = |f: fn(&ThermoRow) -> f64| {
+        data.thermo
+            .iter()
+            .map(|r| (r.strain, f(r)))
+            .collect::<Vec<_>>()
+    };
+    let path = dir.join("stress.png");
+    let result = line_chart(
+        &path,
+        "Pressure and shear stress against strain",
+        "shear strain γ",
+        "stress / k_n",
+        &[
+            Series {
+                name: "P/k_n".into(),
+                points: pick(|r| r.P_kn),
+                markers: false,
+            },
+            Series {
+                name: "kinetic P/k_n".into(),
+                points: pick(|r| r.Pkin_kn),
+                markers: false,
+            },
+            Series {
+                name: "τ/k_n = −σ_xz/k_n".into(),
+                points: pick(|r| -r.sxz_kn),
+                markers: false,
+            },
+        ],
+    );
+    figures.record(path, result)?;
+    let mut planes: Vec<f64> = data
+        .mixing
+        .iter()
+        .map(|r| r.plane_z)
+        .filter(|z| z.is_finite())
+        .collect();
+    planes.sort_by(f64::total_cmp);
+    planes.dedup();
+    let per_plane = |f: fn(&MixingRow) -> Option<f64>, scale: f64| -> Vec<Series> {
+        planes
+            .iter()
+            .map(|&z| Series {
+                name: format!("plane z = {z}"),
+                points: data
+                    .mixing
+                    .iter()
+                    .filter(|r| r.plane_z == z)
+                    .filter_map(|r| f(r).map(|v| (r.strain, v * scale)))
+                    .collect(),
+                markers: false,
+            })
+            .collect()
+    };
+    let planes_figures: [(&str, String, &str, Vec<Series>); 3] = [
+        (
+            "mixing.png",
+            format!(
+                "Mixing index per z-plane ({} weighting; 0 = ideal mixing)",
+                data.weighting
+            ),
+            "⟨δΘ⟩",
+            per_plane(|r| r.delta_theta, 1.0),
+        ),
+        (
+            "local_strain_rate.png",
+            "Local strain rate per z-plane".into(),
+            "⟨γ_loc rate⟩ · t_col",
+            per_plane(|r| r.local_strain_rate, data.t_col),
+        ),
+        (
+            "coordination.png",
+            "Coordination number per z-plane".into(),
+            "⟨n_c⟩ (pair contacts per grain)",
+            per_plane(|r| r.coordination, 1.0),
+        ),
+    ];
+    for (file, title, y_label, series) in planes_figures {
+        let path = dir.join(file);
+        let result = line_chart(&path, &title, "shear strain γ", y_label, &series);
+        figures.record(path, result)?;
+    }
+    let path = dir.join("profile.png");
+    let simulation: Vec<(f64, f64)> = data
+        .profile
+        .iter()
+        .filter_map(|r| r.vx_over_vaff.map(|v| (r.z_over_l, v)))
+        .collect();
+    // the affine line alone is no figure
+    let result = if simulation
+        .iter()
+        .any(|p| p.0.is_finite() && p.1.is_finite())
+    {
+        line_chart(
+            &path,
+            "Velocity profile over the steady window",
+            "z / L",
+            "v_x / v_aff",
+            &[
+                Series {
+                    name: "simulation".into(),
+                    points: simulation,
+                    markers: true,
+                },
+                Series {
+                    name: "affine: z/L".into(),
+                    points: vec![(0.0, 0.0), (1.0, 1.0)],
+                    markers: false,
+                },
+            ],
+        )
+    } else {
+        Err(PlotError::NoData {
+            path: path.clone(),
+            what: format!(
+                "no layer with a finite v_x / v_aff among {} profile rows",
+                data.profile.len()
+            ),
+        })
+    };
+    figures.record(path, result)?;
+    if let Some(first) = data.relax.first() {
+        let t0 = first.time;
+        let t_col = data.t_col;
+        let mut series = vec![Series {
+            name: "P/k_n".into(),
+            points: data
+                .relax
+                .iter()
+                .map(|r| ((r.time - t0) / t_col, r.P_kn))
+                .collect(),
+            markers: true,
+        }];
+        if let Some(f) = data.relaxation {
+            series.push(Series {
+                name: format!("fit: t_col/τ_r = {:.3e}", f.rate_tcol),
+                points: data
+                    .relax
+                    .iter()
+                    .map(|r| ((r.time - t0) / t_col, f.evaluate(r.time)))
+                    .collect(),
+                markers: false,
+            });
+        }
+        let path = dir.join("relaxation.png");
+        let result = line_chart(
+            &path,
+            "Pressure relaxation after the shear stops",
+            "t / t_col since the wall stopped",
+            "P / k_n",
+            &series,
+        );
+        figures.record(path, result)?;
+    }
+    Ok(figures)
+}
+
+/// One point of the rate figure: the steady stresses of one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RatePoint {
+    /// `γ̇ t_col` of the run.
+    pub strain_rate_tcol: f64,
+    /// Steady `P/k_n`.
+    pub pressure_kn: f64,
+    /// Steady `τ/k_n = −σ_xz/k_n`.
+    pub shear_stress_kn: f64,
+}
+
+/// The rate dependence of a sweep, written to `path` as a PNG of [`CHART_SIZE`]:
+/// steady `P/k_n` and `τ/k_n` against `γ̇ t_col` (log-log) as markers, with the
+/// power-law fits `A (γ̇ t_col)^b` given per box size `L` as `(L, fit)`.
+///
+/// Only finite positive values can sit on the log axes; with none the file is not
+/// written and the error is [`PlotError::NoData`].
+pub fn rate_figure(
+    path: &Path,
+    points: &[RatePoint],
+    pressure_fits: &[(f64, PowerLawFit)],
+    shear_stress_fits: &[(f64, PowerLawFit)],
+) -> Result<(), PlotError> {
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    let no_data = |what: &str| PlotError::NoData {
+        path: path.to_path_buf(),
+        what: format!("{what} among {} points (log axes)", points.len()),
+    };
+    let xs = points
+        .iter()
+        .map(|r| r.strain_rate_tcol)
+        .filter(|v| pos(*v));
+    let (Some(x0), Some(x1)) = (xs.clone().reduce(f64::min), xs.reduce(f64::max)) else {
+        return Err(no_data("no finite positive γ̇ t_col"));
+    };
+    let ys = points
+        .iter()
+        .filter(|r| pos(r.strain_rate_tcol))
+        .flat_map(|r| [r.pressure_kn, r.shear_stress_kn])
+        .filter(|v| pos(*v));
+    let (Some(y0), Some(y1)) = (ys.clone().reduce(f64::min), ys.reduce(f64::max)) else {
+        return Err(no_data("no finite positive stress"));
+    };
+    let (xa, xb) = (x0 / 2.0, x1 * 2.0);
+    let (ya, yb) = (y0 / 3.0, y1 * 3.0);
+    if ![xa, xb, ya, yb].into_iter().all(pos) {
+        return Err(PlotError::InvalidInput {
+            path: path.to_path_buf(),
+            what: "values too close to the limits of a float for log axes".into(),
+        });
+    }
+    render(path, CHART_SIZE, |root| {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                "Steady stresses against strain rate (Bagnold: A (γ̇ t_col)^b)",
+                (FAMILY, 22),
+            )
+            .margin(20)
+            .x_label_area_size(55)
+            .y_label_area_size(95)
+            .build_cartesian_2d((xa..xb).log_scale(), (ya..yb).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("γ̇ t_col")
+            .y_desc("steady stress / k_n")
+            .label_style((FAMILY, 16))
+            .axis_desc_style((FAMILY, 18))
+            .x_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()?;
+        type Pick = fn(&RatePoint) -> f64;
+        type Fits<'f> = &'f [(f64, PowerLawFit)];
+        let sets: [(&str, Pick, Fits<'_>); 2] = [
+            ("P/k_n", |r| r.pressure_kn, pressure_fits),
+            (
+                "τ/k_n = −σ_xz/k_n",
+                |r| r.shear_stress_kn,
+                shear_stress_fits,
+            ),
+        ];
+        for (k, (name, f, fits)) in sets.into_iter().enumerate() {
+            let colour = SERIES_COLOURS[k];
+            let pts: Vec<(f64, f64)> = points
+                .iter()
+                .map(|r| (r.strain_rate_tcol, f(r)))
+                .filter(|p| pos(p.0) && pos(p.1))
+                .collect();
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 5, colour.filled())))?
+                .label(name.to_string())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+            for (l, fit) in fits {
+                let line: Vec<(f64, f64)> = (0..=50)
+                    .map(|i| {
+                        let x = xa * (xb / xa).powf(f64::from(i) / 50.0);
+                        (x, fit.evaluate(x))
+                    })
+                    .filter(|p| pos(p.0) && pos(p.1))
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(line, colour.stroke_width(2)))?
+                    .label(format!(
+                        "fit L = {l}: A = {:.3e}, b = {:.2} ± {:.2}",
+                        fit.prefactor, fit.exponent, fit.exponent_error
+                    ))
+                    .legend(line_mark(colour));
+            }
+        }
+        draw_legend(&mut chart, 15, SeriesLabelPosition::UpperLeft)
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,401 @@
+//! The outputs of a stage, each registered with its own schedule: the thermo series,
+//! the mixing series, the velocity profiles, LAMMPS dump frames and VTU frames. A stage
+//! calls [`Output::setup`] once, [`Output::write`] at every step its [`Schedule`]
+//! makes due (all outputs due at one step share one snapshot, measured once) and
+//! [`Output::finish`] at its end. Checkpoints are written by the stage at sync steps
+//! (they need the engine, not a snapshot; see [`crate::stage`]).
+
+use crate::rundir::RunDir;
+use crate::scales::Scales;
+use crate::summary::ProfileSample;
+use anyhow::Context;
+use dem_analysis::{
+    CubeSettings, MixingRow, Observable, ThermoRow, ThermoSettings, VelocityProfile, Weighting,
+    plane_averages,
+};
+use dem_core::{Snapshot, WallSide};
+use dem_io::config::{Config, DumpFormat};
+use dem_io::{DumpWriter, PvdWriter, SeriesWriter, vtu};
+use std::fs::File;
+
+/// When an output writes: every `every` steps counted from step `origin` (0: never),
+/// and at the stage's last step when `at_end`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Schedule {
+    /// Steps between writes (0: never on a schedule).
+    pub every: u64,
+    /// The step the schedule counts from.
+    pub origin: u64,
+    /// Also at the stage's last step.
+    pub at_end: bool,
+}
+
+impl Schedule {
+    /// Whether step `k` of a stage ending at `end` is due.
+    pub fn due(&self, k: u64, end: u64) -> bool {
+        let on_schedule = self.every > 0 && k >= self.origin && (k - self.origin) % self.every == 0;
+        on_schedule || (self.at_end && k == end)
+    }
+
+    /// The first step after `k` on the schedule (`u64::MAX`: none).
+    pub fn next_after(&self, k: u64) -> u64 {
+        match self.every {
+            0 => u64::MAX,
+            m => self.origin + (k.saturating_sub(self.origin) / m + 1) * m,
+        }
+    }
+}
+
+/// What an output is given to write: the snapshot of the engine and the strain.
+#[derive(Clone, Copy)]
+pub struct Sample<'a> {
+    /// The engine's state (with its contacts when an output due needs them).
+    pub snapshot: &'a Snapshot<'a>,
+    /// The shear strain `γ` of the sample.
+    pub strain: f64,
+}
+
+/// One output of a stage.
+pub trait Output {
+    /// When it writes.
+    fn schedule(&self) -> Schedule;
+    /// Whether [`write`](Self::write) reads the contacts of the snapshot.
+    fn needs_contacts(&self) -> bool;
+    /// Opens its files in the run folder (appending to those a resumed run left).
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()>;
+    /// Writes one sample.
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()>;
+    /// Ends the stage's output.
+    fn finish(&mut self) -> crate::Result<()> {
+        Ok(())
+    }
+}
+
+/// The analysis crate's weighting for the configured one.
+pub fn weighting(config: &Config) -> Weighting {
+    match config.sampling.weighting {
+        dem_io::config::Weighting::Mass => Weighting::Mass,
+        dem_io::config::Weighting::Number => Weighting::Number,
+    }
+}
+
+/// The preamble of a thermo series (`thermo.csv`, `relax.csv`).
+fn thermo_preamble(config: &Config, scales: &Scales) -> Vec<String> {
+    let w = weighting(config).name();
+    let t_col = scales.t_col;
+    vec![
+        "dem thermo series: pressures and stresses over k_n (dimensionless), time in units m = d = 1".to_string(),
+        format!("t_col = {t_col:e}; strain gamma = v_aff t / L counted from the shear start"),
+        "sxz_kn is sigma_xz/k_n with SPEC's sign (negative under shear); the shear stress is tau = -sigma_xz".to_string(),
+        format!(
+            "temperature with the streaming profile of {} z-layers removed; mixing weighting: {w}",
+            config.sampling.temperature_layers
+        ),
+    ]
+}
+
+/// The thermo series: pressure, stresses, contacts and energies (`thermo.csv` of the
+/// shear, `relax.csv` of the relaxation).
+pub struct Thermo {
+    file: SeriesFile,
+    settings: ThermoSettings,
+    schedule: Schedule,
+}
+
+impl Thermo {
+    /// The shear's `thermo.csv`.
+    pub fn shear(config: &Config, scales: &Scales, schedule: Schedule) -> Self {
+        Self::new(
+            "thermo.csv",
+            thermo_preamble(config, scales),
+            config,
+            schedule,
+        )
+    }
+
+    /// The relaxation's `relax.csv`.
+    pub fn relaxation(config: &Config, scales: &Scales, schedule: Schedule) -> Self {
+        let mut preamble = thermo_preamble(config, scales);
+        preamble.insert(
+            0,
+            "relaxation after the shear: top wall stopped, P(t) ~ exp(-t/tau_r)".into(),
+        );
+        Self::new("relax.csv", preamble, config, schedule)
+    }
+
+    fn new(file: &'static str, preamble: Vec<String>, config: &Config, schedule: Schedule) -> Self {
+        Self {
+            file: SeriesFile::new(file, preamble),
+            settings: ThermoSettings {
+                normal_stiffness: config.material.kn,
+                layers: config.sampling.temperature_layers as usize,
+            },
+            schedule,
+        }
+    }
+}
+
+/// A series file of the run folder, opened for appending with its preamble.
+struct SeriesFile {
+    name: &'static str,
+    preamble: Vec<String>,
+    writer: Option<SeriesWriter<File>>,
+}
+
+impl SeriesFile {
+    fn new(name: &'static str, preamble: Vec<String>) -> Self {
+        Self {
+            name,
+            preamble,
+            writer: None,
+        }
+    }
+
+    fn open(&mut self, dir: &RunDir) -> crate::Result<()> {
+        let refs: Vec<&str> = self.preamble.iter().map(String::as_str).collect();
+        let writer =
+            SeriesWriter::append(dir.path(self.name), &refs).map_err(anyhow::Error::from)?;
+        self.writer = Some(writer);
+        Ok(())
+    }
+
+    fn write<T: serde::Serialize>(&mut self, row: &T) -> crate::Result<()> {
+        if let Some(w) = self.writer.as_mut() {
+            w.write(row).map_err(anyhow::Error::from)?;
+        }
+        Ok(())
+    }
+}
+
+impl Output for Thermo {
+    fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+    fn needs_contacts(&self) -> bool {
+        true
+    }
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
+        self.file.open(dir)
+    }
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+        let row = ThermoRow::measure(sample.snapshot, &self.settings, sample.strain)
+            .context("cannot measure the thermo row")?;
+        self.file.write(&row)
+    }
+}
+
+/// The mixing series `mixing.csv`: per z-plane `⟨δΘ⟩`, `⟨γ̇_loc⟩`, `⟨n_c⟩`.
+pub struct Mixing {
+    file: SeriesFile,
+    cube: CubeSettings,
+    schedule: Schedule,
+}
+
+impl Mixing {
+    /// The mixing series of `config`'s `[sampling]`.
+    pub fn new(config: &Config, scales: &Scales, schedule: Schedule) -> Self {
+        let w = weighting(config).name();
+        let t_col = scales.t_col;
+        Self {
+            file: SeriesFile::new(
+                "mixing.csv",
+                vec![
+                    format!(
+                        "dem mixing series: z-plane averages over whole cubes of side a = {}",
+                        config.sampling.cube
+                    ),
+                    format!(
+                        "delta_theta weighting: {w} (densities by {w}); plane_z is the plane's lower z"
+                    ),
+                    format!(
+                        "local_strain_rate in 1/time (multiply by t_col = {t_col:e} for gamma_dot_loc t_col); coordination = mean pair contacts per grain"
+                    ),
+                ],
+            ),
+            cube: CubeSettings {
+                side: config.sampling.cube,
+                weighting: weighting(config),
+                with_coordination: true,
+            },
+            schedule,
+        }
+    }
+}
+
+impl Output for Mixing {
+    fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+    fn needs_contacts(&self) -> bool {
+        true
+    }
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
+        self.file.open(dir)
+    }
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+        let s = sample.snapshot;
+        let planes = plane_averages(s, &self.cube).context("cannot measure the mixing cubes")?;
+        for row in MixingRow::from_planes(s.step, sample.strain, &planes) {
+            self.file.write(&row)?;
+        }
+        Ok(())
+    }
+}
+
+/// The velocity profiles `profiles.csv`: `v_x / v_aff` in equal z-layers, one profile
+/// per sample while the top wall moves.
+pub struct Profiles {
+    file: SeriesFile,
+    profile: VelocityProfile,
+    schedule: Schedule,
+}
+
+impl Profiles {
+    /// The profiles of `config`'s `[sampling]`.
+    pub fn new(config: &Config, schedule: Schedule) -> Self {
+        Self {
+            file: SeriesFile::new(
+                "profiles.csv",
+                vec!["dem velocity profiles, one per sample: v_x / v_aff in equal z-layers against z / L".into()],
+            ),
+            profile: VelocityProfile {
+                layers: config.sampling.profile_layers as usize,
+            },
+            schedule,
+        }
+    }
+}
+
+impl Output for Profiles {
+    fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+    fn needs_contacts(&self) -> bool {
+        false
+    }
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
+        self.file.open(dir)
+    }
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+        let s = sample.snapshot;
+        // the profile is scaled by v_aff: none while the wall stands still
+        let moving = s
+            .domain
+            .wall(WallSide::Top)
+            .is_some_and(|w| w.velocity.x != 0.0);
+        if !moving {
+            return Ok(());
+        }
+        let rows = self
+            .profile
+            .measure(s)
+            .context("cannot measure the velocity profile")?;
+        for r in rows {
+            self.file.write(&ProfileSample {
+                step: s.step,
+                strain: sample.strain,
+                z_over_l: r.z_over_l,
+                vx_over_vaff: r.vx_over_vaff,
+                samples: r.samples,
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Frames of the grains in `dumps/`: LAMMPS dumps (`dump.<step>.lammpstrj`, OVITO) or
+/// VTU files listed in `grains.pvd` (ParaView).
+pub struct Frames {
+    format: DumpFormat,
+    schedule: Schedule,
+    dir: Option<std::path::PathBuf>,
+}
+
+impl Frames {
+    /// Frames in `format` every `output.dump_interval` steps (none when it is 0).
+    pub fn new(config: &Config, format: DumpFormat) -> Self {
+        Self {
+            format,
+            schedule: Schedule {
+                every: config.output.dump_interval,
+                origin: 0,
+                at_end: false,
+            },
+            dir: None,
+        }
+    }
+
+    /// The frame outputs `output.dump_format` asks for.
+    pub fn configured(config: &Config) -> Vec<Self> {
+        [DumpFormat::Lammps, DumpFormat::Vtu]
+            .into_iter()
+            .filter(|f| config.output.dump_format.contains(f))
+            .map(|f| Self::new(config, f))
+            .collect()
+    }
+}
+
+impl Output for Frames {
+    fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+    fn needs_contacts(&self) -> bool {
+        false
+    }
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
+        self.dir = Some(dir.dumps());
+        Ok(())
+    }
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+        let Some(dir) = &self.dir else {
+            return Ok(());
+        };
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let s = sample.snapshot;
+        let k = s.step;
+        match self.format {
+            DumpFormat::Lammps => {
+                let path = dir.join(format!("dump.{k:012}.lammpstrj"));
+                DumpWriter::create(&path)
+                    .map_err(anyhow::Error::from)?
+                    .with_torque(true)
+                    .write_frame(k, s.time, s.grains, s.domain)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            DumpFormat::Vtu => {
+                let name = format!("grains.{k:012}.vtu");
+                vtu::write_vtu_file(dir.join(&name), s.grains).map_err(anyhow::Error::from)?;
+                let mut pvd =
+                    PvdWriter::resume(dir.join("grains.pvd")).map_err(anyhow::Error::from)?;
+                pvd.add(s.time, name).map_err(anyhow::Error::from)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Schedule;
+
+    #[test]
+    fn a_schedule_counts_from_its_origin_and_may_end_the_stage() {
+        let s = Schedule {
+            every: 100,
+            origin: 250,
+            at_end: true,
+        };
+        assert!(s.due(250, 1000) && s.due(350, 1000) && !s.due(300, 1000));
+        assert!(!s.due(150, 1000), "before the origin");
+        assert!(s.due(1000, 1000) && s.due(999, 999), "the end");
+        assert_eq!(s.next_after(250), 350);
+        assert_eq!(s.next_after(0), 350);
+        let never = Schedule {
+            every: 0,
+            origin: 0,
+            at_end: false,
+        };
+        assert_eq!(never.next_after(7), u64::MAX);
+        assert!(!never.due(0, 10));
+    }
+}

@@ -1,0 +1,327 @@
+//! The files of one run folder (`DIR`):
+//! - `study.toml` (the study as given), `run.json` (status, scale, speed), `README.txt`;
+//! - `prepared.dem`, `prepared.data`, `prepare.json`, `prepare.txt`: the prepared state;
+//! - `thermo.csv`, `mixing.csv`, `profiles.csv` (one profile per sample), `relax.csv`;
+//! - `profile.csv` (steady window), `summary.json`, `plots/*.png`;
+//! - `dumps/` (LAMMPS dump frames, VTU frames with `grains.pvd`), `checkpoints/`;
+//! - `blowup.txt` when a step blew up ([`crate::blowup`]: the last good checkpoint
+//!   kept, none of the broken state written).
+//!
+//! Before any computation the output folder is checked ([`preflight_output_dir`]).
+//! Checkpoints, `run.json` and rewritten series are replaced atomically; on resume the
+//! series rows after the checkpoint (or cut by a kill) are dropped
+//! ([`truncate_series`]).
+
+use anyhow::{Context, Result, bail};
+use dem_io::vtu::{self, PvdWriter};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `run.json`: what a run folder holds and how far it got.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// `running`, `stopped` or `finished`.
+    pub status: String,
+    /// Stage of the last checkpoint (`preparation`, `shear`, `relax`).
+    pub stage: String,
+    /// Last step reached.
+    pub step: u64,
+    /// Number of grains.
+    pub grains: usize,
+    /// Box height `L` (d).
+    pub box_length: f64,
+    /// Imposed `γ̇ t_col`.
+    pub strain_rate_tcol: f64,
+    /// Collision time `t_col`.
+    pub t_col: f64,
+    /// Top wall speed `v_aff = γ̇ L`.
+    pub wall_speed: f64,
+    /// Shear strain `γ` of the run.
+    pub strain: f64,
+    /// Steps of the shear.
+    pub shear_steps: u64,
+    /// Steps of the relaxation (0: none).
+    pub relax_steps: u64,
+    /// Time step.
+    pub time_step: f64,
+    /// Steps between samples.
+    pub sample_every: u64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Measured speed of the last shear or relax stage, steps per second.
+    pub steps_per_second: Option<f64>,
+    /// The same, grain-steps per second.
+    pub grain_steps_per_second: Option<f64>,
+    /// Steps the paper's longest run takes (γ = 6000 at γ̇ t_col = 2.4e-5).
+    pub paper_steps: f64,
+    /// Which scale this run is, and why (the paper's strains are out of reach).
+    pub scale: String,
+    /// A relaxation-only run (`dem relax`): no shear stage.
+    #[serde(default)]
+    pub relax_only: bool,
+}
+
+/// The paper's longest shear strain (SPEC: γ up to 6000 at γ̇ t_col = 2.4e-5).
+pub const PAPER_STRAIN: f64 = 6000.0;
+/// The paper's strain rate of its size study.
+pub const PAPER_RATE_TCOL: f64 = 2.4e-5;
+
+impl RunInfo {
+    /// The `run.json` of `dir`, if it holds a readable one.
+    pub fn load(dir: &Path) -> Option<RunInfo> {
+        let text = std::fs::read_to_string(dir.join("run.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    pub(crate) fn save(&self, dir: &Path) -> Result<()> {
+        let path = dir.join("run.json");
+        let text = serde_json::to_string_pretty(self)? + "\n";
+        dem_io::atomic::write_atomically(&path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))
+    }
+
+    /// Fills the scale statement from the plan and the measured speed.
+    pub fn describe_scale(&mut self) {
+        let paper_steps = PAPER_STRAIN / (PAPER_RATE_TCOL / self.t_col * self.time_step);
+        self.paper_steps = paper_steps;
+        let speed = self.steps_per_second.unwrap_or(0.0);
+        let years = if speed > 0.0 {
+            let seconds = paper_steps / speed;
+            let (value, unit) = if seconds >= 3.156e7 {
+                (seconds / 3.156e7, "years")
+            } else if seconds >= 86400.0 {
+                (seconds / 86400.0, "days")
+            } else {
+                (seconds / 3600.0, "hours")
+            };
+            format!(
+                "{value:.1} {unit} at the {speed:.0} steps/s measured here on {} grains",
+                self.grains
+            )
+        } else {
+            "months on one machine for N = 13147 (at ~500 steps/s: ~140 days)".to_string()
+        };
+        self.scale = format!(
+            "This run: {} grains, gamma_dot t_col = {:.3e}, shear strain gamma = {} ({} steps of dt = {:e}). \
+             The paper shears to gamma ~ {PAPER_STRAIN} at gamma_dot t_col = {PAPER_RATE_TCOL:e}, about {:.1e} steps \
+             (SPEC: 1e9-1e10), which would take {years}; so this run covers a much shorter strain at a higher \
+             rate. Its steady values belong to the high-rate end of the paper's rate sweep, and the mixing \
+             curves show only the start of the paper's.",
+            self.grains,
+            self.strain_rate_tcol,
+            self.strain,
+            self.shear_steps,
+            self.time_step,
+            paper_steps,
+        );
+    }
+}
+
+/// The files of one run folder.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    /// The folder.
+    pub root: PathBuf,
+}
+
+impl RunDir {
+    /// A path inside the folder.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+    /// The shear's and relaxation's checkpoints.
+    pub fn checkpoints(&self) -> PathBuf {
+        self.root.join("checkpoints")
+    }
+    /// The dump and VTU frames.
+    pub fn dumps(&self) -> PathBuf {
+        self.root.join("dumps")
+    }
+}
+
+/// The series files of a run, truncated to a checkpoint's step on resume.
+pub(crate) const SERIES: [&str; 4] = ["thermo.csv", "mixing.csv", "profiles.csv", "relax.csv"];
+
+/// Pre-flight checks of an output folder before any computation: creates it when
+/// missing, and fails with a clear message when a file stands where it (or one of its
+/// sub-folders) should be, when a parent is a regular file, or when it is not
+/// writable.
+pub(crate) fn preflight_output_dir(dir: &Path) -> Result<()> {
+    if dir.as_os_str().is_empty() {
+        bail!("the output folder is an empty path; give --out DIR");
+    }
+    if dir.exists() && !dir.is_dir() {
+        bail!(
+            "the output folder {} is a file, not a folder; give another --out folder or move the file",
+            dir.display()
+        );
+    }
+    // a regular file among the parents: name it
+    for parent in dir.ancestors().skip(1) {
+        if parent.as_os_str().is_empty() {
+            break;
+        }
+        if parent.exists() {
+            if !parent.is_dir() {
+                bail!(
+                    "cannot create the output folder {}: {} is a file, not a folder",
+                    dir.display(),
+                    parent.display()
+                );
+            }
+            break;
+        }
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    for sub in ["checkpoints", "dumps", "plots"] {
+        let p = dir.join(sub);
+        if p.exists() && !p.is_dir() {
+            bail!(
+                "{} is a file, but the run writes a folder there; move it away",
+                p.display()
+            );
+        }
+    }
+    let probe = dir.join(format!(".dem-write-test.{}", std::process::id()));
+    std::fs::write(&probe, b"dem: pre-flight write test\n").with_context(|| {
+        format!(
+            "the output folder {} is not writable (a test file could not be written)",
+            dir.display()
+        )
+    })?;
+    std::fs::remove_file(&probe)
+        .with_context(|| format!("cannot remove the test file {}", probe.display()))?;
+    Ok(())
+}
+
+/// Keeps the comment lines, the header and the rows whose first column (the step) is
+/// at most `step` (`None`: removes the file).
+pub(crate) fn truncate_series(path: &Path, step: Option<u64>) -> Result<()> {
+    let Some(step) = step else {
+        if path.exists() {
+            std::fs::remove_file(path)
+                .with_context(|| format!("cannot remove {}", path.display()))?;
+        }
+        return Ok(());
+    };
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
+    let mut out = String::with_capacity(text.len());
+    let mut header: Option<usize> = None;
+    // a last line without its newline was cut by a crash: dropped
+    let complete = match text.rfind('\n') {
+        Some(k) => &text[..=k],
+        None => "",
+    };
+    for line in complete.lines() {
+        let keep = if line.starts_with('#') {
+            true
+        } else if let Some(columns) = header {
+            line.split(',').count() == columns
+                && line
+                    .split(',')
+                    .next()
+                    .and_then(|s| s.trim().parse::<u64>().ok())
+                    .is_some_and(|s| s <= step)
+        } else {
+            header = Some(line.split(',').count());
+            true
+        };
+        if keep {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    if header.is_none() {
+        // only the preamble (a crash before the first row): start the file afresh, so
+        // that the writer puts preamble and header back
+        return std::fs::remove_file(path)
+            .with_context(|| format!("cannot remove {}", path.display()));
+    }
+    dem_io::atomic::write_atomically(path, out.as_bytes())
+        .with_context(|| format!("cannot rewrite {}", path.display()))
+}
+
+/// Drops the frames after `time` from the VTU series list at `path` (removed when
+/// none is left).
+pub(crate) fn prune_pvd(path: &Path, time: f64) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let entries = vtu::read_pvd(path)?;
+    // built beside and renamed over: a process killed here leaves the old list or the
+    // pruned one, never a partial one
+    let tmp = path.with_file_name(".grains.pvd.prune.tmp");
+    let _ = std::fs::remove_file(&tmp);
+    let mut pvd = PvdWriter::new(&tmp);
+    let mut any = false;
+    for (t, file) in entries.into_iter().filter(|(t, _)| *t <= time) {
+        pvd.add(t, file)?;
+        any = true;
+    }
+    if any {
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot replace {}", path.display()))?;
+    } else {
+        std::fs::remove_file(path).with_context(|| format!("cannot remove {}", path.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::truncate_series;
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("dem-cli-unit-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn truncation_drops_rows_after_the_step_and_a_line_cut_by_a_crash() {
+        let dir = scratch("truncate");
+        let path = dir.join("thermo.csv");
+        // the last line "2" was cut while "2500,..." was written: a valid-looking step
+        std::fs::write(&path, "# c\nstep,x\n0,1.0\n1000,2.0\n2000,3.0\n2").unwrap();
+        truncate_series(&path, Some(1000)).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "# c\nstep,x\n0,1.0\n1000,2.0\n"
+        );
+        // a ragged row is dropped too
+        std::fs::write(&path, "# c\nstep,x\n0,1.0\n5,\n7\n").unwrap();
+        truncate_series(&path, Some(1000)).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "# c\nstep,x\n0,1.0\n5,\n"
+        );
+        // preamble only (killed before the first row): removed, so it is written again
+        std::fs::write(&path, "# c\n# d\n").unwrap();
+        truncate_series(&path, Some(1000)).unwrap();
+        assert!(!path.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// Writes a value as pretty JSON.
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Reads a CSV file with `#` comment lines into rows.
+pub(crate) fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    let mut reader = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    reader
+        .deserialize()
+        .collect::<Result<Vec<T>, _>>()
+        .with_context(|| format!("cannot parse {}", path.display()))
+}

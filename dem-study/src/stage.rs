@@ -1,0 +1,448 @@
+//! The shear and relaxation stages of one run, on one engine: the top wall moves at
+//! `v_aff` for the shear's steps, then stops for the relaxation's; the registered
+//! outputs ([`crate::output`]) write on their schedules; at every sync step
+//! ([`crate::sync_every`]) the grains are re-ordered and the neighbor list rebuilt as
+//! an engine restored from a checkpoint has them, and only there the stage
+//! checkpoints or stops. So a run stopped and resumed in a new process is bitwise the
+//! run that never stopped.
+
+use crate::blowup::BlowUp;
+use crate::control::{PROGRESS_EVERY, Progress, Session};
+use crate::engine::{Engine, EngineCheckpoint};
+use crate::output::{Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo};
+use crate::reorder::{Reorderer, sync_every};
+use crate::rundir::{RunDir, RunInfo};
+use crate::scales::Scales;
+use crate::study::Outcome;
+use anyhow::{Context, Result};
+use dem_core::{ContactList, NeighborFinder, PairLaw, Snapshot, Vec3, WallLaw, WallSide};
+use dem_io::CheckpointStore;
+use dem_io::config::Config;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The shear and relaxation stages of one run, on one engine.
+pub(crate) struct Stage<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> {
+    config: &'a Config,
+    text: &'a str,
+    rd: &'a RunDir,
+    sim: Engine<P, W, N>,
+    store: CheckpointStore,
+    session: &'a Session<'a>,
+    reorderer: Reorderer,
+    info: RunInfo,
+    scales: Scales,
+    shear_steps: u64,
+    relax_steps: u64,
+    sample_every: u64,
+    /// Strain at the end of the shear (the relaxation's strain).
+    pub strain_at_stop: f64,
+    last_checkpoint: Instant,
+    last_checkpoint_step: u64,
+}
+
+impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
+    /// The stages of `config` for the engine `sim` (prepared, or restored from a
+    /// checkpoint); `relax_only`: no shear.
+    pub fn new(
+        (config, text): (&'a Config, &'a str),
+        rd: &'a RunDir,
+        mut sim: Engine<P, W, N>,
+        store: CheckpointStore,
+        session: &'a Session<'a>,
+        relax_only: bool,
+    ) -> Result<Self> {
+        let scales = Scales::of_domain(config, sim.domain());
+        let height = scales.wall_gap;
+        if (height - config.cell.length).abs() > 1e-9 * height {
+            println!(
+                "note: the state's box height {height} differs from box.length = {}; v_aff = gamma_dot x {height}",
+                config.cell.length
+            );
+        }
+        let shear_steps = if relax_only {
+            0
+        } else {
+            scales.steps_for_strain(config.shear.strain)
+        };
+        let relax_steps = if config.shear.relax || relax_only {
+            config.shear.relax_steps
+        } else {
+            0
+        };
+        // the sampling asks for contacts every sample_every steps: they are evaluated
+        // again then (to round-off) instead of keeping every pair's force
+        sim.set_keep_pair_forces(false);
+        let reorderer = Reorderer::new(config.engine.reorder_every, &sim);
+        let sim_step = sim.step_count();
+        let mut info = RunInfo::load(&rd.root).unwrap_or_default();
+        info.grains = sim.grains().len();
+        info.box_length = height;
+        info.strain_rate_tcol = config.shear.strain_rate_tcol;
+        info.t_col = scales.t_col;
+        info.wall_speed = scales.wall_speed;
+        info.strain = if relax_only { 0.0 } else { config.shear.strain };
+        info.relax_only = relax_only;
+        info.shear_steps = shear_steps;
+        info.relax_steps = relax_steps;
+        info.time_step = config.engine.time_step;
+        info.sample_every = scales.sample_every(config);
+        info.threads = rayon::current_num_threads();
+        info.status = "running".into();
+        info.describe_scale();
+        info.save(&rd.root)?;
+        println!("{}", info.scale);
+        Ok(Self {
+            config,
+            text,
+            rd,
+            sim,
+            store,
+            session,
+            reorderer,
+            sample_every: info.sample_every,
+            info,
+            scales,
+            shear_steps,
+            relax_steps,
+            strain_at_stop: 0.0,
+            last_checkpoint: Instant::now(),
+            last_checkpoint_step: sim_step,
+        })
+    }
+
+    fn strain(&self) -> f64 {
+        if self.sim.step_count() <= self.shear_steps {
+            self.scales.strain_at(self.sim.time())
+        } else {
+            self.strain_at_stop
+        }
+    }
+
+    fn stage_name(&self) -> &'static str {
+        if self.sim.step_count() < self.shear_steps
+            || (self.sim.step_count() == self.shear_steps && self.wall_moving())
+        {
+            "shear"
+        } else {
+            "relax"
+        }
+    }
+
+    fn wall_moving(&self) -> bool {
+        self.sim
+            .domain()
+            .wall(WallSide::Top)
+            .is_some_and(|w| w.velocity.x != 0.0)
+    }
+
+    /// The shear's outputs: thermo, mixing and profiles every `sample_every` steps and
+    /// at the end, frames on their own interval.
+    fn shear_outputs(&self) -> Vec<Box<dyn Output>> {
+        let samples = Schedule {
+            every: self.sample_every,
+            origin: 0,
+            at_end: true,
+        };
+        let mut outputs: Vec<Box<dyn Output>> = vec![
+            Box::new(Thermo::shear(self.config, &self.scales, samples)),
+            Box::new(Mixing::new(self.config, &self.scales, samples)),
+            Box::new(Profiles::new(self.config, samples)),
+        ];
+        for f in Frames::configured(self.config) {
+            outputs.push(Box::new(f));
+        }
+        outputs
+    }
+
+    /// The relaxation's outputs: its thermo series every `every` steps counted from the
+    /// shear's end and at the end, frames on their own interval.
+    fn relax_outputs(&self, every: u64) -> Vec<Box<dyn Output>> {
+        let samples = Schedule {
+            every,
+            origin: self.shear_steps,
+            at_end: true,
+        };
+        let mut outputs: Vec<Box<dyn Output>> = vec![Box::new(Thermo::relaxation(
+            self.config,
+            &self.scales,
+            samples,
+        ))];
+        for f in Frames::configured(self.config) {
+            outputs.push(Box::new(f));
+        }
+        outputs
+    }
+
+    /// Runs the stages to their end (or to a stop).
+    pub fn run(&mut self) -> Result<Outcome> {
+        // the shear
+        if self.sim.step_count() < self.shear_steps {
+            let v_aff = self.scales.wall_speed;
+            self.sim
+                .set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
+            let mut outputs = self.shear_outputs();
+            let shear_gamma = |s: &Self| format!("gamma = {:.4}", s.strain());
+            if self.phase(("shear", true), &mut outputs, self.shear_steps, shear_gamma)? {
+                return self.stop();
+            }
+            self.strain_at_stop = self.strain();
+            self.reorderer.now(&mut self.sim)?;
+            self.checkpoint()?;
+        } else if self.stage_name() == "shear" {
+            self.strain_at_stop = self.strain();
+        }
+        // the relaxation: wall stopped, P(t) recorded
+        let end = self.shear_steps + self.relax_steps;
+        if self.relax_steps > 0 && self.sim.step_count() < end {
+            self.sim.set_wall_velocity(WallSide::Top, Vec3::zeros());
+            let every = self.sample_every.min((self.relax_steps / 100).max(1));
+            let mut outputs = self.relax_outputs(every);
+            if self.phase(("relax", false), &mut outputs, end, |_| {
+                "wall stopped".into()
+            })? {
+                return self.stop();
+            }
+            self.reorderer.now(&mut self.sim)?;
+            self.checkpoint()?;
+        }
+        self.info.status = "finished".into();
+        self.info.step = self.sim.step_count();
+        self.info.save(&self.rd.root)?;
+        crate::figures::snapshot_figure(
+            self.sim.grains(),
+            self.sim.domain(),
+            &self.rd.root.join("plots").join("snapshot.png"),
+            &format!(
+                "step {}, gamma = {:.3}",
+                self.sim.step_count(),
+                self.strain()
+            ),
+        )?;
+        Ok(Outcome::Finished)
+    }
+
+    /// Runs one stage up to step `end` with its outputs (set up here, written at step
+    /// 0 of a fresh run when `initial`, finished at the end) and its progress (`detail`
+    /// of the current state); true when it stopped at a sync step.
+    fn phase(
+        &mut self,
+        (name, initial): (&str, bool),
+        outputs: &mut [Box<dyn Output>],
+        end: u64,
+        detail: impl Fn(&Self) -> String,
+    ) -> Result<bool> {
+        for o in outputs.iter_mut() {
+            o.setup(self.rd)?;
+        }
+        if initial && self.sim.step_count() == 0 {
+            self.write_due(outputs, end)?;
+        }
+        let n = self.sim.grains().len();
+        let mut progress: Box<dyn Progress> =
+            self.session
+                .options
+                .progress(name, self.sim.step_count(), end, n);
+        let timer = (Instant::now(), self.sim.step_count());
+        while self.sim.step_count() < end {
+            if self.advance(outputs, end)? {
+                self.record_speed(timer);
+                return Ok(true);
+            }
+            if self.sim.step_count() % PROGRESS_EVERY == 0 {
+                progress.update(self.sim.step_count(), &detail(self));
+            }
+        }
+        progress.finish(self.sim.step_count(), &detail(self));
+        self.record_speed(timer);
+        for o in outputs.iter_mut() {
+            o.finish()?;
+        }
+        Ok(false)
+    }
+
+    /// Records the speed of the stage since `(start, start_step)` in `run.json`.
+    fn record_speed(&mut self, (start, start_step): (Instant, u64)) {
+        let steps = self.sim.step_count().saturating_sub(start_step);
+        let t = start.elapsed().as_secs_f64();
+        if steps > 0 && t > 0.0 {
+            self.info.steps_per_second = Some(steps as f64 / t);
+            self.info.grain_steps_per_second =
+                Some(steps as f64 * self.sim.grains().len() as f64 / t);
+            self.info.describe_scale();
+        }
+    }
+
+    /// The next step after the current one where the loop acts: an output is due,
+    /// frames fall due (every `output.dump_interval` steps), a sync step, a progress
+    /// report (every [`PROGRESS_EVERY`] steps) or the end. The engine runs the steps up
+    /// to it in one call.
+    fn next_event(&self, outputs: &[Box<dyn Output>], end: u64) -> u64 {
+        let k = self.sim.step_count();
+        let every = |m: u64| Schedule {
+            every: m,
+            origin: 0,
+            at_end: false,
+        };
+        outputs
+            .iter()
+            .map(|o| o.schedule().next_after(k))
+            .chain([
+                end,
+                every(self.config.output.dump_interval).next_after(k),
+                every(sync_every(self.config)).next_after(k),
+                every(PROGRESS_EVERY).next_after(k),
+            ])
+            .min()
+            .unwrap_or(end)
+            .max(k + 1)
+    }
+
+    /// The steps up to the next event, the outputs due there, and at a sync step the
+    /// re-ordering, a checkpoint when due or the stop; true to stop.
+    fn advance(&mut self, outputs: &mut [Box<dyn Output>], end: u64) -> Result<bool> {
+        let target = self.next_event(outputs, end);
+        self.step_engine(target)?;
+        self.write_due(outputs, end)?;
+        self.at_sync()
+    }
+
+    /// Writes the outputs due at the current step, from one snapshot (with contacts
+    /// only when one of them reads them).
+    fn write_due(&mut self, outputs: &mut [Box<dyn Output>], end: u64) -> Result<()> {
+        let k = self.sim.step_count();
+        let due: Vec<usize> = (0..outputs.len())
+            .filter(|&i| outputs[i].schedule().due(k, end))
+            .collect();
+        if due.is_empty() {
+            return Ok(());
+        }
+        let strain = self.strain();
+        let with_contacts = due.iter().any(|&i| outputs[i].needs_contacts());
+        let mut write = |s: &Snapshot<'_>| -> crate::Result<()> {
+            let sample = Sample {
+                snapshot: s,
+                strain,
+            };
+            for &i in &due {
+                outputs[i].write(&sample)?;
+            }
+            Ok(())
+        };
+        let written = if with_contacts {
+            self.sim.with_snapshot(write)
+        } else {
+            let none = ContactList::default();
+            let s = Snapshot::new(
+                k,
+                self.sim.time(),
+                self.sim.grains(),
+                self.sim.domain(),
+                &none,
+            );
+            write(&s)
+        };
+        written.map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// Engine steps up to step `target`, or fewer when a rebuild makes a re-ordering
+    /// due (which follows); a blow-up becomes its report (written to the run folder,
+    /// the run marked `blew-up`; no checkpoint is written, none deleted).
+    fn step_engine(&mut self, target: u64) -> Result<()> {
+        let steps = target.saturating_sub(self.sim.step_count());
+        let start = self.sim.step_count();
+        let result = self.sim.run_until_rebuilds(steps, self.reorderer.due_at());
+        self.session.count_steps(self.sim.step_count() - start);
+        let e = match result {
+            Ok(_) => return Ok(self.reorderer.after_step(&mut self.sim)?),
+            Err(e) => e,
+        };
+        let last_good = match self.store.list() {
+            Ok(list) if !list.is_empty() => format!(
+                "{} (step {}), kept; `dem resume {}` would continue from it with the same study (and blow up again)",
+                list[0].1.display(),
+                list[0].0,
+                self.rd.root.display()
+            ),
+            _ => format!(
+                "{} (the state the shear started from; no checkpoint of this stage was written yet)",
+                self.rd.path("prepared.dem").display()
+            ),
+        };
+        let stage = self.stage_name();
+        let Some(blow_up) = BlowUp::from_error(
+            &e,
+            self.config,
+            (self.sim.time(), self.sim.grains()),
+            &self.scales,
+            (stage, self.config.engine.time_step),
+            &last_good,
+        ) else {
+            return Err(anyhow::Error::new(e).context("the engine failed"));
+        };
+        self.info.status = "blew-up".into();
+        self.info.step = self.sim.step_count();
+        self.info.save(&self.rd.root)?;
+        Err(blow_up.write_into(&self.rd.root).into())
+    }
+
+    /// At sync steps: re-orders, then stops or checkpoints when due.
+    fn at_sync(&mut self) -> Result<bool> {
+        let k = self.sim.step_count();
+        if k % sync_every(self.config) != 0 {
+            return Ok(false);
+        }
+        self.reorderer.now(&mut self.sim)?;
+        let out = &self.config.output;
+        let by_steps = out.checkpoint_interval_steps > 0
+            && k >= self.last_checkpoint_step + out.checkpoint_interval_steps;
+        let by_time = out.checkpoint_interval_minutes > 0.0
+            && self.last_checkpoint.elapsed().as_secs_f64()
+                >= 60.0 * out.checkpoint_interval_minutes;
+        if self.session.stop_due() {
+            return Ok(true);
+        }
+        if by_steps || by_time {
+            self.checkpoint()?;
+        }
+        Ok(false)
+    }
+
+    /// Writes a checkpoint of the current state (called at sync steps and stage ends,
+    /// right after the re-ordering there).
+    fn checkpoint(&mut self) -> Result<PathBuf> {
+        let stage = self.stage_name();
+        let ckpt: EngineCheckpoint<P, W> = EngineCheckpoint::<P, W>::capture(
+            &self.sim,
+            self.strain(),
+            Vec::new(),
+            self.text.to_string(),
+            stage,
+        );
+        let path = self
+            .store
+            .save(&ckpt)
+            .context("cannot write a checkpoint")?;
+        self.last_checkpoint = Instant::now();
+        self.last_checkpoint_step = self.sim.step_count();
+        self.info.stage = stage.to_string();
+        self.info.step = self.sim.step_count();
+        self.info.save(&self.rd.root)?;
+        Ok(path)
+    }
+
+    fn stop(&mut self) -> Result<Outcome> {
+        let path = self.checkpoint()?;
+        self.info.status = "stopped".into();
+        self.info.save(&self.rd.root)?;
+        println!(
+            "stopped at step {} (stage {}, gamma = {:.4}); checkpoint {}\ncontinue with: dem resume {}",
+            self.sim.step_count(),
+            self.stage_name(),
+            self.strain(),
+            path.display(),
+            self.rd.root.display()
+        );
+        Ok(Outcome::Stopped)
+    }
+}

@@ -1,0 +1,245 @@
+//! The runner: a study text into a run folder (a single run or a sweep), from
+//! preparation to analysis, continuing a folder that already holds the same study.
+//!
+//! Exact resume: the shear starts from `prepared.dem` (also right after preparing in
+//! the same call); checkpoints and stops happen only at sync steps
+//! ([`crate::sync_every`]), so a run stopped and resumed in a new process is bitwise
+//! the run that never stopped. A process killed at any moment leaves a folder that
+//! resumes: series rows after the checkpoint (or cut by the kill) are dropped, and
+//! `prepared.dem` is written last. The time step of a resumed stage is the
+//! checkpoint's ([`RunOptions::time_step_override`] to change it).
+
+use crate::control::{RunOptions, Session};
+use crate::engine::{EngineCheckpoint, Study};
+use crate::prepare::{self, checkpoint_dir, has_checkpoints};
+use crate::rundir::{RunDir, RunInfo, SERIES, preflight_output_dir, prune_pvd, truncate_series};
+use crate::stage::Stage;
+use crate::{summary, sweep};
+use anyhow::{Context, Result, bail};
+use dem_core::{NeighborFinder, PairLaw, WallLaw};
+use dem_io::CheckpointStore;
+use dem_io::checkpoint::CheckpointError;
+use dem_io::config::Config;
+use std::path::Path;
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Every stage done and analysed.
+    Finished,
+    /// Stopped at a checkpoint (interrupt or `stop_after`); running again continues.
+    Stopped,
+}
+
+/// Parses a study text. The stability bound of `engine.time_step` is enforced unless
+/// `allow_unstable` (`--allow-unstable`), which prints it as a warning instead.
+pub fn parse(text: &str, origin: &str, allow_unstable: bool) -> crate::Result<Config> {
+    Ok(parse_inner(text, origin, allow_unstable, true)?)
+}
+
+/// [`parse`] without printing the warning again (the study was parsed before).
+fn parse_quiet(text: &str, origin: &str, allow_unstable: bool) -> Result<Config> {
+    parse_inner(text, origin, allow_unstable, false)
+}
+
+fn parse_inner(text: &str, origin: &str, allow_unstable: bool, warn: bool) -> Result<Config> {
+    let policy = if allow_unstable {
+        dem_io::StabilityPolicy::Warn
+    } else {
+        dem_io::StabilityPolicy::Enforce
+    };
+    let parsed = Config::parse_with(text, origin, policy).map_err(|e| {
+        let hint = if matches!(e, dem_io::config::ConfigError::Unstable(_)) {
+            " (to run it anyway, as a test of the blow-up guard, pass --allow-unstable)"
+        } else {
+            ""
+        };
+        anyhow::anyhow!("{e}{hint}")
+    });
+    let parsed = parsed.with_context(|| format!("invalid study {origin}"))?;
+    if warn {
+        for w in &parsed.warnings {
+            eprintln!("warning: {w}; running anyway (--allow-unstable)");
+        }
+    }
+    Ok(parsed.config)
+}
+
+impl<P, W, N> Study<P, W, N>
+where
+    P: PairLaw + Clone,
+    W: WallLaw + Clone,
+    N: NeighborFinder,
+{
+    /// Runs a study (a single run or a sweep) into `dir`; `base` is the folder relative
+    /// paths of the study (`preparation.from`) are taken from. A folder that already
+    /// holds this study is continued (from its newest good checkpoint, bitwise); one
+    /// holding another study is an error.
+    pub fn run(
+        &self,
+        text: &str,
+        base: &Path,
+        dir: &Path,
+        options: &RunOptions<'_>,
+    ) -> crate::Result<Outcome> {
+        Ok(self.run_study(text, base, dir, &Session::new(options))?)
+    }
+
+    pub(crate) fn run_study(
+        &self,
+        text: &str,
+        base: &Path,
+        dir: &Path,
+        session: &Session<'_>,
+    ) -> Result<Outcome> {
+        let config = parse_quiet(text, "study", session.options.allow_unstable)?;
+        preflight_output_dir(dir)?;
+        let study = dir.join("study.toml");
+        if study.exists() {
+            let existing = std::fs::read_to_string(&study)
+                .with_context(|| format!("cannot read {}", study.display()))?;
+            if existing != text {
+                bail!(
+                    "{} holds another study (its study.toml differs); give another --out folder, or `dem resume {}` to continue that one",
+                    dir.display(),
+                    dir.display()
+                );
+            }
+            println!("continuing the run in {}", dir.display());
+        } else {
+            std::fs::write(&study, text)
+                .with_context(|| format!("cannot write {}", study.display()))?;
+        }
+        if config.sweep.strain_rates_tcol.is_empty() && config.sweep.box_lengths.is_empty() {
+            self.run_single(&config, text, base, dir, session)
+        } else {
+            sweep::run_sweep(self, &config, base, dir, session)
+        }
+    }
+
+    /// The newest good checkpoint of the shear and relaxation, if any, saying which
+    /// were skipped.
+    fn newest_checkpoint(
+        store: &CheckpointStore,
+    ) -> Result<Option<(std::path::PathBuf, EngineCheckpoint<P, W>)>> {
+        match store.load_newest::<_, _>() {
+            Ok(loaded) => {
+                for (path, why) in &loaded.skipped {
+                    println!(
+                        "warning: skipped checkpoint {} ({why}); falling back to an older one",
+                        path.display()
+                    );
+                }
+                println!(
+                    "resuming from {} (stage {}, step {}, strain {:.4})",
+                    loaded.path.display(),
+                    loaded.checkpoint.state.stage,
+                    loaded.checkpoint.state.step,
+                    loaded.checkpoint.state.strain
+                );
+                Ok(Some((loaded.path, loaded.checkpoint)))
+            }
+            Err(CheckpointError::NoneValid { skipped, .. }) => {
+                for (path, why) in &skipped {
+                    println!("warning: checkpoint {} unusable: {why}", path.display());
+                }
+                if !skipped.is_empty() {
+                    println!(
+                        "warning: no usable checkpoint; the shear starts over from the prepared state"
+                    );
+                }
+                Ok(None)
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    fn run_single(
+        &self,
+        config: &Config,
+        text: &str,
+        base: &Path,
+        dir: &Path,
+        session: &Session<'_>,
+    ) -> Result<Outcome> {
+        let rd = RunDir {
+            root: dir.to_path_buf(),
+        };
+        if RunInfo::load(dir).is_some_and(|i| i.status == "finished") {
+            println!(
+                "{}: this run finished before; re-doing its analysis only",
+                dir.display()
+            );
+            summary::finish(config, dir)?;
+            return Ok(Outcome::Finished);
+        }
+        let store =
+            CheckpointStore::new(rd.checkpoints(), config.output.keep_checkpoints as usize)?;
+        let (sim, strain_at_stop) = match Self::newest_checkpoint(&store)? {
+            Some((path, ckpt)) => {
+                // the time step is checked before anything in the folder changes
+                let sim = self.engine_from_checkpoint(
+                    config,
+                    &ckpt,
+                    Some((&path, session.options.time_step_override)),
+                )?;
+                for name in SERIES {
+                    truncate_series(&rd.path(name), Some(ckpt.state.step))?;
+                }
+                prune_pvd(&rd.dumps().join("grains.pvd"), ckpt.state.time)?;
+                (sim, ckpt.state.strain)
+            }
+            None => {
+                for name in SERIES {
+                    truncate_series(&rd.path(name), None)?;
+                }
+                let _ = std::fs::remove_file(rd.dumps().join("grains.pvd"));
+                let prepared = rd.path("prepared.dem");
+                if !prepared.exists() {
+                    if session.options.resuming && !has_checkpoints(dir) {
+                        println!(
+                            "note: {} holds no checkpoint and no prepared state: the preparation starts from the beginning",
+                            dir.display()
+                        );
+                    }
+                    if config.preparation.from.is_empty() {
+                        if self.prepare_into(config, text, dir, session)?.is_none() {
+                            let mut info = RunInfo::load(dir).unwrap_or_default();
+                            info.status = "stopped".into();
+                            info.stage = "preparation".into();
+                            info.save(dir)?;
+                            println!("continue with: dem resume {}", dir.display());
+                            return Ok(Outcome::Stopped);
+                        }
+                    } else {
+                        let from = base.join(&config.preparation.from);
+                        println!("preparation: starting from {}", from.display());
+                        let ckpt = crate::engine::load_state_inner::<P, W>(&from)?;
+                        let sim = self.engine_for_inner(config, &ckpt)?;
+                        prepare::save(dir, text, &sim, None)?;
+                    }
+                }
+                let ckpt: EngineCheckpoint<P, W> = dem_io::checkpoint::read_file(&prepared)
+                    .with_context(|| format!("cannot read {}", prepared.display()))?;
+                let mut sim = self.engine_from_checkpoint(config, &ckpt, None)?;
+                sim.set_clock(0, 0.0);
+                (sim, 0.0)
+            }
+        };
+        let relax_only =
+            session.options.relax_only || RunInfo::load(dir).is_some_and(|i| i.relax_only);
+        let mut stages = Stage::new((config, text), &rd, sim, store, session, relax_only)?;
+        stages.strain_at_stop = strain_at_stop;
+        let outcome = stages.run()?;
+        if outcome == Outcome::Finished {
+            summary::finish(config, dir)?;
+        }
+        Ok(outcome)
+    }
+}
+
+/// Where a preparation into `dir` keeps its checkpoints (removed once `prepared.dem`
+/// is written): the folder a stopped preparation continues from.
+pub fn preparation_checkpoints(dir: &Path) -> std::path::PathBuf {
+    checkpoint_dir(dir)
+}
