@@ -11,7 +11,7 @@
 //! resumes it, and checks the physics.
 
 use dem_contact::HertzWall;
-use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo};
+use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo, Vec3};
 use dem_io::config::Config;
 use dem_neighbor::HierarchicalGrid;
 use dem_study::{Outcome, RunOptions, StudyError};
@@ -101,6 +101,7 @@ length = {box_length}
 
 [preparation]
 start = "mixed"
+type_order = [1, 2, 3, 4, 5, 6]
 shrink_steps = 1500
 max_steps = 8000
 check_every = 250

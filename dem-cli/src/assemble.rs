@@ -85,3 +85,8 @@ pub fn thread_pool(threads: u32) -> Result<usize> {
     let _ = builder.build_global();
     Ok(rayon::current_num_threads())
 }
+
+/// Sets up the pool for `threads` (the command line's), else `engine.threads`.
+pub fn start_threads(threads: Option<u32>, config: &Config) -> Result<usize> {
+    thread_pool(threads.unwrap_or(config.engine.threads))
+}

@@ -1,7 +1,7 @@
 //! `dem bench`: times the engine in the shear of the study's system.
 
-use crate::assemble::{self, Engine};
-use crate::commands::{read_study, start_threads};
+use crate::assemble::{self, Engine, start_threads};
+use crate::input::read_study;
 use anyhow::{Context, Result, bail};
 use dem_analysis::median;
 use dem_contact::{HertzMindlin, HertzWall};

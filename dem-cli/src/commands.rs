@@ -1,8 +1,9 @@
 //! One function per subcommand.
 
-use crate::assemble;
+use crate::assemble::{self, start_threads};
+use crate::input::read_study;
 use crate::progress::Terminal;
-use crate::{Cli, Command, ConfigAction, DEFAULT_STUDY, WeightingArg};
+use crate::{Cli, Command, ConfigAction, WeightingArg};
 use anyhow::{Context, Result, bail};
 use dem_analysis::{CubeSettings, Weighting, plane_averages};
 use dem_core::{ContactList, Snapshot};
@@ -270,39 +271,10 @@ fn finish(outcome: Outcome, dir: &Path) -> Result<ExitCode> {
     })
 }
 
-/// The study text, the folder relative paths are taken from, and the study's name.
-pub(crate) fn read_study(path: Option<&Path>) -> Result<(String, PathBuf, String)> {
-    match path {
-        None => Ok((
-            DEFAULT_STUDY.to_string(),
-            PathBuf::from("."),
-            "default".into(),
-        )),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read the study file {}", p.display()))?;
-            let base = p
-                .parent()
-                .map(Path::to_path_buf)
-                .filter(|b| !b.as_os_str().is_empty())
-                .unwrap_or_else(|| PathBuf::from("."));
-            let name = p
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "study".into());
-            Ok((text, base, name))
-        }
-    }
-}
-
 /// A modified configuration as study text, validated again.
 fn checked_text(config: &Config) -> Result<String> {
     config.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(config.to_toml_string()?)
-}
-
-pub(crate) fn start_threads(threads: Option<u32>, config: &Config) -> Result<usize> {
-    assemble::thread_pool(threads.unwrap_or(config.engine.threads))
 }
 
 #[derive(Serialize)]

@@ -18,6 +18,7 @@
 mod assemble;
 mod bench;
 mod commands;
+mod input;
 mod progress;
 mod signal;
 

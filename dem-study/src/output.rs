@@ -1,6 +1,6 @@
-//! The outputs of a stage, each registered with its own schedule: the thermo series,
-//! the mixing series, the velocity profiles, LAMMPS dump frames and VTU frames. A stage
-//! calls [`Output::setup`] once, [`Output::write`] at every step its [`Schedule`]
+//! The outputs of a stage, each registered with its own schedule: the series files
+//! ([`Series`] of a [`Measure`]: thermo, mixing, velocity profiles), LAMMPS dump
+//! frames and VTU frames ([`Frames`]). A stage calls [`Output::setup`] once, [`Output::write`] at every step its [`Schedule`]
 //! makes due (all outputs due at one step share one snapshot, measured once) and
 //! [`Output::finish`] at its end. Checkpoints are written by the stage at sync steps
 //! (they need the engine, not a snapshot; see [`crate::stage`]).
@@ -94,189 +94,178 @@ fn thermo_preamble(config: &Config, scales: &Scales) -> Vec<String> {
     ]
 }
 
-/// The thermo series: pressure, stresses, contacts and energies (`thermo.csv` of the
-/// shear, `relax.csv` of the relaxation).
-pub struct Thermo {
-    file: SeriesFile,
-    settings: ThermoSettings,
-    schedule: Schedule,
+/// A measurement written as rows of a series file ([`Series`]).
+pub trait Measure {
+    /// One row of the series.
+    type Row: serde::Serialize;
+    /// Whether [`measure`](Self::measure) reads the contacts of the snapshot.
+    fn needs_contacts(&self) -> bool;
+    /// The rows of one sample (none: nothing to write at this sample).
+    fn measure(&self, sample: &Sample<'_>) -> crate::Result<Vec<Self::Row>>;
 }
 
-impl Thermo {
-    /// The shear's `thermo.csv`.
-    pub fn shear(config: &Config, scales: &Scales, schedule: Schedule) -> Self {
-        Self::new(
-            "thermo.csv",
-            thermo_preamble(config, scales),
-            config,
-            schedule,
-        )
-    }
-
-    /// The relaxation's `relax.csv`.
-    pub fn relaxation(config: &Config, scales: &Scales, schedule: Schedule) -> Self {
-        let mut preamble = thermo_preamble(config, scales);
-        preamble.insert(
-            0,
-            "relaxation after the shear: top wall stopped, P(t) ~ exp(-t/tau_r)".into(),
-        );
-        Self::new("relax.csv", preamble, config, schedule)
-    }
-
-    fn new(file: &'static str, preamble: Vec<String>, config: &Config, schedule: Schedule) -> Self {
-        Self {
-            file: SeriesFile::new(file, preamble),
-            settings: ThermoSettings {
-                normal_stiffness: config.material.kn,
-                layers: config.sampling.temperature_layers as usize,
-            },
-            schedule,
-        }
-    }
-}
-
-/// A series file of the run folder, opened for appending with its preamble.
-struct SeriesFile {
+/// A series file of the run folder, appended to (with its preamble when new) at every
+/// sample of its schedule.
+pub struct Series<M> {
+    measure: M,
     name: &'static str,
     preamble: Vec<String>,
+    schedule: Schedule,
     writer: Option<SeriesWriter<File>>,
 }
 
-impl SeriesFile {
-    fn new(name: &'static str, preamble: Vec<String>) -> Self {
+impl<M: Measure> Series<M> {
+    /// The series `name` of `measure`'s rows, on `schedule`.
+    pub fn new(measure: M, name: &'static str, preamble: Vec<String>, schedule: Schedule) -> Self {
         Self {
+            measure,
             name,
             preamble,
+            schedule,
             writer: None,
         }
     }
+}
 
-    fn open(&mut self, dir: &RunDir) -> crate::Result<()> {
+impl<M: Measure> Output for Series<M> {
+    fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+    fn needs_contacts(&self) -> bool {
+        self.measure.needs_contacts()
+    }
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
         let refs: Vec<&str> = self.preamble.iter().map(String::as_str).collect();
         let writer =
             SeriesWriter::append(dir.path(self.name), &refs).map_err(anyhow::Error::from)?;
         self.writer = Some(writer);
         Ok(())
     }
-
-    fn write<T: serde::Serialize>(&mut self, row: &T) -> crate::Result<()> {
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+        let rows = self.measure.measure(sample)?;
         if let Some(w) = self.writer.as_mut() {
-            w.write(row).map_err(anyhow::Error::from)?;
+            for row in &rows {
+                w.write(row).map_err(anyhow::Error::from)?;
+            }
         }
         Ok(())
     }
 }
 
-impl Output for Thermo {
-    fn schedule(&self) -> Schedule {
-        self.schedule
+/// The thermo series: pressure, stresses, contacts and energies (`thermo.csv` of the
+/// shear, `relax.csv` of the relaxation).
+pub struct Thermo {
+    settings: ThermoSettings,
+}
+
+impl Thermo {
+    /// The shear's `thermo.csv`.
+    pub fn shear(config: &Config, scales: &Scales, schedule: Schedule) -> Series<Self> {
+        let preamble = thermo_preamble(config, scales);
+        Series::new(Self::new(config), "thermo.csv", preamble, schedule)
     }
+
+    /// The relaxation's `relax.csv`.
+    pub fn relaxation(config: &Config, scales: &Scales, schedule: Schedule) -> Series<Self> {
+        let mut preamble = thermo_preamble(config, scales);
+        preamble.insert(
+            0,
+            "relaxation after the shear: top wall stopped, P(t) ~ exp(-t/tau_r)".into(),
+        );
+        Series::new(Self::new(config), "relax.csv", preamble, schedule)
+    }
+
+    fn new(config: &Config) -> Self {
+        Self {
+            settings: ThermoSettings {
+                normal_stiffness: config.material.kn,
+                layers: config.sampling.temperature_layers as usize,
+            },
+        }
+    }
+}
+
+impl Measure for Thermo {
+    type Row = ThermoRow;
     fn needs_contacts(&self) -> bool {
         true
     }
-    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
-        self.file.open(dir)
-    }
-    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+    fn measure(&self, sample: &Sample<'_>) -> crate::Result<Vec<ThermoRow>> {
         let row = ThermoRow::measure(sample.snapshot, &self.settings, sample.strain)
             .context("cannot measure the thermo row")?;
-        self.file.write(&row)
+        Ok(vec![row])
     }
 }
 
 /// The mixing series `mixing.csv`: per z-plane `⟨δΘ⟩`, `⟨γ̇_loc⟩`, `⟨n_c⟩`.
 pub struct Mixing {
-    file: SeriesFile,
     cube: CubeSettings,
-    schedule: Schedule,
 }
 
 impl Mixing {
     /// The mixing series of `config`'s `[sampling]`.
-    pub fn new(config: &Config, scales: &Scales, schedule: Schedule) -> Self {
+    pub fn series(config: &Config, scales: &Scales, schedule: Schedule) -> Series<Self> {
         let w = weighting(config).name();
         let t_col = scales.t_col;
-        Self {
-            file: SeriesFile::new(
-                "mixing.csv",
-                vec![
-                    format!(
-                        "dem mixing series: z-plane averages over whole cubes of side a = {}",
-                        config.sampling.cube
-                    ),
-                    format!(
-                        "delta_theta weighting: {w} (densities by {w}); plane_z is the plane's lower z"
-                    ),
-                    format!(
-                        "local_strain_rate in 1/time (multiply by t_col = {t_col:e} for gamma_dot_loc t_col); coordination = mean pair contacts per grain"
-                    ),
-                ],
+        let preamble = vec![
+            format!(
+                "dem mixing series: z-plane averages over whole cubes of side a = {}",
+                config.sampling.cube
             ),
-            cube: CubeSettings {
-                side: config.sampling.cube,
-                weighting: weighting(config),
-                with_coordination: true,
-            },
-            schedule,
-        }
+            format!(
+                "delta_theta weighting: {w} (densities by {w}); plane_z is the plane's lower z"
+            ),
+            format!(
+                "local_strain_rate in 1/time (multiply by t_col = {t_col:e} for gamma_dot_loc t_col); coordination = mean pair contacts per grain"
+            ),
+        ];
+        let cube = CubeSettings {
+            side: config.sampling.cube,
+            weighting: weighting(config),
+            with_coordination: true,
+        };
+        Series::new(Self { cube }, "mixing.csv", preamble, schedule)
     }
 }
 
-impl Output for Mixing {
-    fn schedule(&self) -> Schedule {
-        self.schedule
-    }
+impl Measure for Mixing {
+    type Row = MixingRow;
     fn needs_contacts(&self) -> bool {
         true
     }
-    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
-        self.file.open(dir)
-    }
-    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+    fn measure(&self, sample: &Sample<'_>) -> crate::Result<Vec<MixingRow>> {
         let s = sample.snapshot;
         let planes = plane_averages(s, &self.cube).context("cannot measure the mixing cubes")?;
-        for row in MixingRow::from_planes(s.step, sample.strain, &planes) {
-            self.file.write(&row)?;
-        }
-        Ok(())
+        Ok(MixingRow::from_planes(s.step, sample.strain, &planes))
     }
 }
 
 /// The velocity profiles `profiles.csv`: `v_x / v_aff` in equal z-layers, one profile
 /// per sample while the top wall moves.
 pub struct Profiles {
-    file: SeriesFile,
     profile: VelocityProfile,
-    schedule: Schedule,
 }
 
 impl Profiles {
     /// The profiles of `config`'s `[sampling]`.
-    pub fn new(config: &Config, schedule: Schedule) -> Self {
-        Self {
-            file: SeriesFile::new(
-                "profiles.csv",
-                vec!["dem velocity profiles, one per sample: v_x / v_aff in equal z-layers against z / L".into()],
-            ),
-            profile: VelocityProfile {
-                layers: config.sampling.profile_layers as usize,
-            },
-            schedule,
-        }
+    pub fn series(config: &Config, schedule: Schedule) -> Series<Self> {
+        let preamble = vec![
+            "dem velocity profiles, one per sample: v_x / v_aff in equal z-layers against z / L"
+                .into(),
+        ];
+        let profile = VelocityProfile {
+            layers: config.sampling.profile_layers as usize,
+        };
+        Series::new(Self { profile }, "profiles.csv", preamble, schedule)
     }
 }
 
-impl Output for Profiles {
-    fn schedule(&self) -> Schedule {
-        self.schedule
-    }
+impl Measure for Profiles {
+    type Row = ProfileSample;
     fn needs_contacts(&self) -> bool {
         false
     }
-    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
-        self.file.open(dir)
-    }
-    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+    fn measure(&self, sample: &Sample<'_>) -> crate::Result<Vec<ProfileSample>> {
         let s = sample.snapshot;
         // the profile is scaled by v_aff: none while the wall stands still
         let moving = s
@@ -284,22 +273,22 @@ impl Output for Profiles {
             .wall(WallSide::Top)
             .is_some_and(|w| w.velocity.x != 0.0);
         if !moving {
-            return Ok(());
+            return Ok(Vec::new());
         }
         let rows = self
             .profile
             .measure(s)
             .context("cannot measure the velocity profile")?;
-        for r in rows {
-            self.file.write(&ProfileSample {
+        Ok(rows
+            .into_iter()
+            .map(|r| ProfileSample {
                 step: s.step,
                 strain: sample.strain,
                 z_over_l: r.z_over_l,
                 vx_over_vaff: r.vx_over_vaff,
                 samples: r.samples,
-            })?;
-        }
-        Ok(())
+            })
+            .collect())
     }
 }
 

@@ -146,8 +146,8 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
         };
         let mut outputs: Vec<Box<dyn Output>> = vec![
             Box::new(Thermo::shear(self.config, &self.scales, samples)),
-            Box::new(Mixing::new(self.config, &self.scales, samples)),
-            Box::new(Profiles::new(self.config, samples)),
+            Box::new(Mixing::series(self.config, &self.scales, samples)),
+            Box::new(Profiles::series(self.config, samples)),
         ];
         for f in Frames::configured(self.config) {
             outputs.push(Box::new(f));
