@@ -102,10 +102,10 @@ length = {box_length}
 [preparation]
 start = "mixed"
 type_order = [1, 2, 3, 4, 5, 6]
+kinetic_energy_per_grain = 1e-6
+check_every = 250
 shrink_steps = 1500
 max_steps = 8000
-check_every = 250
-kinetic_energy_per_grain = 1e-6
 
 [shear]
 strain_rate_tcol = 2.4e-3
