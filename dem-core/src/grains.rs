@@ -297,6 +297,17 @@ impl Grains {
         self.torque.shrink_to_fit();
     }
 
+    /// What a kick reads of grain `i`: its force, torque, mass and inverse inertia.
+    #[inline(always)]
+    pub fn load(&self, i: usize) -> crate::integrator::GrainLoad {
+        crate::integrator::GrainLoad {
+            force: self.force[i],
+            torque: self.torque[i],
+            mass: self.mass[i],
+            inverse_inertia: self.inverse_inertia[i],
+        }
+    }
+
     /// Bytes held by the arrays (capacity, not length).
     pub fn heap_bytes(&self) -> usize {
         use std::mem::size_of;

@@ -46,9 +46,8 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     /// be oriented (`ids[p[0]] < ids[p[1]]`), as the engine keeps them.
     pub fn detach(&mut self, pairs: &PairList, ids: &[u64]) {
         let empty = H::default();
-        // in pair order, one serial pass (a parallel filter-and-collect took longer on
-        // the paper's system, 0.73 against 0.45 ms on 2 threads: its pieces are gathered
-        // in lists and copied once more)
+        // in pair order, one serial pass (a parallel filter-and-collect gathers its
+        // pieces in lists and copies them once more, which costs more than it saves)
         self.discard_buckets();
         self.detached.clear();
         self.detached.reserve_exact(pairs.len());

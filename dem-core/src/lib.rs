@@ -71,6 +71,7 @@ pub mod domain;
 pub mod error;
 pub mod grains;
 pub mod history;
+pub mod integrator;
 pub mod law;
 pub mod neighbor;
 pub mod powder;
@@ -85,6 +86,9 @@ pub use domain::{Domain, MinimumImage, Wall, WallSide};
 pub use error::{CoreError, NeighborError};
 pub use grains::{Grain, Grains};
 pub use history::PairHistoryStore;
+pub use integrator::{
+    GrainLoad, Integrator, NoHook, StepContext, StepHook, StepSize, VelocityVerlet,
+};
 pub use law::{
     ContactHistory, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw,
     StepInfo, WallForce, WallGeometry, WallLaw,
@@ -97,6 +101,8 @@ pub use prepare::{
     PreparationState, RelaxationMethod, prepare, prepare_from,
 };
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
-pub use sim::{EngineCounters, EngineSettings, PhaseTimes, Simulation, force_block_size};
+pub use sim::{
+    EngineCounters, EngineSettings, PhaseTimes, ReorderSchedule, Simulation, force_block_size,
+};
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

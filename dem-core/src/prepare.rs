@@ -10,6 +10,7 @@
 //! `max_kinetic_energy_per_grain`.
 
 use crate::error::CoreError;
+use crate::integrator::{StepContext, StepHook};
 use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
@@ -226,13 +227,28 @@ pub struct FireState {
     pub positive_steps: u32,
 }
 
-struct Fire<'a> {
+/// FIRE's velocity mixing as a step hook: after each step, the power decides between
+/// mixing the velocities toward the forces (and, after enough such steps, a longer
+/// time step) and a quench (velocities to zero, a shorter time step).
+struct FireHook<'a> {
     settings: &'a FireSettings,
     state: &'a mut FireState,
     max_time_step: f64,
 }
 
-impl Fire<'_> {
+impl StepHook for FireHook<'_> {
+    fn after_step(&mut self, context: &mut StepContext<'_>) -> Result<(), CoreError> {
+        let dt = self.update(
+            context.force,
+            context.torque,
+            context.velocity,
+            context.spin,
+        );
+        context.set_time_step(dt)
+    }
+}
+
+impl FireHook<'_> {
     /// One FIRE velocity update after a step; returns the time step for the next one.
     fn update(
         &mut self,
@@ -282,6 +298,21 @@ impl Fire<'_> {
             state.positive_steps = 0;
         }
         state.time_step
+    }
+}
+
+/// Damped dynamics as a step hook: after each step, velocities and spins scaled by
+/// `keep` (`exp(−ζ δt)`).
+struct DampingHook {
+    keep: f64,
+}
+
+impl StepHook for DampingHook {
+    fn after_step(&mut self, context: &mut StepContext<'_>) -> Result<(), CoreError> {
+        let keep = self.keep;
+        context.velocity.iter_mut().for_each(|x| *x *= keep);
+        context.spin.iter_mut().for_each(|x| *x *= keep);
+        Ok(())
     }
 }
 
@@ -421,22 +452,12 @@ pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder>(
     control: &mut PreparationCallback<'_, P, W, N>,
 ) -> Result<PreparationEnd, CoreError> {
     settings.validate()?;
-    let set_dt = |sim: &mut Simulation<P, W, N>, dt: f64| {
-        let mut s = *sim.settings();
-        s.time_step = dt;
-        sim.set_settings(s)
-    };
-    let keep = (-settings.shrink_damping_rate * settings.time_step).exp();
-    let damped_step = |sim: &mut Simulation<P, W, N>| -> Result<(), CoreError> {
-        sim.step()?;
-        let (v, w) = sim.kinematics_mut();
-        v.iter_mut().for_each(|x| *x *= keep);
-        w.iter_mut().for_each(|x| *x *= keep);
-        Ok(())
+    let mut damping = DampingHook {
+        keep: (-settings.shrink_damping_rate * settings.time_step).exp(),
     };
     let steps = state.shrink_steps;
     if state.stage == PreparationStage::Shrink {
-        set_dt(sim, settings.time_step)?;
+        sim.set_time_step(settings.time_step)?;
         let factor = (state.final_length_x / state.start_length_x).powf(1.0 / steps as f64);
         while state.shrink_steps_done < steps {
             let step = state.shrink_steps_done + 1;
@@ -446,7 +467,7 @@ pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder>(
                 factor
             };
             sim.deform(Vec3::new(target, 1.0, 1.0))?;
-            damped_step(sim)?;
+            sim.run_with(1, &mut damping)?;
             state.shrink_steps_done = step;
             let mut report = None;
             if step % settings.check_interval == 0 || step == steps {
@@ -472,25 +493,22 @@ pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder>(
         }
     }
     match settings.relaxation {
-        RelaxationMethod::Fire => set_dt(sim, state.fire.time_step)?,
-        RelaxationMethod::Damped => set_dt(sim, settings.time_step)?,
+        RelaxationMethod::Fire => sim.set_time_step(state.fire.time_step)?,
+        RelaxationMethod::Damped => sim.set_time_step(settings.time_step)?,
     }
     let max_time_step = settings.time_step * settings.fire.max_time_step_factor;
     let mut converged = false;
     while state.relax_steps_done < settings.max_relax_steps {
         match settings.relaxation {
-            RelaxationMethod::Fire => {
-                sim.step()?;
-                let (force, torque, v, w) = sim.forces_and_kinematics_mut();
-                let dt = Fire {
+            RelaxationMethod::Fire => sim.run_with(
+                1,
+                &mut FireHook {
                     settings: &settings.fire,
                     state: &mut state.fire,
                     max_time_step,
-                }
-                .update(force, torque, v, w);
-                set_dt(sim, dt)?;
-            }
-            RelaxationMethod::Damped => damped_step(sim)?,
+                },
+            )?,
+            RelaxationMethod::Damped => sim.run_with(1, &mut damping)?,
         }
         state.relax_steps_done += 1;
         let mut report = None;
@@ -523,7 +541,7 @@ pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder>(
         state.force_ratio = ratio;
         state.kinetic_energy_per_grain = ke;
     }
-    set_dt(sim, state.engine_time_step)?;
+    sim.set_time_step(state.engine_time_step)?;
     Ok(PreparationEnd::Done(PreparationOutcome {
         shrink_steps: steps,
         relax_steps: state.relax_steps_done,

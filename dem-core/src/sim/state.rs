@@ -1,0 +1,284 @@
+use crate::domain::WallSide;
+use crate::error::CoreError;
+use crate::integrator::{Integrator, StepSize};
+use crate::law::PairForce;
+use crate::law::PairGeometry;
+use crate::law::PairLaw;
+use crate::law::StepInfo;
+use crate::law::WallForce;
+use crate::law::WallLaw;
+use crate::neighbor::NeighborFinder;
+use crate::sim::Simulation;
+use crate::sim::force::layout::PairSlot;
+use crate::sim::force::layout::WallCandidate;
+use crate::snapshot::ContactList;
+use crate::snapshot::PairContact;
+use crate::snapshot::Snapshot;
+use crate::snapshot::WallContact;
+use crate::vector::Vec3;
+
+impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, N, I> {
+    /// After a rebuild outside a step: evaluates the pair and wall forces of the new
+    /// lists again (the state is the one the last evaluation saw), keeping grain
+    /// forces, torques and every history, so the contacts stay those of the last
+    /// evaluation. Nothing to do before the first evaluation.
+    ///
+    /// The evaluation saw the half-step velocities; when the second half kick has been
+    /// applied since, they are taken back (`v − (δt/2) F/m`, `ω − (δt/2) τ/I`, exact to
+    /// round-off) for the re-evaluation, then the current ones restored.
+    pub(crate) fn refresh_pair_forces(&mut self) {
+        // without kept forces, contacts are evaluated from the state when asked
+        if !self.forces_current || !(self.keep_pair_forces || self.record_details) {
+            return;
+        }
+        let saved_force = self.grains.force.clone();
+        let saved_torque = self.grains.torque.clone();
+        let saved_pair = self.pair_history.values.clone();
+        let saved_wall = self.wall_history.clone();
+        let saved_kinematics = self.kicked.then(|| {
+            let g = &mut self.grains;
+            let kept = (g.velocity.clone(), g.spin.clone());
+            let step = StepSize::new(self.settings.time_step);
+            for i in 0..g.len() {
+                (g.velocity[i], g.spin[i]) =
+                    self.integrator
+                        .before_second_half(step, g.velocity[i], g.spin[i], g.load(i));
+            }
+            kept
+        });
+        self.compute_forces(false, false, false);
+        self.grains.force = saved_force;
+        self.grains.torque = saved_torque;
+        self.pair_history.values = saved_pair;
+        self.wall_history = saved_wall;
+        if let Some((v, w)) = saved_kinematics {
+            self.grains.velocity = v;
+            self.grains.spin = w;
+        }
+    }
+
+    /// The contacts of the last force evaluation, with branch vectors and forces. The
+    /// force of each pair is split into its normal and tangential parts along the
+    /// branch (exact when details are recorded, to round-off otherwise). When pair
+    /// forces are not kept ([`set_keep_pair_forces`](Self::set_keep_pair_forces)),
+    /// each contact's force is evaluated again from the state: the law with the
+    /// contact's history, without advancing it, and the half-step velocities taken back
+    /// from the kicked ones, which gives the evaluation's force to round-off for a law
+    /// that computes the force from the history it has just updated (as LAMMPS and
+    /// [`PairLaw`]s of `dem-contact` do), unless the velocities were changed after the
+    /// step (as FIRE does).
+    pub fn contacts(&self) -> ContactList {
+        let g = &self.grains;
+        let mut list = ContactList::default();
+        let boundary = self.interior_pairs();
+        // (before a second half, the half-step velocities are the current ones: a
+        // step of no length takes nothing back)
+        let step = if self.kicked {
+            StepSize::new(self.settings.time_step)
+        } else {
+            StepSize {
+                dt: self.settings.time_step,
+                half_dt: 0.0,
+            }
+        };
+        let force_time = |i: usize| {
+            self.integrator
+                .before_second_half(step, g.velocity[i], g.spin[i], g.load(i))
+        };
+        let info = StepInfo {
+            dt: self.settings.time_step,
+            advance_history: false,
+        };
+        for (k, pair) in self.pairs.pairs.iter().enumerate() {
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let branch = self.domain.minimum_image(g.position[i] - g.position[j]);
+            let distance = branch.norm();
+            let overlap = g.radius[i] + g.radius[j] - distance;
+            if overlap <= 0.0 {
+                continue;
+            }
+            let split = |f: Vec3| {
+                let n = branch / distance;
+                let normal = n * f.dot(&n);
+                (normal, f - normal)
+            };
+            let (normal_force, tangential_force) = if self.record_details {
+                (self.details[k].normal, self.details[k].tangential)
+            } else if !self.keep_pair_forces {
+                let ((velocity_i, spin_i), (velocity_j, spin_j)) = (force_time(i), force_time(j));
+                let geometry = PairGeometry {
+                    normal: branch * (1.0 / distance),
+                    distance,
+                    overlap,
+                    radius_i: g.radius[i],
+                    radius_j: g.radius[j],
+                    mass_i: g.mass[i],
+                    mass_j: g.mass[j],
+                    relative_velocity: velocity_i - velocity_j,
+                    spin_i,
+                    spin_j,
+                };
+                let mut history = self.pair_history.values[k];
+                let f = self.pair_law.force(&geometry, &mut history, &info);
+                (f.normal, f.tangential)
+            } else if k >= boundary {
+                split(self.boundary_slots[k - boundary].force)
+            } else {
+                split(self.pair_force[k])
+            };
+            list.pairs.push(PairContact {
+                i: pair[0],
+                j: pair[1],
+                branch,
+                overlap,
+                normal_force,
+                tangential_force,
+            });
+        }
+        for (c, wf) in self.wall_candidates.iter().zip(&self.wall_forces) {
+            let i = c.grain as usize;
+            let wall = &self.domain.walls[c.wall as usize];
+            let distance = wall.signed_distance(g.position[i].z).abs();
+            let overlap = g.radius[i] - distance;
+            if overlap > 0.0 {
+                list.walls.push(WallContact {
+                    grain: c.grain,
+                    side: wall.side,
+                    branch: Vec3::new(0.0, 0.0, g.position[i].z - wall.z),
+                    overlap,
+                    normal_force: wf.normal,
+                    tangential_force: wf.tangential,
+                });
+            }
+        }
+        list
+    }
+
+    /// Calls `f` with a snapshot of the current state (contacts of the last force
+    /// evaluation).
+    pub fn with_snapshot<T>(&self, f: impl FnOnce(&Snapshot<'_>) -> T) -> T {
+        let contacts = self.contacts();
+        let snapshot = Snapshot::new(self.step, self.time, &self.grains, &self.domain, &contacts);
+        f(&snapshot)
+    }
+
+    /// The full force of every candidate pair at the last evaluation, aligned with
+    /// [`pair_list`](Self::pair_list); empty unless
+    /// [`set_record_details`](Self::set_record_details) is on.
+    pub fn pair_forces(&self) -> &[PairForce] {
+        &self.details
+    }
+
+    /// The force of every wall candidate at the last evaluation, aligned with
+    /// [`wall_candidates`](Self::wall_candidates).
+    pub fn wall_forces(&self) -> &[WallForce] {
+        &self.wall_forces
+    }
+
+    /// Non-default pair histories keyed by ordered ids `(id_i, id_j)`, sorted (for
+    /// checkpoints and comparisons).
+    pub fn pair_histories(&self) -> Vec<(u64, u64, P::History)> {
+        self.pair_history.keyed(&self.pairs, &self.grains.id)
+    }
+
+    /// Non-default wall histories keyed by grain id and wall side, sorted.
+    pub fn wall_histories(&self) -> Vec<(u64, WallSide, W::History)> {
+        let empty = W::History::default();
+        let mut v: Vec<(u64, WallSide, W::History)> = self
+            .wall_candidates
+            .iter()
+            .zip(&self.wall_history)
+            .filter(|(_, h)| **h != empty)
+            .map(|(c, h)| {
+                (
+                    self.grains.id[c.grain as usize],
+                    self.domain.walls[c.wall as usize].side,
+                    *h,
+                )
+            })
+            .collect();
+        v.sort_unstable_by_key(|&(id, side, _)| (id, side == WallSide::Top));
+        v
+    }
+
+    /// Restores contact histories and the clock from a saved state (a checkpoint), so
+    /// that stepping continues exactly as if never interrupted. The grains' forces and
+    /// torques must be those saved with the state. The contact forces seen by
+    /// [`contacts`](Self::contacts) right after a restore are re-evaluated without
+    /// advancing histories, with the half-step velocities taken back from the saved
+    /// ones (a saved state is taken after a step's second half kick): they match the
+    /// saved step to round-off, unless the velocities were changed after that step (as
+    /// FIRE does). The next step is exact.
+    pub fn restore(
+        &mut self,
+        step: u64,
+        time: f64,
+        pair_histories: Vec<(u64, u64, P::History)>,
+        wall_histories: Vec<(u64, WallSide, W::History)>,
+    ) -> Result<(), CoreError> {
+        self.pairs.clear();
+        self.wall_candidates.clear();
+        self.wall_history.clear();
+        let unknown = self
+            .pair_history
+            .set_detached_keyed(&pair_histories, &self.grains.id);
+        let mut index: Vec<(u64, u32)> = self
+            .grains
+            .id
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| (id, k as u32))
+            .collect();
+        index.sort_unstable();
+        self.wall_detached.clear();
+        let mut unknown_walls = 0;
+        for (id, side, h) in wall_histories {
+            let grain = index
+                .binary_search_by_key(&id, |&(x, _)| x)
+                .ok()
+                .map(|pos| index[pos].1);
+            let wall = self.domain.walls.iter().position(|w| w.side == side);
+            match (grain, wall) {
+                (Some(g), Some(w)) => self.wall_detached.push((g, w as u8, h)),
+                _ => unknown_walls += 1,
+            }
+        }
+        if unknown + unknown_walls > 0 {
+            return Err(CoreError::InconsistentLengths(format!(
+                "{unknown} pair and {unknown_walls} wall histories name grains or walls not in the state"
+            )));
+        }
+        self.wall_detached.sort_unstable_by_key(|&(g, w, _)| (g, w));
+        self.rebuild_lists()?;
+        self.step = step;
+        self.time = time;
+        // re-evaluate the pair forces for snapshots, keeping grain forces and histories
+        self.forces_current = true;
+        self.kicked = true;
+        self.refresh_pair_forces();
+        Ok(())
+    }
+
+    /// Heap bytes held by the engine: grains, neighbor structure, pair list,
+    /// histories, pair forces, boundary torques, incidence, wall candidates and
+    /// reference positions.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.grains.heap_bytes()
+            + self.finder.heap_bytes()
+            + self.pairs.pairs.capacity() * size_of::<[u32; 2]>()
+            + self.pair_history.heap_bytes()
+            + self.pair_force.capacity() * size_of::<Vec3>()
+            + self.boundary_slots.capacity() * size_of::<PairSlot>()
+            + self.block_offsets.capacity() * size_of::<u32>()
+            + self.details.capacity() * size_of::<PairForce>()
+            + self.incidence.heap_bytes()
+            + self.inner.heap_bytes()
+            + self.wall_candidates.capacity() * size_of::<WallCandidate>()
+            + self.wall_history.capacity() * size_of::<W::History>()
+            + self.wall_forces.capacity() * size_of::<WallForce>()
+            + self.wall_offsets.capacity() * size_of::<u32>()
+            + self.wall_detached.capacity() * size_of::<(u32, u8, W::History)>()
+            + self.reference_positions.capacity() * size_of::<Vec3>()
+    }
+}
