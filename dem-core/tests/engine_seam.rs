@@ -5,9 +5,9 @@
 
 use dem_core::{
     Domain, EngineSettings, Grain, GrainLoad, Grains, Integrator, NeighborError, NeighborFinder,
-    NoHook, PairForce, PairGeometry, PairLaw, PairList, ReorderSchedule, Simulation,
-    SpatialOrder, StepContext, StepHook, StepInfo, StepSize, Vec3, VelocityVerlet, WallForce,
-    WallGeometry, WallLaw,
+    NoHook, PairForce, PairGeometry, PairLaw, PairList, ReorderSchedule, Simulation, SpatialOrder,
+    StepContext, StepHook, StepInfo, StepSize, Vec3, VelocityVerlet, WallForce, WallGeometry,
+    WallLaw,
 };
 use proptest::prelude::*;
 
@@ -138,7 +138,12 @@ fn engine(grains: Grains, domain: Domain, settings: EngineSettings) -> Engine {
 /// Every bit of the positions, velocities, spins and forces, with the ids.
 fn bits<I: Integrator>(sim: &Engine<I>) -> Vec<u64> {
     let g = sim.grains();
-    let vectors = g.position.iter().chain(&g.velocity).chain(&g.spin).chain(&g.force);
+    let vectors = g
+        .position
+        .iter()
+        .chain(&g.velocity)
+        .chain(&g.spin)
+        .chain(&g.force);
     g.id.iter()
         .copied()
         .chain(vectors.flat_map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>()))
@@ -211,7 +216,11 @@ fn velocity_verlet_is_the_hand_written_step() {
     let mut sim = engine(grains.clone(), domain, settings);
     let law = spring();
     let (dt, half_dt, c) = (settings.time_step, 0.5 * settings.time_step, 0.01);
-    let (mut x, mut v, m) = (grains.position.clone(), grains.velocity.clone(), grains.mass);
+    let (mut x, mut v, m) = (
+        grains.position.clone(),
+        grains.velocity.clone(),
+        grains.mass,
+    );
     let force_on = |x: &[Vec3], v: &[Vec3]| -> [Vec3; 2] {
         let d = x[0] - x[1];
         let distance = d.norm();
@@ -309,7 +318,10 @@ fn hooks_act_between_steps() {
     }
     assert_eq!(hook.calls, 40);
     assert_eq!(hooked.step_count(), 40);
-    assert!(hooked.counters().rebuilds > 2, "the gas must rebuild its lists");
+    assert!(
+        hooked.counters().rebuilds > 2,
+        "the gas must rebuild its lists"
+    );
     assert_eq!(bits(&hooked), bits(&by_hand));
 
     let mut plain = engine(grains.clone(), domain.clone(), settings());
@@ -318,7 +330,10 @@ fn hooks_act_between_steps() {
     plain.run(60).unwrap();
     none.run_with(60, &mut NoHook).unwrap();
     idle.run_with(60, &mut Idle).unwrap();
-    assert!(plain.counters().rebuilds > 2, "the gas must rebuild its lists");
+    assert!(
+        plain.counters().rebuilds > 2,
+        "the gas must rebuild its lists"
+    );
     assert_eq!(bits(&plain), bits(&none));
     assert_eq!(bits(&plain), bits(&idle));
 }
@@ -393,7 +408,10 @@ fn after_step_schedule_is_the_reorderer_loop() {
             assert_eq!(bits(&looped), bits(&own), "every {every}");
             assert_eq!(own.reorder_clock(), looped.counters().rebuilds - baseline);
         }
-        assert!(own.counters().reorders > 3, "every {every}: re-orderings happen");
+        assert!(
+            own.counters().reorders > 3,
+            "every {every}: re-orderings happen"
+        );
         assert_eq!(own.counters().reorders, looped.counters().reorders);
     }
 }

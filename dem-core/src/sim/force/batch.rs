@@ -309,7 +309,9 @@ impl ScreenMode {
     pub(crate) fn screen<'s>(self, keys: &'s mut [u32], count: &'s mut u32) -> ItemScreen<'s> {
         match self {
             ScreenMode::EveryCandidate => ItemScreen::EveryCandidate,
-            ScreenMode::RecordInnerList(reach) => ItemScreen::RecordInnerList { keys, count, reach },
+            ScreenMode::RecordInnerList(reach) => {
+                ItemScreen::RecordInnerList { keys, count, reach }
+            }
             ScreenMode::InnerListOnly => ItemScreen::InnerListOnly(&keys[..*count as usize]),
         }
     }
@@ -363,7 +365,9 @@ impl<P: PairLaw> PairInputs<'_, P> {
         sink: &mut impl PairSink,
     ) -> (f64, usize) {
         match screen {
-            ItemScreen::EveryCandidate => self.run_keys(pairs, 0..pairs.len(), &mut RecordNothing, base, out, sink),
+            ItemScreen::EveryCandidate => {
+                self.run_keys(pairs, 0..pairs.len(), &mut RecordNothing, base, out, sink)
+            }
             ItemScreen::RecordInnerList { keys, count, reach } => {
                 let mut record = InnerListRecord {
                     keys: &mut keys[..pairs.len()],
