@@ -1,5 +1,6 @@
-use serde::Deserialize;
-use serde::Serialize;
+//! What the engine counts and times as it steps.
+
+use serde::{Deserialize, Serialize};
 
 /// Wall-clock seconds spent in each phase of the step, accumulated since the
 /// simulation was built (for profiles: `dem bench` prints them).

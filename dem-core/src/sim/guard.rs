@@ -1,7 +1,8 @@
+//! The blow-up guard: non-finite values and overlaps beyond the limit.
+
 use crate::error::CoreError;
 use crate::integrator::Integrator;
-use crate::law::PairLaw;
-use crate::law::WallLaw;
+use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
 use crate::vector::Vec3;

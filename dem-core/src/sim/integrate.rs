@@ -1,13 +1,13 @@
+//! The integrator's first half as a pass over the grains, and the skin check's
+//! measures of the drift.
+
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::integrator::{GrainLoad, Integrator, StepSize};
-use crate::law::PairLaw;
-use crate::law::WallLaw;
+use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
-use crate::sim::GRAIN_CHUNK;
-use crate::sim::Simulation;
 use crate::sim::force::pass::take_front;
-use crate::sim::team_members;
+use crate::sim::{GRAIN_CHUNK, Simulation, team_members};
 use crate::team::part_len;
 use crate::vector::Vec3;
 
@@ -158,22 +158,40 @@ pub(crate) fn nan_max(a: f64, b: f64) -> f64 {
     if a > b || a.is_nan() { a } else { b }
 }
 
+/// What the skin check of a step needs (see [`Simulation::skin_check`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SkinCheck {
+    /// The skin less what affine deformations took of it since the last rebuild.
+    pub(crate) skin_left: f64,
+    /// The largest displacement allowed since the last rebuild, half the skin left.
+    pub(crate) limit: f64,
+    /// Round-off of a position update and a wrap.
+    pub(crate) slack: f64,
+    /// Whether the drift measures every grain's displacement.
+    pub(crate) measure: bool,
+}
+
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, N, I> {
-    /// Whether the next drift must measure every grain's displacement for the skin
-    /// check, the skin left and the round-off slack of a drift: the check needs the
-    /// displacements only once the bound on them, the fastest grain's drifts summed,
-    /// could reach the limit (this step's drift is taken as at most twice the last
-    /// one's; when it is not, a separate pass measures them), or when there are no
-    /// reference positions to measure from (every displacement is then infinite).
-    pub(crate) fn drift_check(&self) -> (bool, f64, f64) {
+    /// The skin check of the next step: the skin left, the largest displacement
+    /// allowed, the round-off slack of a drift, and whether the drift must measure
+    /// every grain's displacement. The check needs the displacements only once the
+    /// bound on them, the fastest grain's drifts summed, could reach the limit (this
+    /// step's drift is taken as at most twice the last one's; when it is not, a
+    /// separate pass measures them), or when there are no reference positions to
+    /// measure from (every displacement is then infinite).
+    pub(crate) fn skin_check(&self) -> SkinCheck {
         let dt = self.settings.time_step;
         let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
         let limit = 0.5 * skin_left;
         let slack = 8.0 * f64::EPSILON * self.coordinate_scale();
         let predicted = self.travel + 2.0 * self.last_speed * dt + slack;
         let unreferenced = self.reference_positions.len() != self.grains.len();
-        let measure = predicted >= limit || predicted.is_nan() || unreferenced;
-        (measure, skin_left, slack)
+        SkinCheck {
+            skin_left,
+            limit,
+            slack,
+            measure: predicted >= limit || predicted.is_nan() || unreferenced,
+        }
     }
 
     /// The integrator's first half in a pass of its own, measuring displacements for

@@ -1,15 +1,13 @@
+//! Neighbor lists: rebuilds with histories carried, the inner list, re-ordering and
+//! its schedule.
+
 use crate::error::CoreError;
 use crate::grains::check_permutation;
 use crate::integrator::Integrator;
-use crate::law::PairForce;
-use crate::law::PairLaw;
-use crate::law::WallForce;
-use crate::law::WallLaw;
-use crate::neighbor::NeighborFinder;
-use crate::neighbor::PairList;
+use crate::law::{PairForce, PairLaw, WallForce, WallLaw};
+use crate::neighbor::{NeighborFinder, PairList};
 use crate::sim::Simulation;
-use crate::sim::force::layout::PairSlot;
-use crate::sim::force::layout::WallCandidate;
+use crate::sim::force::layout::{PairSlot, WallCandidate};
 use crate::sim::force::pass::PAIR_CHUNK;
 use crate::vector::ZERO;
 use serde::{Deserialize, Serialize};

@@ -57,7 +57,7 @@ use crate::neighbor::{NeighborFinder, PairList, SpatialOrder};
 use crate::team::Team;
 use crate::vector::{Vec3, ZERO};
 use force::layout::{Incidence, PairSlot};
-use integrate::DriftMeasures;
+use integrate::{DriftMeasures, SkinCheck};
 use lists::InnerList;
 pub use lists::ReorderSchedule;
 use std::time::Instant;
@@ -473,11 +473,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
         let t0 = Instant::now();
         let dt = self.settings.time_step;
-        let (planned, skin_left, slack) = self.drift_check();
-        let limit = 0.5 * skin_left;
+        let SkinCheck {
+            skin_left,
+            limit,
+            slack,
+            measure,
+        } = self.skin_check();
         let drifted = match drifted {
             Some(d) => d,
-            None => self.first_half(planned),
+            None => self.first_half(measure),
         };
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();

@@ -1,6 +1,7 @@
+//! The engine's settings and their validation.
+
 use crate::error::CoreError;
-use serde::Deserialize;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Settings of the stepping engine, with the paper's values as `Default`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -1,20 +1,14 @@
+//! The state as callers read and restore it: contacts, histories, snapshots,
+//! checkpoint restore, memory.
+
 use crate::domain::WallSide;
 use crate::error::CoreError;
 use crate::integrator::{Integrator, StepSize};
-use crate::law::PairForce;
-use crate::law::PairGeometry;
-use crate::law::PairLaw;
-use crate::law::StepInfo;
-use crate::law::WallForce;
-use crate::law::WallLaw;
+use crate::law::{PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
-use crate::sim::force::layout::PairSlot;
-use crate::sim::force::layout::WallCandidate;
-use crate::snapshot::ContactList;
-use crate::snapshot::PairContact;
-use crate::snapshot::Snapshot;
-use crate::snapshot::WallContact;
+use crate::sim::force::layout::{PairSlot, WallCandidate};
+use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
 use crate::vector::Vec3;
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, N, I> {

@@ -1,16 +1,13 @@
+//! One work item of the pair pass: its candidates screened (every one, or the inner
+//! list's), the touching ones in lanes for the law, and where their forces go.
+
 use crate::domain::Domain;
-use crate::law::ContactHistory;
-use crate::law::PAIR_LANES;
-use crate::law::PairBatch;
-use crate::law::PairBatchForces;
-use crate::law::PairForce;
-use crate::law::PairLaw;
-use crate::law::StepInfo;
+use crate::law::{
+    ContactHistory, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairLaw, StepInfo,
+};
 use crate::sim::force::layout::PairSlot;
-use crate::sim::guard::NO_CONTACT;
-use crate::sim::guard::max_ratio;
-use crate::vector::Vec3;
-use crate::vector::ZERO;
+use crate::sim::guard::{NO_CONTACT, max_ratio};
+use crate::vector::{Vec3, ZERO};
 
 /// Where the pair pass puts what it computed for each candidate of a work item.
 pub(crate) trait PairSink {

@@ -1,13 +1,15 @@
+//! How the pairs are laid out for the force pass: force blocks of consecutive grains,
+//! the slots of the pairs across blocks, each grain's incidence on them, and the
+//! partition of the pair list by block.
+
 use crate::integrator::Integrator;
-use crate::law::PairLaw;
-use crate::law::WallLaw;
+use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
 use crate::sim::lists::PARTITION_CHUNK;
 use crate::vector::{Vec3, ZERO};
 use rayon::prelude::*;
-use serde::Deserialize;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Grains per force block for `grains` grains and a target of `target` grains per
 /// block: the grains split into an even number of blocks of at most about `target`

@@ -1,27 +1,17 @@
+//! The force pass: every work item handed to the team, then each grain's gather of its
+//! forces with damping and the integrator's second half (and the next first half).
+
 use crate::domain::Wall;
 use crate::grains::Grains;
 use crate::integrator::{GrainLoad, Integrator, StepSize};
-use crate::law::PairLaw;
-use crate::law::StepInfo;
-use crate::law::WallForce;
-use crate::law::WallGeometry;
-use crate::law::WallLaw;
+use crate::law::{PairLaw, StepInfo, WallForce, WallGeometry, WallLaw};
 use crate::neighbor::NeighborFinder;
-use crate::sim::GRAIN_CHUNK;
-use crate::sim::Simulation;
-use crate::sim::force::batch::BoundarySlots;
-use crate::sim::force::batch::ItemScreen;
-use crate::sim::force::batch::PairInputs;
-use crate::sim::force::batch::PairOutputs;
-use crate::sim::force::batch::ScreenMode;
-use crate::sim::force::layout::PairSlot;
-use crate::sim::force::layout::WallCandidate;
-use crate::sim::guard::NO_CONTACT;
-use crate::sim::guard::max_ratio;
-use crate::sim::integrate::DriftMeasures;
-use crate::sim::integrate::{FirstHalfPass, references};
+use crate::sim::force::batch::{BoundarySlots, ItemScreen, PairInputs, PairOutputs, ScreenMode};
+use crate::sim::force::layout::{PairSlot, WallCandidate};
+use crate::sim::guard::{NO_CONTACT, max_ratio};
+use crate::sim::integrate::{DriftMeasures, FirstHalfPass, references};
 use crate::sim::lists::trim;
-use crate::sim::team_members;
+use crate::sim::{GRAIN_CHUNK, Simulation, team_members};
 use crate::team::part_len;
 use crate::vector::Vec3;
 use std::time::Instant;
@@ -239,7 +229,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// `kick`, takes the second half kick. With `then_drift` too (and the overlap
     /// guard not tripped), each grain then takes the next step's first half kick and
     /// drift (as [`first_half`](Self::first_half), measuring displacements
-    /// when [`drift_check`](Self::drift_check) asks) and returns what it measured.
+    /// when [`skin_check`](Self::skin_check) asks) and returns what it measured.
     pub(crate) fn compute_forces(
         &mut self,
         advance_history: bool,
@@ -448,7 +438,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         //    and takes the second half kick (then, fused, the next step's first half
         //    kick and drift: the same operations as the two passes, one pass)
         let then_drift = then_drift && self.worst_overlap.0 <= self.settings.max_overlap_ratio;
-        let measure = self.drift_check().0;
+        let measure = self.skin_check().measure;
         let boundary_slots = &self.boundary_slots;
         let wall_forces = &self.wall_forces;
         let wall_offsets = &self.wall_offsets;
