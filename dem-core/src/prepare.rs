@@ -10,7 +10,7 @@
 //! `max_kinetic_energy_per_grain`.
 
 use crate::error::CoreError;
-use crate::integrator::{StepContext, StepHook};
+use crate::integrator::{Integrator, StepContext, StepHook, VelocityVerlet};
 use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
@@ -198,8 +198,8 @@ pub struct PreparationOutcome {
 
 /// Largest net force over mean normal contact force, kinetic energy per grain, and
 /// the number of touching pairs.
-pub fn equilibrium_measures<P: PairLaw, W: WallLaw, N: NeighborFinder>(
-    sim: &Simulation<P, W, N>,
+pub fn equilibrium_measures<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+    sim: &Simulation<P, W, N, I>,
 ) -> (f64, f64, usize) {
     let g = sim.grains();
     let list = sim.contacts();
@@ -348,8 +348,8 @@ pub struct PreparationState {
 impl PreparationState {
     /// The state before the first step: the box of `sim` shrinks along x to
     /// `final_length_x` over `settings.shrink_steps`.
-    pub fn start<P: PairLaw, W: WallLaw, N: NeighborFinder>(
-        sim: &Simulation<P, W, N>,
+    pub fn start<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+        sim: &Simulation<P, W, N, I>,
         final_length_x: f64,
         settings: &PreparationSettings,
     ) -> Result<Self, CoreError> {
@@ -399,8 +399,8 @@ pub enum PreparationControl {
 
 /// The callback of [`prepare_from`]: after every step, the engine, the updated state
 /// and (at checks) the progress; returns whether to go on.
-pub type PreparationCallback<'a, P, W, N> = dyn FnMut(
-        &mut Simulation<P, W, N>,
+pub type PreparationCallback<'a, P, W, N, I = VelocityVerlet> = dyn FnMut(
+        &mut Simulation<P, W, N, I>,
         &PreparationState,
         Option<&PreparationProgress>,
     ) -> PreparationControl
@@ -420,8 +420,8 @@ pub enum PreparationEnd {
 /// shrinks x to `final_length_x`, then relaxes with FIRE until the criterion is met
 /// or `max_relax_steps` have passed. The engine's time step is restored at the end.
 /// `progress` is called every `check_interval` steps.
-pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder>(
-    sim: &mut Simulation<P, W, N>,
+pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+    sim: &mut Simulation<P, W, N, I>,
     final_length_x: f64,
     settings: &PreparationSettings,
     progress: &mut dyn FnMut(&PreparationProgress),
@@ -445,11 +445,11 @@ pub fn prepare<P: PairLaw, W: WallLaw, N: NeighborFinder>(
 /// such a point and restored, with the saved state, continues bitwise as if never
 /// stopped when the engine's neighbor list and grain order are those a restored engine
 /// has (the caller re-orders before saving).
-pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder>(
-    sim: &mut Simulation<P, W, N>,
+pub fn prepare_from<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+    sim: &mut Simulation<P, W, N, I>,
     state: &mut PreparationState,
     settings: &PreparationSettings,
-    control: &mut PreparationCallback<'_, P, W, N>,
+    control: &mut PreparationCallback<'_, P, W, N, I>,
 ) -> Result<PreparationEnd, CoreError> {
     settings.validate()?;
     let mut damping = DampingHook {
