@@ -24,7 +24,7 @@
 //!
 //! A [`StepHook`] acts between steps on what a thermostat or a minimizer may change
 //! (velocities and spins, the time step), with the forces, masses and clock to read:
-//! FIRE's velocity mixing and the damped relaxation of [`prepare`](crate::prepare) are
+//! FIRE's velocity mixing and the damped relaxation of [`prepare`](crate::prepare()) are
 //! hooks. [`NoHook`] does nothing and costs nothing: [`run`](crate::Simulation::run)
 //! is [`run_with`](crate::Simulation::run_with) with it.
 

@@ -12,7 +12,7 @@
 //!   the same result for any number of threads;
 //! - [`Integrator`] and [`StepHook`]: the integrator seam ([`VelocityVerlet`] by
 //!   default, its kernels called inside the engine's fused passes) and actions between
-//!   steps (thermostats, minimizers: FIRE in [`prepare`] is one);
+//!   steps (thermostats, minimizers: FIRE in [`prepare()`] is one);
 //! - [`Snapshot`]: what analysis reads (grains, box, contacts with branch vectors and
 //!   forces);
 //! - [`Powder`]: the paper's Table I and the count rule;

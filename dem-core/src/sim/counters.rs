@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhaseTimes {
     /// The first half kick and drift of a step that takes them in a pass of their own:
-    /// single [`step`](Simulation::step)s and the first step of each
-    /// [`run`](Simulation::run) (the run's other steps take them in the last step's
+    /// single [`step`](crate::Simulation::step)s and the first step of each
+    /// [`run`](crate::Simulation::run) (the run's other steps take them in the last step's
     /// gather, and their time is in [`gather`](Self::gather)).
     pub integration: f64,
     /// Skin checks, neighbor rebuilds, re-ordering, history carry-over.
@@ -20,7 +20,7 @@ pub struct PhaseTimes {
     /// added again by [`total`](Self::total)).
     pub wall: f64,
     /// Per grain: its boundary pairs and walls, global damping, second half kick (and,
-    /// within a [`run`](Simulation::run), the next step's first half kick and drift).
+    /// within a [`run`](crate::Simulation::run), the next step's first half kick and drift).
     pub gather: f64,
 }
 
@@ -41,7 +41,7 @@ pub struct EngineCounters {
     /// Histories dropped at rebuilds because their pair was no longer a candidate.
     pub histories_dropped: u64,
     /// Force evaluations that noted the inner list again
-    /// ([`EngineSettings::inner_skin`]), rebuilds included.
+    /// ([`EngineSettings::inner_skin`](crate::EngineSettings::inner_skin)), rebuilds included.
     #[serde(default)]
     pub inner_lists: u64,
 }

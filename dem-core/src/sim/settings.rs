@@ -22,7 +22,7 @@ pub struct EngineSettings {
     /// [`SpatialOrder`](crate::SpatialOrder) set with
     /// [`Simulation::set_spatial_order`](crate::Simulation::set_spatial_order).
     pub reorder_every: u32,
-    /// Target grains per force block ([`force_block_size`]; default 4096: the paper's
+    /// Target grains per force block ([`force_block_size`](crate::sim::force_block_size); default 4096: the paper's
     /// 13147 grains in 4 blocks). Results are bitwise the same for every thread count
     /// at a given value; another value sums forces in another order (the same to
     /// round-off).

@@ -97,7 +97,7 @@ impl PairSlot {
 pub struct WallCandidate {
     /// Grain index.
     pub grain: u32,
-    /// Index of the wall in [`Domain::walls`].
+    /// Index of the wall in [`Domain::walls`](crate::Domain::walls).
     pub wall: u8,
 }
 
