@@ -24,6 +24,7 @@
 //! ```
 
 mod error;
+mod scales;
 mod schema;
 mod spans;
 mod template;
@@ -34,6 +35,7 @@ pub use dem_contact::DampingMode;
 pub use dem_contact::hertz_mindlin::HERTZ_DURATION_FACTOR;
 pub use dem_core::RelaxationMethod;
 pub use error::{ConfigError, Location, StabilityWarning};
+pub use scales::Scales;
 pub use schema::{
     BoxConfig, Config, DumpFormat, EngineConfig, GrainTypeConfig, MaterialConfig, NeighborKind,
     OutputConfig, PowderConfig, PreparationConfig, SamplingConfig, ShearConfig, StartState,
@@ -162,26 +164,6 @@ impl Config {
         (m / (d * self.material.kn)).sqrt()
     }
 
-    /// Strain rate `γ̇ = (γ̇ t_col) / t_col`.
-    pub fn strain_rate(&self) -> f64 {
-        self.shear.strain_rate_tcol / self.t_col()
-    }
-
-    /// Top wall speed `v_aff = γ̇ L`.
-    pub fn wall_speed(&self) -> f64 {
-        self.strain_rate() * self.cell.length
-    }
-
-    /// Steps to reach strain `gamma` at the configured rate: `ceil(γ / (γ̇ δt))`.
-    pub fn steps_for_strain(&self, gamma: f64) -> u64 {
-        let per_step = self.strain_rate() * self.engine.settings.time_step;
-        if per_step > 0.0 && gamma.is_finite() && gamma > 0.0 {
-            (gamma / per_step).ceil() as u64
-        } else {
-            0
-        }
-    }
-
     /// Hertz contact duration of the smallest pair (two grains of the smallest type by
     /// diameter) meeting at normal speed `v`, for `F = k_n sqrt(R*) δ^{3/2}` without
     /// damping (dem-contact's [`hertz_contact_time`](dem_contact::hertz_mindlin::hertz_contact_time)).
@@ -200,24 +182,6 @@ impl Config {
             self.material.kn,
             0.25 * t.diameter,
             0.5 * t.mass,
-            speed,
-        )
-    }
-
-    /// The time-step bound `fraction · min(t_col, t_Hertz(v_aff))` and its parts
-    /// `(bound, t_col, t_Hertz, v_aff)`.
-    pub fn time_step_bound(&self) -> (f64, f64, f64, f64) {
-        let t_col = self.t_col();
-        let speed = self.wall_speed();
-        let t_hertz = if speed > 0.0 {
-            self.hertz_contact_time(speed)
-        } else {
-            f64::INFINITY
-        };
-        (
-            self.engine.max_step_fraction * t_col.min(t_hertz),
-            t_col,
-            t_hertz,
             speed,
         )
     }

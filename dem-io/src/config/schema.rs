@@ -183,7 +183,7 @@ pub struct EngineConfig {
     /// Worker threads (0: all cores).
     pub threads: u32,
     /// Stability bound: `δt` must not exceed this fraction of
-    /// `min(t_col, t_Hertz)` (see [`Config::time_step_bound`]).
+    /// `min(t_col, t_Hertz)` (see [`Scales::time_step_bound`](super::Scales::time_step_bound)).
     pub max_step_fraction: f64,
 }
 

@@ -352,8 +352,8 @@ fn unstable_time_step_is_an_overridable_error() {
         },
         ..Default::default()
     };
-    let (_, t_col, t_hertz, _) = c.time_step_bound();
-    assert!(t_hertz < t_col);
+    let s = Scales::of_config(&c);
+    assert!(s.hertz_time < s.t_col);
 }
 
 #[test]

@@ -25,9 +25,12 @@ impl Config {
         collect(self.check(&SpanIndex::empty()))
     }
 
-    /// Checks `δt` against [`Config::time_step_bound`].
+    /// Checks `δt` against the bound of the box's [`Scales`](super::Scales)
+    /// (`engine.max_step_fraction · min(t_col, t_Hertz(v_aff))`).
     pub fn check_stability(&self) -> Result<(), StabilityWarning> {
-        let (bound, t_col, t_hertz, speed) = self.time_step_bound();
+        let s = super::Scales::of_config(self);
+        let (bound, t_col, t_hertz, speed) =
+            (s.time_step_bound, s.t_col, s.hertz_time, s.wall_speed);
         if self.engine.settings.time_step <= bound {
             Ok(())
         } else {
