@@ -1,10 +1,12 @@
 //! `dem bench`: times the engine in the shear of the study's system.
 
-use crate::assemble::{self, Engine, start_threads};
+use crate::assemble::{self, Engine};
+use crate::commands::{cores, set_threads};
 use crate::input::read_study;
 use anyhow::{Context, Result, bail};
 use dem_analysis::median;
 use dem_contact::{HertzMindlin, HertzWall};
+use dem_core::team::MAX_THREADS;
 use dem_core::{Vec3, WallSide};
 use dem_study::{BlowUp, Reorderer, Scales};
 use std::path::Path;
@@ -20,14 +22,13 @@ pub struct BenchPlan {
     pub warmup: u64,
     /// Worker threads.
     pub threads: Option<u32>,
+    /// Allow more threads than cores.
+    pub oversubscribe: bool,
     /// Thread counts to compare.
     pub compare: Vec<u32>,
     /// Rounds of the comparison.
     pub rounds: u32,
 }
-
-/// Most threads `dem bench --compare-threads` accepts per count.
-const MAX_COMPARED_THREADS: u32 = 1024;
 
 impl BenchPlan {
     /// Checks the comparison's thread counts and rounds; returns the counts (0
@@ -49,19 +50,24 @@ impl BenchPlan {
         if self.rounds == 0 {
             bail!("--rounds 0: the comparison needs at least one round");
         }
-        if self.steps == 0 {
-            bail!("--steps 0: each round needs at least one step per thread count");
-        }
-        let cores = std::thread::available_parallelism().map_or(1, usize::from);
+        let cores = cores();
         self.compare
             .iter()
-            .map(|&t| match t {
-                0 => Ok(cores),
-                t if t <= MAX_COMPARED_THREADS => Ok(t as usize),
-                t => bail!(
-                    "--compare-threads {}: {t} threads is above the most allowed, {MAX_COMPARED_THREADS} (0 means all cores)",
-                    list()
-                ),
+            .map(|&t| {
+                let t = usize::try_from(t).unwrap_or(usize::MAX);
+                match t {
+                    0 => Ok(cores.min(MAX_THREADS)),
+                    t if t > MAX_THREADS => bail!(
+                        "--compare-threads {}: {t} threads is above the most allowed, {MAX_THREADS} (the engine's team limit; 0 means all cores)",
+                        list()
+                    ),
+                    // capping would compare a count with itself: refused instead
+                    t if t > cores && !self.oversubscribe => bail!(
+                        "--compare-threads {}: {t} threads is more than the {cores} cores available; give --oversubscribe to compare it anyway",
+                        list()
+                    ),
+                    t => Ok(t),
+                }
             })
             .collect()
     }
@@ -75,6 +81,9 @@ pub fn bench(
     allow_unstable: bool,
 ) -> Result<ExitCode> {
     let BenchPlan { steps, warmup, .. } = plan;
+    if steps == 0 {
+        bail!("--steps 0: bench times at least one step; give --steps N with N >= 1");
+    }
     let compared = if plan.compare.is_empty() {
         None
     } else {
@@ -88,7 +97,10 @@ pub fn bench(
             let list: Vec<String> = counts.iter().map(usize::to_string).collect();
             format!("{} threads compared", list.join(", "))
         }
-        None => format!("{} threads", start_threads(plan.threads, &config)?),
+        None => format!(
+            "{} threads",
+            set_threads(plan.threads, &config, plan.oversubscribe)?
+        ),
     };
     let mut sim = match state {
         Some(path) => {
@@ -166,7 +178,7 @@ pub fn bench(
         sim.contacts().pairs.len()
     );
     let phases = sim.phase_times();
-    let us = |seconds: f64| 1e6 * seconds / steps.max(1) as f64;
+    let us = |seconds: f64| 1e6 * seconds / steps as f64;
     println!(
         "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; integration is the first step of each run of steps, the others' kick and drift are in the gather; the rest is the loop's re-ordering)",
         us(phases.integration),

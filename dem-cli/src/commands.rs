@@ -3,13 +3,15 @@
 use crate::assemble::{self, start_threads};
 use crate::input::read_study;
 use crate::progress::Terminal;
+use crate::signal::EXIT_INTERRUPTED;
 use crate::{Cli, Command, ConfigAction, WeightingArg};
 use anyhow::{Context, Result, bail};
 use dem_analysis::{CubeSettings, Weighting, plane_averages};
+use dem_core::team::MAX_THREADS;
 use dem_core::{ContactList, Snapshot};
 use dem_io::config::Config;
 use dem_io::dump::read_last_frame;
-use dem_study::{Outcome, RunOptions, Scales};
+use dem_study::{Outcome, RunDirLock, RunOptions, Scales};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,6 +28,73 @@ fn options(stop_after: Option<u64>, allow_unstable: bool) -> RunOptions<'static>
     }
 }
 
+/// The cores this process may use.
+pub(crate) fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, usize::from)
+}
+
+/// The worker threads to run on: `requested` (the command line's `--threads`), else
+/// `engine.threads`; 0 means all cores. More than the cores is capped at them with a
+/// warning (threads sharing cores wait on each other at every step), unless
+/// `oversubscribe`; more than the engine's team can hold is an error.
+pub(crate) fn resolve_threads(
+    requested: Option<u32>,
+    config: &Config,
+    oversubscribe: bool,
+) -> Result<usize> {
+    let (n, source) = match requested {
+        Some(n) => (n, "--threads"),
+        None => (config.engine.threads, "engine.threads ="),
+    };
+    let cores = cores();
+    let n = usize::try_from(n).unwrap_or(usize::MAX);
+    if n == 0 {
+        return Ok(cores.min(MAX_THREADS));
+    }
+    if n > MAX_THREADS {
+        bail!(
+            "{source} {n}: at most {MAX_THREADS} threads are allowed (the engine's team limit); this machine has {cores} cores (0 means all of them)"
+        );
+    }
+    if n > cores {
+        if oversubscribe {
+            eprintln!(
+                "warning: {source} {n} with --oversubscribe: {n} threads on {cores} cores share them, which is usually slower than {cores}"
+            );
+        } else {
+            eprintln!(
+                "warning: {source} {n} is more than the {cores} cores available; running on {cores} threads (give --oversubscribe to run {n})"
+            );
+            return Ok(cores);
+        }
+    }
+    Ok(n)
+}
+
+/// Sets up the thread pool for [`resolve_threads`]'s count; returns the threads in use.
+pub(crate) fn set_threads(
+    requested: Option<u32>,
+    config: &Config,
+    oversubscribe: bool,
+) -> Result<usize> {
+    let n = resolve_threads(requested, config, oversubscribe)?;
+    // at most MAX_THREADS, so the conversion holds
+    start_threads(Some(u32::try_from(n).unwrap_or(u32::MAX)), config)
+}
+
+/// Locks the run folder for this process (one writer per folder), saying which
+/// temporary files of interrupted writes it removed.
+fn lock(dir: &Path) -> Result<RunDirLock> {
+    let lock = RunDirLock::acquire(dir)?;
+    for p in lock.removed_temporaries() {
+        println!(
+            "note: removed {}, the temporary file of a write cut short by an earlier interrupt or kill",
+            p.display()
+        );
+    }
+    Ok(lock)
+}
+
 /// Runs the parsed command line.
 pub fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
@@ -33,6 +102,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             study,
             out,
             threads,
+            oversubscribe,
             stop_after,
             allow_unstable,
         } => {
@@ -45,7 +115,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                 }
                 None => Path::new("runs").join(&name),
             };
-            start_threads(threads, &config)?;
+            set_threads(threads, &config, oversubscribe)?;
+            let _lock = lock(&dir)?;
             if study.is_none() {
                 println!(
                     "dem run: no study file given, running the embedded default study (`dem config default` shows every key) into {}",
@@ -66,6 +137,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Resume {
             dir,
             threads,
+            oversubscribe,
             stop_after,
             allow_unstable,
             time_step_override,
@@ -77,7 +149,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             let text = std::fs::read_to_string(&study)
                 .with_context(|| format!("cannot read {}", study.display()))?;
             let config = dem_study::parse(&text, &study.display().to_string(), allow_unstable)?;
-            start_threads(threads, &config)?;
+            set_threads(threads, &config, oversubscribe)?;
+            let _lock = lock(&dir)?;
             crate::signal::install();
             finish(
                 assemble::study(&config)?.run(
@@ -97,12 +170,14 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             config,
             out,
             threads,
+            oversubscribe,
             stop_after,
             allow_unstable,
         } => {
             let (text, _, name) = read_study(config.as_deref())?;
             let config = dem_study::parse(&text, &name, allow_unstable)?;
-            start_threads(threads, &config)?;
+            set_threads(threads, &config, oversubscribe)?;
+            let _lock = lock(&out)?;
             crate::signal::install();
             let study = assemble::study(&config)?;
             if study
@@ -113,7 +188,11 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     "continue with the same command: it resumes from {}",
                     dem_study::preparation_checkpoints(&out).display()
                 );
-                return Ok(ExitCode::SUCCESS);
+                return Ok(if crate::signal::interrupted() {
+                    ExitCode::from(EXIT_INTERRUPTED)
+                } else {
+                    ExitCode::SUCCESS
+                });
             }
             println!(
                 "prepared state: {} and {}",
@@ -129,6 +208,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             rate,
             strain,
             threads,
+            oversubscribe,
             stop_after,
             allow_unstable,
         } => {
@@ -146,7 +226,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
             config.sweep = Default::default();
             let text = checked_text(&config)?;
-            start_threads(threads, &config)?;
+            set_threads(threads, &config, oversubscribe)?;
+            let _lock = lock(&out)?;
             crate::signal::install();
             finish(
                 assemble::study(&config)?.run(
@@ -164,6 +245,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             out,
             steps,
             threads,
+            oversubscribe,
             allow_unstable,
         } => {
             let (text, _, name) = read_study(config.as_deref())?;
@@ -175,7 +257,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
             config.sweep = Default::default();
             let text = checked_text(&config)?;
-            start_threads(threads, &config)?;
+            set_threads(threads, &config, oversubscribe)?;
+            let _lock = lock(&out)?;
             crate::signal::install();
             finish(
                 assemble::study(&config)?.run(
@@ -203,6 +286,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             steps,
             warmup,
             threads,
+            oversubscribe,
             compare_threads,
             rounds,
             allow_unstable,
@@ -213,6 +297,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                 steps,
                 warmup,
                 threads,
+                oversubscribe,
                 compare: compare_threads,
                 rounds,
             },
@@ -266,7 +351,7 @@ fn finish(outcome: Outcome, dir: &Path) -> Result<ExitCode> {
             println!("done: results in {}", dir.display());
             ExitCode::SUCCESS
         }
-        Outcome::Stopped if crate::signal::interrupted() => ExitCode::from(130),
+        Outcome::Stopped if crate::signal::interrupted() => ExitCode::from(EXIT_INTERRUPTED),
         Outcome::Stopped => ExitCode::SUCCESS,
     })
 }
@@ -361,6 +446,14 @@ fn analyze(dump: &Path, cube: f64, weighting: WeightingArg, json: bool) -> Resul
 }
 
 fn plot(dir: &Path) -> Result<ExitCode> {
+    if !dir.is_dir() {
+        bail!(
+            "{} is not a folder (give a run or sweep folder)",
+            dir.display()
+        );
+    }
+    // the figures are rewritten: not while a run writes into the folder
+    let _lock = lock(dir)?;
     dem_study::redraw(dir)?;
     println!("figures re-drawn in {}", dir.join("plots").display());
     Ok(ExitCode::SUCCESS)

@@ -4,7 +4,7 @@
 //! simulation of a polydisperse powder sheared between two frictional walls (the top
 //! one moving), as in the paper SPEC.md reproduces. The binary is thin: it parses
 //! arguments, chooses the concrete laws and neighbor finder (`dem-contact`,
-//! `dem-neighbor`), shows progress and handles Ctrl-C; the protocol (stages, outputs,
+//! `dem-neighbor`), shows progress and handles Ctrl-C, SIGTERM and SIGHUP; the protocol (stages, outputs,
 //! checkpoints, resume, sweeps, summary, figures) is `dem-study`'s.
 //!
 //! Units everywhere: mass m = mass of the smallest grain, length d = its diameter,
@@ -43,7 +43,12 @@ study file, unusable output folder, I/O; the message names the key or path); 2 b
 command-line arguments; 3 the run blew up (a value turned non-finite or an overlap \
 exceeded engine.max_overlap_ratio): the report is printed and written to \
 DIR/blowup.txt, the last good checkpoint is kept and none of the broken state is \
-written; 130 interrupted by Ctrl-C (after writing a checkpoint).";
+written; 130 interrupted by Ctrl-C, SIGTERM or SIGHUP (batch schedulers such as Slurm \
+and PBS send SIGTERM before a kill): a checkpoint was written and `dem resume DIR` \
+continues bitwise (a second interrupt quits at once, without a checkpoint, also with \
+130). A run folder is locked (DIR/.lock) by the process writing into it: a second \
+process into the same folder is refused with an error naming the holder's pid (status \
+1).";
 
 /// Discrete Element Method simulations of a polydisperse powder sheared between two
 /// frictional walls: prepare, shear, relax, analyse and plot.
@@ -72,9 +77,9 @@ enum Command {
     /// unmixed start, gamma_dot t_col = 2.4e-3, for a strain that finishes in about ten
     /// minutes on 2 cores. A study with a [sweep] table runs each point into its own
     /// subfolder and gathers steady.csv and the rate-dependence figure. Running again
-    /// into the same folder continues (finished runs are skipped). Ctrl-C writes a
-    /// checkpoint (at the next sync step, within 1000 steps); `dem resume DIR`
-    /// continues bitwise as if never stopped.
+    /// into the same folder continues (finished runs are skipped). Ctrl-C, SIGTERM and
+    /// SIGHUP write a checkpoint (at the next sync step, within 1000 steps) and exit
+    /// with status 130; `dem resume DIR` continues bitwise as if never stopped.
     #[command(after_help = EXIT_CODES)]
     Run {
         /// The study file (TOML; `dem config default` prints every key). Default: the
@@ -84,9 +89,15 @@ enum Command {
         /// name> (runs/default for the embedded study).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (default: engine.threads; 0 = all cores).
+        /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
+        /// available are capped at them, with a warning, unless --oversubscribe; more
+        /// than 255 (the engine's limit) is an error.
         #[arg(long)]
         threads: Option<u32>,
+        /// Run more threads than the cores available (--threads or engine.threads);
+        /// without it the count is capped at the cores.
+        #[arg(long)]
+        oversubscribe: bool,
         /// Stop with a checkpoint after this many steps of this process (as Ctrl-C
         /// does), e.g. to fit a batch-queue time limit. Stops happen at the next sync
         /// step (a multiple of min(1000, output.checkpoint_interval_steps)).
@@ -104,9 +115,15 @@ enum Command {
     Resume {
         /// The run folder.
         dir: PathBuf,
-        /// Worker threads (default: engine.threads; 0 = all cores).
+        /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
+        /// available are capped at them, with a warning, unless --oversubscribe; more
+        /// than 255 (the engine's limit) is an error.
         #[arg(long)]
         threads: Option<u32>,
+        /// Run more threads than the cores available (--threads or engine.threads);
+        /// without it the count is capped at the cores.
+        #[arg(long)]
+        oversubscribe: bool,
         /// Stop again with a checkpoint after this many steps of this process, at the
         /// next sync step (a multiple of min(1000, output.checkpoint_interval_steps)).
         #[arg(long, value_name = "STEPS")]
@@ -139,9 +156,15 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Worker threads (default: engine.threads; 0 = all cores).
+        /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
+        /// available are capped at them, with a warning, unless --oversubscribe; more
+        /// than 255 (the engine's limit) is an error.
         #[arg(long)]
         threads: Option<u32>,
+        /// Run more threads than the cores available (--threads or engine.threads);
+        /// without it the count is capped at the cores.
+        #[arg(long)]
+        oversubscribe: bool,
         /// Stop with a checkpoint (in OUT/checkpoints/preparation) after this many
         /// steps of this process, as Ctrl-C does; the same command run again
         /// continues from it. Stops happen at the next sync step (a multiple of
@@ -175,9 +198,15 @@ enum Command {
         /// Shear strain gamma to run (overrides shear.strain).
         #[arg(long)]
         strain: Option<f64>,
-        /// Worker threads (default: engine.threads; 0 = all cores).
+        /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
+        /// available are capped at them, with a warning, unless --oversubscribe; more
+        /// than 255 (the engine's limit) is an error.
         #[arg(long)]
         threads: Option<u32>,
+        /// Run more threads than the cores available (--threads or engine.threads);
+        /// without it the count is capped at the cores.
+        #[arg(long)]
+        oversubscribe: bool,
         /// Stop with a checkpoint after this many steps of this process, at the next
         /// sync step (a multiple of min(1000, output.checkpoint_interval_steps)).
         #[arg(long, value_name = "STEPS")]
@@ -204,9 +233,15 @@ enum Command {
         /// Steps of relaxation (overrides shear.relax_steps).
         #[arg(long)]
         steps: Option<u64>,
-        /// Worker threads (default: engine.threads; 0 = all cores).
+        /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
+        /// available are capped at them, with a warning, unless --oversubscribe; more
+        /// than 255 (the engine's limit) is an error.
         #[arg(long)]
         threads: Option<u32>,
+        /// Run more threads than the cores available (--threads or engine.threads);
+        /// without it the count is capped at the cores.
+        #[arg(long)]
+        oversubscribe: bool,
         /// Run even when engine.time_step exceeds the stability bound (the check of
         /// the study file then only warns). For tests of the blow-up guard: a run
         /// that blows up stops with exit status 3 and DIR/blowup.txt.
@@ -250,15 +285,22 @@ enum Command {
         /// study, gamma_dot t_col = 2.4e-3).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Steps to time.
+        /// Steps to time (at least 1).
         #[arg(long, default_value_t = 1000)]
         steps: u64,
         /// Warm-up steps before timing.
         #[arg(long, default_value_t = 200)]
         warmup: u64,
-        /// Worker threads (default: engine.threads; 0 = all cores).
+        /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
+        /// available are capped at them, with a warning, unless --oversubscribe; more
+        /// than 255 (the engine's limit) is an error.
         #[arg(long, conflicts_with = "compare_threads")]
         threads: Option<u32>,
+        /// Run more threads than the cores available (--threads, engine.threads or a
+        /// count of --compare-threads); without it --threads is capped at the cores
+        /// and such a compared count is an error.
+        #[arg(long)]
+        oversubscribe: bool,
         /// Compare thread counts, e.g. `1,2`: ROUNDS rounds, each running STEPS steps
         /// on each count in turn, one trajectory (the same on every count, bit for
         /// bit), so that a shared machine's drifts in speed fall on all counts alike.
@@ -316,7 +358,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(dem_study::EXIT_BLOW_UP);
             }
             eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            ExitCode::FAILURE
         }
     }
 }

@@ -70,7 +70,7 @@ pub use error::{Result, StudyError};
 pub use output::{Output, Sample, Schedule};
 pub use prepare::PreparationReport;
 pub use reorder::{Reorderer, sync_every};
-pub use rundir::{RunDir, RunInfo};
+pub use rundir::{LOCK_FILE, RunDir, RunDirLock, RunInfo};
 pub use scales::Scales;
 pub use study::{Outcome, parse, preparation_checkpoints};
 

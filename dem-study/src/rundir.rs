@@ -7,10 +7,11 @@
 //! - `blowup.txt` when a step blew up ([`crate::blowup`]: the last good checkpoint
 //!   kept, none of the broken state written).
 //!
-//! Before any computation the output folder is checked ([`preflight_output_dir`]).
-//! Checkpoints, `run.json` and rewritten series are replaced atomically; on resume the
-//! series rows after the checkpoint (or cut by a kill) are dropped
-//! ([`truncate_series`]).
+//! Before any computation the output folder is checked ([`preflight_output_dir`]) and
+//! locked ([`RunDirLock`]: one writing process per folder). Checkpoints, `run.json` and
+//! rewritten series are replaced atomically; the temporary files of a write cut by a
+//! kill are removed when the folder is next locked. On resume the series rows after the
+//! checkpoint (or cut by a kill) are dropped ([`truncate_series`]).
 
 use anyhow::{Context, Result, bail};
 use dem_io::vtu::{self, PvdWriter};
@@ -138,6 +139,131 @@ impl RunDir {
     pub fn dumps(&self) -> PathBuf {
         self.root.join("dumps")
     }
+}
+
+/// The lock file of a run folder: `flock`ed by the process writing into the folder,
+/// with its pid inside (for the message of a second process).
+pub const LOCK_FILE: &str = ".lock";
+
+/// The sub-folders of a run folder where atomic writes leave temporary files.
+const TEMPORARY_HOMES: [&str; 4] = ["", "checkpoints", "checkpoints/preparation", "dumps"];
+
+/// The exclusive right to write into a run folder, held until dropped (the operating
+/// system releases it when the process ends, however it ends).
+///
+/// The `.lock` file itself stays: deleting it on release would let two later processes
+/// lock two different files of the same name.
+#[derive(Debug)]
+pub struct RunDirLock {
+    /// The locked folder.
+    dir: PathBuf,
+    /// The open lock file; the lock lives as long as it.
+    _file: std::fs::File,
+    /// Temporary files of interrupted writes removed when the lock was taken.
+    removed: Vec<PathBuf>,
+}
+
+impl RunDirLock {
+    /// Checks the folder ([`preflight_output_dir`]: creating it when missing), locks it
+    /// and removes the temporary files interrupted atomic writes left in it. A folder
+    /// locked by another process is an error naming the folder and that process's pid,
+    /// and nothing in the folder is touched.
+    pub fn acquire(dir: &Path) -> crate::Result<RunDirLock> {
+        Ok(Self::acquire_inner(dir)?)
+    }
+
+    // File::try_lock is stable since Rust 1.89, the toolchain this workspace builds with
+    #[allow(clippy::incompatible_msrv)]
+    fn acquire_inner(dir: &Path) -> Result<RunDirLock> {
+        use std::io::{Read, Seek, Write};
+        preflight_output_dir(dir)?;
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .with_context(|| format!("cannot open the lock file {}", path.display()))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut text = String::new();
+                let _ = file.read_to_string(&mut text);
+                let holder = match text.trim().parse::<u32>() {
+                    Ok(pid) => format!("pid {pid}"),
+                    Err(_) => "pid unknown: it is just starting".to_string(),
+                };
+                bail!(
+                    "the run folder {} is in use by another dem process ({holder}; lock file {}); wait for it to end or stop it, or give another output folder",
+                    dir.display(),
+                    path.display()
+                );
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(e).with_context(|| {
+                    format!(
+                        "cannot lock the run folder {} (lock file {})",
+                        dir.display(),
+                        path.display()
+                    )
+                });
+            }
+        }
+        let pid = format!("{}\n", std::process::id());
+        (|| -> std::io::Result<()> {
+            file.set_len(0)?;
+            file.rewind()?;
+            file.write_all(pid.as_bytes())?;
+            file.flush()
+        })()
+        .with_context(|| format!("cannot write the pid into {}", path.display()))?;
+        let removed = remove_temporaries(dir)?;
+        Ok(RunDirLock {
+            dir: dir.to_path_buf(),
+            _file: file,
+            removed,
+        })
+    }
+
+    /// The locked folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The temporary files of interrupted writes removed when the lock was taken.
+    pub fn removed_temporaries(&self) -> &[PathBuf] {
+        &self.removed
+    }
+}
+
+/// Removes the temporary files (`.NAME….tmp`) that atomic writes cut by a kill left in
+/// the run folder; only called with the folder locked, so that none is a live write's.
+fn remove_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    for home in TEMPORARY_HOMES {
+        let folder = dir.join(home);
+        let Ok(entries) = std::fs::read_dir(&folder) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+            if is_file && name.starts_with('.') && name.ends_with(".tmp") {
+                let path = entry.path();
+                std::fs::remove_file(&path).with_context(|| {
+                    format!(
+                        "cannot remove {}, the temporary file of an interrupted write",
+                        path.display()
+                    )
+                })?;
+                removed.push(path);
+            }
+        }
+    }
+    removed.sort();
+    Ok(removed)
 }
 
 /// The series files of a run, truncated to a checkpoint's step on resume.
@@ -291,7 +417,7 @@ pub(crate) fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
 
 #[cfg(test)]
 mod tests {
-    use super::truncate_series;
+    use super::{LOCK_FILE, RunDirLock, truncate_series};
 
     fn scratch(name: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("dem-cli-unit-{name}-{}", std::process::id()));
@@ -322,6 +448,60 @@ mod tests {
         std::fs::write(&path, "# c\n# d\n").unwrap();
         truncate_series(&path, Some(1000)).unwrap();
         assert!(!path.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_locked_folder_is_refused_with_the_pid_and_left_untouched() {
+        let dir = scratch("lock");
+        let first = RunDirLock::acquire(&dir).unwrap();
+        let pid = std::process::id().to_string();
+        assert_eq!(
+            std::fs::read_to_string(dir.join(LOCK_FILE)).unwrap().trim(),
+            pid
+        );
+        // a temporary file a live write could own: the refused locker must leave it
+        let tmp = dir.join(".run.json.1.0.tmp");
+        std::fs::write(&tmp, b"partial").unwrap();
+        // flock locks belong to the open file, so a second open in this process is
+        // refused as another process would be
+        let err = RunDirLock::acquire(&dir).unwrap_err().to_string();
+        assert!(err.contains(&format!("pid {pid}")), "{err}");
+        assert!(err.contains(&dir.display().to_string()), "{err}");
+        assert!(tmp.exists());
+        drop(first);
+        let again = RunDirLock::acquire(&dir).unwrap();
+        assert_eq!(again.removed_temporaries(), [tmp.clone()]);
+        assert!(!tmp.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn stale_temporaries_are_removed_in_every_folder_of_the_run_and_nothing_else() {
+        let dir = scratch("temporaries");
+        let prep = dir.join("checkpoints/preparation");
+        std::fs::create_dir_all(&prep).unwrap();
+        std::fs::create_dir_all(dir.join("dumps")).unwrap();
+        let stale = [
+            dir.join(".thermo.csv.7.3.tmp"),
+            dir.join("checkpoints/.ckpt-000000001000.dem.7.1.tmp"),
+            prep.join(".ckpt-000000000500.dem.7.0.tmp"),
+            dir.join("dumps/.grains.pvd.prune.tmp"),
+        ];
+        let kept = [
+            dir.join("thermo.csv"),
+            dir.join("checkpoints/ckpt-000000001000.dem"),
+            dir.join("notes.tmp"),
+        ];
+        for p in stale.iter().chain(&kept) {
+            std::fs::write(p, b"x").unwrap();
+        }
+        let lock = RunDirLock::acquire(&dir).unwrap();
+        let mut expected = stale.to_vec();
+        expected.sort();
+        assert_eq!(lock.removed_temporaries(), expected.as_slice());
+        assert!(stale.iter().all(|p| !p.exists()));
+        assert!(kept.iter().all(|p| p.exists()));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

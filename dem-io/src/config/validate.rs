@@ -331,7 +331,7 @@ impl Config {
         c.check(
             "output.dir",
             !o.dir.trim().is_empty(),
-            format!("{:?}", o.dir),
+            &o.dir,
             "must be a non-empty path",
         );
         let mut formats = o.dump_format.clone();
@@ -382,8 +382,11 @@ impl Checker<'_> {
         allowed: impl Into<String>,
     ) -> bool {
         if !ok {
-            let value = format!("{value:?}");
-            let value = value.trim_matches('"').to_string();
+            // strings shown bare, unless blank: then quoted, so that the message shows
+            // what was given
+            let shown = format!("{value:?}");
+            let bare = shown.trim_matches('"');
+            let value = if bare.trim().is_empty() { &shown } else { bare }.to_string();
             self.invalid(key, &value, allowed);
         }
         ok
