@@ -172,7 +172,8 @@ impl RunDirLock {
         Ok(Self::acquire_inner(dir)?)
     }
 
-    // File::try_lock is stable since Rust 1.89, the toolchain this workspace builds with
+    // File::try_lock is stable since Rust 1.89, older than the toolchain this workspace
+    // builds with (CRATES.md) but newer than the declared rust-version
     #[allow(clippy::incompatible_msrv)]
     fn acquire_inner(dir: &Path) -> Result<RunDirLock> {
         use std::io::{Read, Seek, Write};
@@ -471,7 +472,7 @@ mod tests {
         assert!(tmp.exists());
         drop(first);
         let again = RunDirLock::acquire(&dir).unwrap();
-        assert_eq!(again.removed_temporaries(), [tmp.clone()]);
+        assert_eq!(again.removed_temporaries(), std::slice::from_ref(&tmp));
         assert!(!tmp.exists());
         let _ = std::fs::remove_dir_all(&dir);
     }
