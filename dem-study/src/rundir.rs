@@ -172,20 +172,33 @@ impl RunDirLock {
         Ok(Self::acquire_inner(dir)?)
     }
 
-    // File::try_lock is stable since Rust 1.89, older than the toolchain this workspace
-    // builds with (CRATES.md) but newer than the declared rust-version
+    // File::try_lock is stable since Rust 1.89: in the toolchain this workspace builds
+    // with, above its declared rust-version
     #[allow(clippy::incompatible_msrv)]
     fn acquire_inner(dir: &Path) -> Result<RunDirLock> {
         use std::io::{Read, Seek, Write};
-        preflight_output_dir(dir)?;
+        // a folder that is missing (or a file) cannot be locked, nor held by anyone:
+        // checked and created first; an existing one is only checked once locked, so
+        // that a refused process leaves no trace in it (not even the write test)
+        if !dir.is_dir() {
+            preflight_output_dir(dir)?;
+        }
         let path = dir.join(LOCK_FILE);
-        let mut file = std::fs::OpenOptions::new()
+        let opened = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
-            .open(&path)
-            .with_context(|| format!("cannot open the lock file {}", path.display()))?;
+            .open(&path);
+        let mut file = match opened {
+            Ok(file) => file,
+            Err(e) => {
+                // the pre-flight's message says why (e.g. not writable), if it finds it
+                preflight_output_dir(dir)?;
+                return Err(e)
+                    .with_context(|| format!("cannot open the lock file {}", path.display()));
+            }
+        };
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
@@ -219,6 +232,7 @@ impl RunDirLock {
             file.flush()
         })()
         .with_context(|| format!("cannot write the pid into {}", path.display()))?;
+        preflight_output_dir(dir)?;
         let removed = remove_temporaries(dir)?;
         Ok(RunDirLock {
             dir: dir.to_path_buf(),
@@ -239,8 +253,28 @@ impl RunDirLock {
 }
 
 /// Removes the temporary files (`.NAME….tmp`) that atomic writes cut by a kill left in
-/// the run folder; only called with the folder locked, so that none is a live write's.
+/// the run folder and in the runs inside it (a sweep's points and preparations: the
+/// sub-folders holding a `study.toml`, a `prepared.dem` or a `checkpoints` folder);
+/// only called with the folder locked, so that none is a live write's.
 fn remove_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = remove_temporaries_of_run(dir)?;
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for entry in entries.flatten() {
+            let sub = entry.path();
+            let is_run = ["study.toml", "prepared.dem", "checkpoints"]
+                .iter()
+                .any(|f| sub.join(f).exists());
+            if entry.file_type().is_ok_and(|t| t.is_dir()) && is_run {
+                removed.extend(remove_temporaries_of_run(&sub)?);
+            }
+        }
+    }
+    removed.sort();
+    Ok(removed)
+}
+
+/// [`remove_temporaries`] in one run's folder (not its sub-folders' runs).
+fn remove_temporaries_of_run(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut removed = Vec::new();
     for home in TEMPORARY_HOMES {
         let folder = dir.join(home);
@@ -263,7 +297,6 @@ fn remove_temporaries(dir: &Path) -> Result<Vec<PathBuf>> {
             }
         }
     }
-    removed.sort();
     Ok(removed)
 }
 
@@ -483,16 +516,21 @@ mod tests {
         let prep = dir.join("checkpoints/preparation");
         std::fs::create_dir_all(&prep).unwrap();
         std::fs::create_dir_all(dir.join("dumps")).unwrap();
+        std::fs::create_dir_all(dir.join("L12-rate2.4e-3/checkpoints")).unwrap();
+        std::fs::create_dir_all(dir.join("notes")).unwrap();
         let stale = [
             dir.join(".thermo.csv.7.3.tmp"),
             dir.join("checkpoints/.ckpt-000000001000.dem.7.1.tmp"),
             prep.join(".ckpt-000000000500.dem.7.0.tmp"),
             dir.join("dumps/.grains.pvd.prune.tmp"),
+            dir.join("L12-rate2.4e-3/checkpoints/.ckpt-000000000500.dem.7.2.tmp"),
+            dir.join("L12-rate2.4e-3/.mixing.csv.7.4.tmp"),
         ];
         let kept = [
             dir.join("thermo.csv"),
             dir.join("checkpoints/ckpt-000000001000.dem"),
             dir.join("notes.tmp"),
+            dir.join("notes/.draft.tmp"),
         ];
         for p in stale.iter().chain(&kept) {
             std::fs::write(p, b"x").unwrap();
