@@ -8,7 +8,7 @@ use dem_analysis::median;
 use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::team::MAX_THREADS;
 use dem_core::{Vec3, WallSide};
-use dem_study::{BlowUp, Reorderer, Scales};
+use dem_study::{BlowUp, Scales, follow_reorder_schedule};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -124,7 +124,8 @@ pub fn bench(
         sim.finder().name(),
         config.shear.strain_rate_tcol
     );
-    let mut reorderer = Reorderer::new(config.engine.settings.reorder_every, &sim);
+    // re-ordered between steps as in the shear stage of a run, counted from here
+    follow_reorder_schedule(&mut sim, &config);
     let blow_up = |sim: &Engine, e: dem_core::CoreError| -> anyhow::Error {
         match BlowUp::from_error(
             &e,
@@ -138,35 +139,16 @@ pub fn bench(
             None => anyhow::Error::new(e).context("the engine failed"),
         }
     };
-    // the steps run as in `dem run`: the engine runs until a rebuild makes a
-    // re-ordering due, which follows
-    let run = |sim: &mut Engine, reorderer: &mut Reorderer, n: u64| -> Result<()> {
-        let end = sim.step_count() + n;
-        while sim.step_count() < end {
-            let left = end - sim.step_count();
-            if let Err(e) = sim.run_until_rebuilds(left, reorderer.due_at()) {
-                return Err(blow_up(sim, e));
-            }
-            reorderer.after_step(sim)?;
-        }
-        Ok(())
-    };
+    let run = |sim: &mut Engine, n: u64| -> Result<()> { sim.run(n).map_err(|e| blow_up(sim, e)) };
     if let Some(counts) = compared {
-        return compare_threads(
-            &mut sim,
-            &mut reorderer,
-            &run,
-            &counts,
-            plan.rounds,
-            (steps, warmup),
-        );
+        return compare_threads(&mut sim, &run, &counts, plan.rounds, (steps, warmup));
     }
-    run(&mut sim, &mut reorderer, warmup)?;
+    run(&mut sim, warmup)?;
     let rebuilds = sim.counters().rebuilds;
     let inner_lists = sim.counters().inner_lists;
     sim.reset_phase_times();
     let start = Instant::now();
-    run(&mut sim, &mut reorderer, steps)?;
+    run(&mut sim, steps)?;
     let t = start.elapsed().as_secs_f64();
     let rate = steps as f64 / t.max(1e-12);
     println!(
@@ -180,7 +162,7 @@ pub fn bench(
     let phases = sim.phase_times();
     let us = |seconds: f64| 1e6 * seconds / steps as f64;
     println!(
-        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; integration is the first step of each run of steps, the others' kick and drift are in the gather; the rest is the loop's re-ordering)",
+        "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; integration is the first half of the steps that follow a re-ordering, the others' kick and drift are in the gather; the rest is the re-ordering between steps)",
         us(phases.integration),
         us(phases.neighbor),
         us(phases.pair),
@@ -208,8 +190,7 @@ fn bench_totals(sim: &Engine, rate: f64) -> Result<ExitCode> {
 /// (the engine's team follows the pool it runs in).
 fn compare_threads(
     sim: &mut Engine,
-    reorderer: &mut Reorderer,
-    run: &(dyn Fn(&mut Engine, &mut Reorderer, u64) -> Result<()> + Sync),
+    run: &(dyn Fn(&mut Engine, u64) -> Result<()> + Sync),
     counts: &[usize],
     rounds: u32,
     (steps, warmup): (u64, u64),
@@ -231,7 +212,7 @@ fn compare_threads(
     println!(
         "compare threads: {rounds} rounds of {steps} steps on {list} threads in turn (one trajectory, bitwise the same on every count)"
     );
-    pools[0].install(|| run(sim, reorderer, warmup))?;
+    pools[0].install(|| run(sim, warmup))?;
     // per count: steps/s of each round, and the phases' µs per step
     let mut rates = vec![Vec::new(); counts.len()];
     let mut phases = vec![Vec::new(); counts.len()];
@@ -241,7 +222,7 @@ fn compare_threads(
         for (k, pool) in pools.iter().enumerate() {
             sim.reset_phase_times();
             let start = Instant::now();
-            pool.install(|| run(sim, reorderer, steps))?;
+            pool.install(|| run(sim, steps))?;
             let rate = steps as f64 / start.elapsed().as_secs_f64().max(1e-12);
             let p = sim.phase_times();
             rates[k].push(rate);

@@ -1,4 +1,4 @@
-//! The two examples in `examples/`, run (not only compiled) on small systems: each
+//! The three examples in `examples/`, run (not only compiled) on small systems: each
 //! example's `main` delegates to a public function that these tests call through the
 //! example's own source file.
 
@@ -9,6 +9,10 @@ mod custom_law;
 #[allow(dead_code)]
 #[path = "../examples/analyze_dump.rs"]
 mod analyze_dump;
+
+#[allow(dead_code)]
+#[path = "../examples/langevin.rs"]
+mod langevin;
 
 use approx::assert_relative_eq;
 use dem_analysis::Weighting;
@@ -270,4 +274,164 @@ fn analyze_dump_example_measures_mixing_and_local_strain_rate() {
     let missing = dir.join("missing.lammpstrj");
     let err = analyze_dump::analyze(&missing, 6.0).unwrap_err();
     assert!(err.to_string().contains("missing.lammpstrj"), "{err}");
+}
+
+/// The Langevin hook alone, on a gas whose grains never touch in a periodic box: after
+/// many relaxation times each velocity is a sample of the bath, `⟨m v_α²⟩ = k_B T`
+/// (3000 samples: a relative spread of `sqrt(2/3000)` ≈ 2.6%, so 10% is four of
+/// them), with no mean flow; and the random numbers follow the grains' ids, not their
+/// order.
+#[test]
+fn langevin_hook_holds_a_gas_at_the_bath_temperature() {
+    use dem_contact::{HertzMindlin, HertzWall};
+    use dem_core::{Domain, EngineSettings, Simulation};
+    use dem_neighbor::HierarchicalGrid;
+    let k = 10;
+    let spacing = 5.0;
+    let mut grains = Grains::new();
+    for i in 0..k * k * k {
+        let p = Vec3::new((i % k) as f64, ((i / k) % k) as f64, (i / (k * k)) as f64);
+        let mass = 1.0 + (i % 3) as f64;
+        grains.push(Grain::at_rest(
+            i as u64 + 1,
+            1,
+            0.5,
+            mass,
+            (p + Vec3::repeat(0.5)) * spacing,
+        ));
+    }
+    let domain = Domain::fully_periodic(Vec3::zeros(), Vec3::repeat(k as f64 * spacing));
+    let settings = EngineSettings::default();
+    let bath = langevin::ShearLangevin {
+        temperature: 1e-3,
+        friction_rate: 1.0 / (50.0 * settings.time_step),
+        strain_rate: 0.0,
+        bottom: 0.0,
+        shear_steps: 0,
+        seed: 7,
+    };
+    let engine = |grains: Grains| {
+        Simulation::new(
+            grains,
+            domain.clone(),
+            HertzMindlin::paper(),
+            HertzWall::paper(),
+            HierarchicalGrid::new(),
+            settings,
+        )
+        .unwrap()
+    };
+    let mut sim = engine(grains.clone());
+    let mut hook = bath;
+    sim.run_with(1000, &mut hook).unwrap();
+    assert_eq!(
+        sim.contacts().pairs.len(),
+        0,
+        "the gas must stay collisionless"
+    );
+    let g = sim.grains();
+    let n = g.len() as f64;
+    let mut sum = Vec3::zeros();
+    let mut momentum = Vec3::zeros();
+    for i in 0..g.len() {
+        sum += g.velocity[i].component_mul(&g.velocity[i]) * g.mass[i];
+        momentum += g.velocity[i] * g.mass[i].sqrt();
+    }
+    let per_component = sum / n;
+    for a in 0..3 {
+        assert_relative_eq!(per_component[a], bath.temperature, max_relative = 0.1);
+        // the mean of sqrt(m) v is 0 with a spread of sqrt(T / n)
+        assert!(
+            momentum[a].abs() / n < 4.0 * (bath.temperature / n).sqrt(),
+            "{momentum:?}"
+        );
+    }
+    // the same gas with its grains in reverse order draws the same numbers per grain
+    let order: Vec<usize> = (0..grains.len()).rev().collect();
+    let mut reversed = grains.clone();
+    reversed.permute(&order).unwrap();
+    let mut other = engine(reversed);
+    let mut hook = bath;
+    other.run_with(1000, &mut hook).unwrap();
+    let by_id = |sim: &Simulation<HertzMindlin, HertzWall, HierarchicalGrid>| {
+        let g = sim.grains();
+        let mut v: Vec<(u64, [u64; 3])> = (0..g.len())
+            .map(|i| (g.id[i], [0, 1, 2].map(|a| g.velocity[i][a].to_bits())))
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(by_id(&sim), by_id(&other));
+}
+
+/// The Langevin example through the whole study: stopped and resumed, it writes the
+/// files of the run in one go, bit for bit (the hook keeps no state). After nine
+/// relaxation times of the bath the relaxed packing's kinetic energy per grain is of
+/// the bath's order: below equipartition's `3/2 k_B T` (the contacts dissipate too;
+/// 152 grains in one snapshot spread by ~7%), above a quarter of it, where the bath's
+/// friction alone (no noise) would leave e^-18 of the shear's 1e3 per grain.
+#[test]
+fn langevin_example_shears_and_resumes_bitwise() {
+    let dir = scratch("langevin");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/small.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut config = dem_study::parse(&text, "small.toml", false).unwrap();
+    config.shear.strain = 0.02;
+    config.sampling.steady_window_strain = 0.01;
+    config.shear.relax_steps = 3000;
+    config.output.dump_interval = 0;
+    // a bath far below the shear's kinetic energy (about 1e3 per grain at v_aff ≈ 120),
+    // relaxing in 333 steps: the 3000 steps of the relaxation are 9 relaxation times
+    let temperature = 10.0;
+    let bath = langevin::ShearLangevin::for_study(
+        &config,
+        temperature,
+        3e-3 / config.engine.settings.time_step,
+        1,
+    );
+    let whole = dir.join("whole");
+    let options = dem_study::RunOptions::default();
+    let outcome = langevin::run(&config, bath, &whole, &options).unwrap();
+    assert_eq!(outcome, dem_study::Outcome::Finished);
+    let parts = dir.join("parts");
+    let mut stops = 0;
+    loop {
+        let options = dem_study::RunOptions {
+            stop_after: Some(1500),
+            ..Default::default()
+        };
+        match langevin::run(&config, bath, &parts, &options).unwrap() {
+            dem_study::Outcome::Stopped => stops += 1,
+            dem_study::Outcome::Finished => break,
+        }
+        assert!(stops < 80, "the run does not progress");
+    }
+    assert!(stops >= 2, "{stops} stops");
+    for f in ["thermo.csv", "mixing.csv", "relax.csv"] {
+        let a = std::fs::read(whole.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        let b = std::fs::read(parts.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(
+            a == b,
+            "{f} differs between the run in one go and the resumed run"
+        );
+    }
+    let prepared =
+        dem_io::checkpoint::decode_state(&std::fs::read(whole.join("prepared.dem")).unwrap())
+            .unwrap();
+    assert_eq!(
+        prepared.domain.lo.z, bath.bottom,
+        "the bath's stream starts at the bottom wall"
+    );
+    let n = prepared.grains.len() as f64;
+    let rows: Vec<dem_analysis::ThermoRow> = read_rows(&whole.join("relax.csv"));
+    let last = rows.last().unwrap();
+    let per_grain = last.ke_trans / n;
+    eprintln!(
+        "langevin: kinetic energy per grain {per_grain:e}, 3/2 k_B T = {:e}",
+        1.5 * temperature
+    );
+    assert!(
+        per_grain > 0.25 * 1.5 * temperature && per_grain < 1.5 * temperature * 1.2,
+        "kinetic energy per grain {per_grain:e} for a bath at k_B T = {temperature:e}"
+    );
 }

@@ -596,8 +596,7 @@ proptest! {
     /// runs of random lengths give bitwise the states, histories and forces of as many
     /// single steps, on fast colliding clusters in a small periodic box (grains cross its
     /// faces, the list is rebuilt, the skin check measures displacements on some steps
-    /// and not others). `run_until_rebuilds` stops right after the step whose rebuild
-    /// reaches the count asked for, the step where single steps reach it.
+    /// and not others).
     #[test]
     fn runs_are_bitwise_single_steps(
         seed in 0u64..1_000_000,
@@ -621,16 +620,6 @@ proptest! {
         prop_assert!(run.pair_histories() == stepped.pair_histories(), "histories differ");
         prop_assert!(run.pair_forces() == stepped.pair_forces(), "pair forces differ");
         prop_assert_eq!(run.counters().rebuilds, stepped.counters().rebuilds);
-        // stop at the second rebuild from here
-        let target = run.counters().rebuilds + 2;
-        let taken = run.run_until_rebuilds(5000, target).unwrap();
-        let mut singles = 0;
-        while stepped.counters().rebuilds < target && singles < 5000 {
-            stepped.step().unwrap();
-            singles += 1;
-        }
-        prop_assert_eq!(taken, singles);
-        prop_assert!(run.grains() == stepped.grains(), "states differ after the stop");
     }
 }
 

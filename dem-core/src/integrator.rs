@@ -176,6 +176,11 @@ pub struct StepContext<'a> {
     pub step: u64,
     /// Simulated time so far.
     pub time: f64,
+    /// Grain ids (the grains' order changes when the engine re-orders them; a hook that
+    /// keeps per-grain state or draws per-grain random numbers keys them by id).
+    pub id: &'a [u64],
+    /// Positions (wrapped into the box).
+    pub position: &'a [Vec3],
     /// Velocities (to change).
     pub velocity: &'a mut [Vec3],
     /// Spins (to change).

@@ -1,7 +1,7 @@
 //! The integrator seam, step hooks and the engine's own re-ordering schedule: the
 //! default integrator gives the bits of velocity Verlet written out by hand, a hook
 //! that does nothing gives the bits of `run`, and the engine's `AfterStep` schedule
-//! gives the trajectory of a loop that re-orders after `run_until_rebuilds` stops.
+//! gives the trajectory of a loop of single steps that re-orders from outside.
 
 use dem_core::{
     Domain, EngineSettings, Grain, GrainLoad, Grains, Integrator, NeighborError, NeighborFinder,
@@ -297,9 +297,9 @@ struct Idle;
 
 impl StepHook for Idle {}
 
-/// Rescaling after every step through a hook is a step followed by the rescale done
-/// from outside (as the preparation did before hooks); the no-op hook and a hook that
-/// changes nothing give `run`'s bits.
+/// A hook acts after every step: one run of 40 hooked steps is 40 runs of one hooked
+/// step, and each rescales; the no-op hook and a hook that changes nothing give `run`'s
+/// bits.
 #[test]
 fn hooks_act_between_steps() {
     let (grains, domain) = gas(3, 2.0, 5);
@@ -310,19 +310,33 @@ fn hooks_act_between_steps() {
         calls: 0,
     };
     hooked.run_with(40, &mut hook).unwrap();
+    let mut one_by_one = Rescale {
+        factor: 0.99,
+        calls: 0,
+    };
     for _ in 0..40 {
-        by_hand.step().unwrap();
-        let (v, w) = by_hand.kinematics_mut();
-        v.iter_mut().for_each(|v| *v *= 0.99);
-        w.iter_mut().for_each(|w| *w *= 0.99);
+        by_hand.run_with(1, &mut one_by_one).unwrap();
     }
     assert_eq!(hook.calls, 40);
+    assert_eq!(one_by_one.calls, 40);
     assert_eq!(hooked.step_count(), 40);
     assert!(
         hooked.counters().rebuilds > 2,
         "the gas must rebuild its lists"
     );
     assert_eq!(bits(&hooked), bits(&by_hand));
+    let mut unhooked = engine(grains.clone(), domain.clone(), settings());
+    unhooked.run(40).unwrap();
+    let kinetic = |sim: &Engine| -> f64 {
+        let g = sim.grains();
+        (0..g.len())
+            .map(|i| g.mass[i] * g.velocity[i].norm_squared())
+            .sum()
+    };
+    assert!(
+        kinetic(&hooked) < 0.9 * kinetic(&unhooked),
+        "the rescale must take the kinetic energy down"
+    );
 
     let mut plain = engine(grains.clone(), domain.clone(), settings());
     let mut none = engine(grains.clone(), domain.clone(), settings());
@@ -365,13 +379,12 @@ fn a_hook_sets_the_time_step() {
     }
 }
 
-/// dem-cli's loop (`Reorderer`): run until the rebuild that makes a re-ordering due,
-/// then re-order, counting from the rebuilds after it.
+/// A caller's loop of single steps (each bitwise a step of `run`) that re-orders from
+/// outside after the step whose rebuild is the `every`-th since the last re-ordering,
+/// counting from the rebuilds after it.
 fn reorderer_loop(sim: &mut Engine, every: u64, steps: u64, baseline: &mut u64) {
-    let end = sim.step_count() + steps;
-    while sim.step_count() < end {
-        let left = end - sim.step_count();
-        sim.run_until_rebuilds(left, *baseline + every).unwrap();
+    for _ in 0..steps {
+        sim.step().unwrap();
         if sim.counters().rebuilds - *baseline >= every {
             let order = AlongX.order(&sim.grains().position, sim.domain());
             sim.reorder(&order).unwrap();

@@ -90,6 +90,7 @@ fn checkpoint() -> Checkpoint<[f64; 3], [f64; 3]> {
             config_toml: study().to_toml_string().unwrap(),
             stage: "shear".into(),
             preparation: None,
+            reorder_clock: 7,
         },
         pair_histories: vec![(1, 2, [1e-3, -0.0, 1.0 / 3.0]), (3, 9, [0.0, 2.0, 1e-300])],
         wall_histories: (0..5)
@@ -113,11 +114,24 @@ fn study_text_is_unchanged() {
 fn checkpoint_bytes_are_unchanged_and_read_back() {
     let ckpt = checkpoint();
     let bytes = checkpoint::encode(&ckpt).unwrap();
-    check_fixture("checkpoint-v4.dem", &bytes);
-    let stored = std::fs::read(fixture("checkpoint-v4.dem")).unwrap();
+    check_fixture("checkpoint-v5.dem", &bytes);
+    let stored = std::fs::read(fixture("checkpoint-v5.dem")).unwrap();
     let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
     assert_eq!(back, ckpt);
     assert_eq!(checkpoint::encode(&back).unwrap(), stored);
+    assert_eq!(checkpoint::decode_state(&stored).unwrap(), ckpt.state);
+}
+
+/// A checkpoint of format version 4 (no re-ordering clock, written by an earlier
+/// build) still reads: the same state, its re-ordering clock 0.
+#[test]
+fn a_version_4_checkpoint_reads_back() {
+    let mut ckpt = checkpoint();
+    ckpt.state.reorder_clock = 0;
+    let stored = std::fs::read(fixture("checkpoint-v4.dem")).unwrap();
+    assert_eq!(u32::from_le_bytes(stored[8..12].try_into().unwrap()), 4);
+    let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
+    assert_eq!(back, ckpt);
     assert_eq!(checkpoint::decode_state(&stored).unwrap(), ckpt.state);
 }
 

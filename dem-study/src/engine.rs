@@ -2,41 +2,51 @@
 //! caller picks, and how the study builds engines from them (fresh, from a checkpoint,
 //! from a state file).
 
-use crate::error::TimeStepMismatch;
+use crate::error::{StudyError, TimeStepMismatch};
 use anyhow::{Context, Result, bail};
-use dem_core::{Domain, Grains, NeighborFinder, PairLaw, Simulation, WallLaw};
+use dem_core::{
+    Domain, Grains, Integrator, NeighborFinder, NoHook, PairLaw, ReorderSchedule, Simulation,
+    SpatialOrder, StepHook, VelocityVerlet, WallLaw,
+};
 use dem_io::config::Config;
 use dem_io::convert::{ConvertOptions, Format, read_state};
 use dem_io::{Checkpoint, checkpoint};
 use dem_neighbor::MortonOrder;
 use std::path::Path;
 
-/// The engine of a study with pair law `P`, wall law `W` and neighbor finder `N`.
-///
-/// The integrator is dem-core's velocity Verlet; when dem-core's engine takes an
-/// integrator parameter, it becomes the fourth parameter here and of [`Study`].
-pub type Engine<P, W, N> = Simulation<P, W, N>;
+/// The engine of a study with pair law `P`, wall law `W`, neighbor finder `N` and
+/// integrator `I` (dem-core's velocity Verlet unless the study is given another).
+pub type Engine<P, W, N, I = VelocityVerlet> = Simulation<P, W, N, I>;
 
 /// A checkpoint of an engine with pair law `P` and wall law `W`: their contact
 /// histories.
 pub type EngineCheckpoint<P, W> = Checkpoint<<P as PairLaw>::History, <W as WallLaw>::History>;
 
-/// The study's protocol run with a caller's pair law, wall law and neighbor finder.
+/// The study's protocol run with a caller's pair law, wall law, neighbor finder,
+/// integrator and step hook.
 ///
-/// The laws are cloned into every engine the study builds (after preparing, on resume,
-/// for each sweep point); the finder is made afresh by `finder` for each.
-pub struct Study<P, W, N> {
+/// The laws, the integrator and the hook are cloned into every engine and stage the
+/// study builds (after preparing, on resume, for each sweep point); the finder is made
+/// afresh by `finder` for each. The hook ([`StepHook`]) acts between the steps of the
+/// shear and relaxation stages (the preparation steers the grains with its own hooks).
+/// A hook that keeps state across steps must not, for exact resume: a checkpoint saves
+/// the engine, not the hook (draw random numbers from the step and the grain id).
+pub struct Study<P, W, N, I = VelocityVerlet, H = NoHook> {
     pair: P,
     wall: W,
     finder: Box<dyn Fn() -> N + Send + Sync>,
+    integrator: I,
+    hook: H,
 }
 
-impl<P, W, N> std::fmt::Debug for Study<P, W, N> {
+impl<P, W, N, I, H> std::fmt::Debug for Study<P, W, N, I, H> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Study")
             .field("pair", &std::any::type_name::<P>())
             .field("wall", &std::any::type_name::<W>())
             .field("finder", &std::any::type_name::<N>())
+            .field("integrator", &std::any::type_name::<I>())
+            .field("hook", &std::any::type_name::<H>())
             .finish()
     }
 }
@@ -47,12 +57,47 @@ where
     W: WallLaw + Clone,
     N: NeighborFinder,
 {
-    /// A study with these laws; `finder` makes the neighbor finder of each engine.
+    /// A study with these laws, velocity Verlet and no step hook; `finder` makes the
+    /// neighbor finder of each engine.
     pub fn new(pair: P, wall: W, finder: impl Fn() -> N + Send + Sync + 'static) -> Self {
         Self {
             pair,
             wall,
             finder: Box::new(finder),
+            integrator: VelocityVerlet,
+            hook: NoHook,
+        }
+    }
+}
+
+impl<P, W, N, I, H> Study<P, W, N, I, H>
+where
+    P: PairLaw + Clone,
+    W: WallLaw + Clone,
+    N: NeighborFinder,
+    I: Integrator + Clone,
+    H: StepHook + Clone + Send + Sync,
+{
+    /// The same study stepped by `integrator`.
+    pub fn with_integrator<J: Integrator + Clone>(self, integrator: J) -> Study<P, W, N, J, H> {
+        Study {
+            pair: self.pair,
+            wall: self.wall,
+            finder: self.finder,
+            integrator,
+            hook: self.hook,
+        }
+    }
+
+    /// The same study with `hook` acting between the steps of its shear and
+    /// relaxation stages.
+    pub fn with_hook<G: StepHook + Clone + Send + Sync>(self, hook: G) -> Study<P, W, N, I, G> {
+        Study {
+            pair: self.pair,
+            wall: self.wall,
+            finder: self.finder,
+            integrator: self.integrator,
+            hook,
         }
     }
 
@@ -61,53 +106,40 @@ where
         &self.pair
     }
 
-    /// Builds the engine for `grains` in `domain` with the study's laws, the
-    /// configuration's engine settings and Morton re-ordering every
-    /// `engine.reorder_every` rebuilds done by the engine itself.
+    /// The step hook of the shear and relaxation stages.
+    pub(crate) fn hook(&self) -> &H {
+        &self.hook
+    }
+
+    /// Builds the engine for `grains` in `domain` with the study's laws and
+    /// integrator, the configuration's engine settings, and Morton re-ordering every
+    /// `engine.reorder_every` rebuilds between steps ([`follow_reorder_schedule`]).
     pub fn engine(
         &self,
         config: &Config,
         grains: Grains,
         domain: Domain,
-    ) -> crate::Result<Engine<P, W, N>> {
+    ) -> crate::Result<Engine<P, W, N, I>> {
         Ok(self.engine_inner(config, grains, domain)?)
     }
 
-    fn engine_inner(
+    pub(crate) fn engine_inner(
         &self,
         config: &Config,
         grains: Grains,
         domain: Domain,
-    ) -> Result<Engine<P, W, N>> {
-        let mut sim = Simulation::new(
+    ) -> Result<Engine<P, W, N, I>> {
+        let mut sim = Simulation::with_integrator(
             grains,
             domain,
             self.pair.clone(),
             self.wall.clone(),
             (self.finder)(),
             config.engine_settings(),
+            self.integrator.clone(),
         )
         .context("cannot build the simulation")?;
-        if config.engine.settings.reorder_every > 0 {
-            sim.set_spatial_order(Some(Box::new(MortonOrder)));
-        }
-        Ok(sim)
-    }
-
-    /// As [`engine`](Self::engine), but the engine does not re-order by itself: the run
-    /// loop re-orders on its own schedule ([`crate::Reorderer`]), which a checkpoint can
-    /// restart exactly (the engine's rebuild counter is not part of a checkpoint).
-    pub(crate) fn engine_loop_reordered(
-        &self,
-        config: &Config,
-        grains: Grains,
-        domain: Domain,
-    ) -> Result<Engine<P, W, N>> {
-        let mut sim = self.engine_inner(config, grains, domain)?;
-        let mut settings = *sim.settings();
-        settings.reorder_every = 0;
-        sim.set_settings(settings)?;
-        sim.set_spatial_order(None);
+        follow_reorder_schedule(&mut sim, config);
         Ok(sim)
     }
 
@@ -121,7 +153,7 @@ where
         config: &Config,
         ckpt: &EngineCheckpoint<P, W>,
         resumed: Option<(&Path, bool)>,
-    ) -> Result<Engine<P, W, N>> {
+    ) -> Result<Engine<P, W, N, I>> {
         let state = &ckpt.state;
         if let Some((path, time_step_override)) = resumed {
             let (saved, asked) = (state.settings.time_step, config.engine.settings.time_step);
@@ -134,8 +166,7 @@ where
                 .into());
             }
         }
-        let mut sim =
-            self.engine_loop_reordered(config, state.grains.clone(), state.domain.clone())?;
+        let mut sim = self.engine_inner(config, state.grains.clone(), state.domain.clone())?;
         ckpt.restore_into(&mut sim)
             .context("cannot restore the contact histories of the checkpoint")?;
         Ok(sim)
@@ -148,7 +179,7 @@ where
         &self,
         config: &Config,
         ckpt: &EngineCheckpoint<P, W>,
-    ) -> crate::Result<Engine<P, W, N>> {
+    ) -> crate::Result<Engine<P, W, N, I>> {
         Ok(self.engine_for_inner(config, ckpt)?)
     }
 
@@ -156,19 +187,64 @@ where
         &self,
         config: &Config,
         ckpt: &EngineCheckpoint<P, W>,
-    ) -> Result<Engine<P, W, N>> {
+    ) -> Result<Engine<P, W, N, I>> {
         if ckpt.state.stage == IMPORTED {
-            let mut sim = self.engine_loop_reordered(
-                config,
-                ckpt.state.grains.clone(),
-                ckpt.state.domain.clone(),
-            )?;
+            let mut sim =
+                self.engine_inner(config, ckpt.state.grains.clone(), ckpt.state.domain.clone())?;
             sim.setup()
                 .context("cannot evaluate the forces of the imported state")?;
             Ok(sim)
         } else {
             self.engine_from_checkpoint(config, ckpt, None)
         }
+    }
+}
+
+/// Makes `sim` re-order its grains as a study does: along the Morton curve every
+/// `engine.reorder_every` neighbor rebuilds (none when 0), between steps
+/// ([`ReorderSchedule::AfterStep`]), counting from now.
+pub fn follow_reorder_schedule<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+    sim: &mut Engine<P, W, N, I>,
+    config: &Config,
+) {
+    if config.engine.settings.reorder_every > 0 {
+        sim.set_spatial_order(Some(Box::new(MortonOrder)));
+    } else {
+        sim.set_spatial_order(None);
+    }
+    sim.set_reorder_schedule(ReorderSchedule::AfterStep);
+}
+
+/// Re-orders the grains now along the Morton curve (or, with re-ordering off, rebuilds
+/// the neighbor list now), so that the engine's state is that of an engine restored
+/// from a checkpoint taken here; the re-ordering clock restarts. Studies do this at
+/// every sync step ([`crate::sync_every`]).
+pub fn sync_lists<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+    sim: &mut Engine<P, W, N, I>,
+    config: &Config,
+) -> crate::Result<()> {
+    if config.engine.settings.reorder_every > 0 {
+        let order = MortonOrder.order(&sim.grains().position, sim.domain());
+        sim.reorder(&order)
+            .map_err(|e| StudyError::Failed(format!("re-ordering failed: {e}")))?;
+    } else {
+        sim.rebuild()
+            .map_err(|e| StudyError::Failed(format!("neighbor rebuild failed: {e}")))?;
+    }
+    sim.set_reorder_clock(0);
+    Ok(())
+}
+
+/// Steps between sync points: multiples of this (and the ends of the stages) are where
+/// the loop re-orders the grains and rebuilds the neighbor list in every run
+/// ([`sync_lists`]), and the only steps where it checkpoints or stops. A run that stops
+/// there and resumes in a new process is then bitwise the run that never stopped.
+/// `min(1000, output.checkpoint_interval_steps)` (1000 without step checkpoints): an
+/// interrupt takes effect within that many steps.
+pub fn sync_every(config: &Config) -> u64 {
+    match config.output.checkpoint_interval_steps {
+        0 => 1000,
+        n => n.min(1000),
     }
 }
 

@@ -55,7 +55,6 @@ mod error;
 pub mod figures;
 pub mod output;
 pub mod prepare;
-mod reorder;
 mod rundir;
 pub mod scales;
 pub mod stage;
@@ -65,11 +64,12 @@ pub mod sweep;
 
 pub use blowup::{BlowUp, EXIT_BLOW_UP};
 pub use control::{Monitor, PROGRESS_EVERY, Progress, RunOptions};
-pub use engine::{Engine, EngineCheckpoint, Study, load_state};
+pub use engine::{
+    Engine, EngineCheckpoint, Study, follow_reorder_schedule, load_state, sync_every, sync_lists,
+};
 pub use error::{Result, StudyError};
 pub use output::{Output, Sample, Schedule};
 pub use prepare::PreparationReport;
-pub use reorder::{Reorderer, sync_every};
 pub use rundir::{LOCK_FILE, RunDir, RunDirLock, RunInfo};
 pub use scales::Scales;
 pub use study::{Outcome, parse, preparation_checkpoints};

@@ -6,15 +6,15 @@
 use crate::blowup::BlowUp;
 use crate::control::{Progress, Session};
 use crate::engine::{Engine, EngineCheckpoint, Study};
-use crate::reorder::{Reorderer, sync_every};
+use crate::engine::{follow_reorder_schedule, sync_every, sync_lists};
 use crate::rundir::{preflight_output_dir, write_json};
 use crate::scales::Scales;
 use anyhow::{Context, Result, bail};
 use dem_analysis::{ThermoRow, ThermoSettings};
 use dem_core::{
-    FireSettings, MixedPlacement, NeighborFinder, PairLaw, PreparationControl, PreparationEnd,
-    PreparationOutcome, PreparationSettings, PreparationStage, PreparationState, SlabPlacement,
-    WallLaw, prepare_from,
+    FireSettings, Integrator, MixedPlacement, NeighborFinder, PairLaw, PreparationControl,
+    PreparationEnd, PreparationOutcome, PreparationSettings, PreparationStage, PreparationState,
+    SlabPlacement, StepHook, WallLaw, prepare_from,
 };
 use dem_io::checkpoint::CheckpointError;
 use dem_io::config::{Config, StartState};
@@ -81,10 +81,10 @@ pub fn settings(config: &Config) -> PreparationSettings {
 }
 
 /// How the preparation ended in this process.
-pub enum ProtocolEnd<P: PairLaw, W: WallLaw, N: NeighborFinder> {
+pub enum ProtocolEnd<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> {
     /// The protocol ran to its end: the engine holding the packing (walls at rest),
     /// the outcome and the wall time in seconds over all the processes that ran it.
-    Done(Box<Engine<P, W, N>>, PreparationOutcome, f64),
+    Done(Box<Engine<P, W, N, I>>, PreparationOutcome, f64),
     /// Stopped (Ctrl-C, `--stop-after`) with a checkpoint written (its path printed).
     Stopped,
 }
@@ -110,11 +110,13 @@ pub fn has_checkpoints(dir: &Path) -> bool {
 /// Stage name of the checkpoints written during a preparation.
 pub const PREPARING: &str = "preparing";
 
-impl<P, W, N> Study<P, W, N>
+impl<P, W, N, I, H> Study<P, W, N, I, H>
 where
     P: PairLaw + Clone,
     W: WallLaw + Clone,
     N: NeighborFinder,
+    I: Integrator + Clone,
+    H: StepHook + Clone + Send + Sync,
 {
     /// Places the configured powder and runs the protocol, or continues it from the newest
     /// readable checkpoint in [`checkpoint_dir`]`(dir)` (made with the same study text).
@@ -130,7 +132,7 @@ where
         text: &str,
         dir: Option<&Path>,
         session: &Session<'_>,
-    ) -> Result<ProtocolEnd<P, W, N>> {
+    ) -> Result<ProtocolEnd<P, W, N, I>> {
         let l = config.cell.length;
         let settings = settings(config);
         let store = dir
@@ -166,7 +168,7 @@ where
             }
             Some(Err(e)) => return Err(e.into()),
         };
-        let (mut sim, mut state): (Engine<P, W, N>, PreparationState) = match resumed {
+        let (mut sim, mut state): (Engine<P, W, N, I>, PreparationState) = match resumed {
             Some(loaded) => {
                 let ckpt: EngineCheckpoint<P, W> = loaded.checkpoint;
                 if ckpt.state.config_toml != text {
@@ -219,7 +221,7 @@ where
                     placed.domain.lengths().x,
                     placed.volume_fraction()
                 );
-                let sim = self.engine_loop_reordered(config, placed.grains, placed.domain)?;
+                let sim = self.engine_inner(config, placed.grains, placed.domain)?;
                 let state = PreparationState::start(&sim, l, &settings)
                     .context("invalid [preparation] settings")?;
                 (sim, state)
@@ -230,7 +232,13 @@ where
         let wall_before = state.wall_time_s;
         let sync = sync_every(config);
         let out = &config.output;
-        let mut reorderer = Reorderer::new(config.engine.settings.reorder_every, &sim);
+        if store.is_some() {
+            // re-ordered between steps when due, counted from here, and at sync steps
+            follow_reorder_schedule(&mut sim, config);
+        } else {
+            // without checkpoints nothing is synced, and the grains keep their order
+            sim.set_spatial_order(None);
+        }
         let mut shrink = (state.stage == PreparationStage::Shrink).then(|| {
             session
                 .options
@@ -275,12 +283,11 @@ where
                 return PreparationControl::Continue;
             };
             let mut at_sync = || -> Result<bool> {
-                reorderer.after_step(sim)?;
                 let k = st.steps_done();
                 if k % sync != 0 {
                     return Ok(false);
                 }
-                reorderer.now(sim)?;
+                sync_lists(sim, config)?;
                 let stop = session.stop_due();
                 let by_steps = out.checkpoint_interval_steps > 0
                     && k >= last_checkpoint_step + out.checkpoint_interval_steps;
@@ -368,9 +375,9 @@ where
 }
 
 /// Measures the report of a prepared packing.
-pub(crate) fn report<P: PairLaw, W: WallLaw, N: NeighborFinder>(
+pub(crate) fn report<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
     config: &Config,
-    sim: &Engine<P, W, N>,
+    sim: &Engine<P, W, N, I>,
     outcome: &PreparationOutcome,
     wall_time_s: f64,
 ) -> Result<PreparationReport> {
@@ -467,10 +474,10 @@ impl PreparationReport {
 /// Writes a prepared engine into `dir`: `prepared.dem` (checkpoint, stage
 /// `preparation`), `prepared.data` (LAMMPS data file) and, with a report,
 /// `prepare.json` and `prepare.txt`.
-pub(crate) fn save<P: PairLaw, W: WallLaw, N: NeighborFinder>(
+pub(crate) fn save<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
     dir: &Path,
     config_text: &str,
-    sim: &Engine<P, W, N>,
+    sim: &Engine<P, W, N, I>,
     report: Option<&PreparationReport>,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -500,11 +507,13 @@ pub(crate) fn save<P: PairLaw, W: WallLaw, N: NeighborFinder>(
     Ok(())
 }
 
-impl<P, W, N> Study<P, W, N>
+impl<P, W, N, I, H> Study<P, W, N, I, H>
 where
     P: PairLaw + Clone,
     W: WallLaw + Clone,
     N: NeighborFinder,
+    I: Integrator + Clone,
+    H: StepHook + Clone + Send + Sync,
 {
     /// Prepares the configured system into `dir` (`prepared.dem`, `prepared.data`,
     /// `prepare.json`, `prepare.txt`), continuing from the preparation's checkpoints in
@@ -565,7 +574,11 @@ where
 
     /// Prepares the configured system in memory (nothing saved, no stop): the engine
     /// holding the packing, e.g. for a benchmark.
-    pub fn prepare_in_memory(&self, config: &Config, text: &str) -> crate::Result<Engine<P, W, N>> {
+    pub fn prepare_in_memory(
+        &self,
+        config: &Config,
+        text: &str,
+    ) -> crate::Result<Engine<P, W, N, I>> {
         let session = Session::new(&crate::RunOptions::default());
         match self.run_protocol(config, text, None, &session)? {
             ProtocolEnd::Done(sim, _, _) => {

@@ -8,28 +8,29 @@
 
 use crate::blowup::BlowUp;
 use crate::control::{PROGRESS_EVERY, Progress, Session};
-use crate::engine::{Engine, EngineCheckpoint};
+use crate::engine::{Engine, EngineCheckpoint, follow_reorder_schedule, sync_every, sync_lists};
 use crate::output::{Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo};
-use crate::reorder::{Reorderer, sync_every};
 use crate::rundir::{RunDir, RunInfo};
 use crate::scales::Scales;
 use crate::study::Outcome;
 use anyhow::{Context, Result};
-use dem_core::{ContactList, NeighborFinder, PairLaw, Snapshot, Vec3, WallLaw, WallSide};
+use dem_core::{
+    ContactList, Integrator, NeighborFinder, PairLaw, Snapshot, StepHook, Vec3, WallLaw, WallSide,
+};
 use dem_io::CheckpointStore;
 use dem_io::config::Config;
 use std::path::PathBuf;
 use std::time::Instant;
 
 /// The shear and relaxation stages of one run, on one engine.
-pub(crate) struct Stage<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> {
+pub(crate) struct Stage<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook> {
     config: &'a Config,
     text: &'a str,
     rd: &'a RunDir,
-    sim: Engine<P, W, N>,
+    sim: Engine<P, W, N, I>,
     store: CheckpointStore,
     session: &'a Session<'a>,
-    reorderer: Reorderer,
+    hook: H,
     info: RunInfo,
     scales: Scales,
     shear_steps: u64,
@@ -41,16 +42,18 @@ pub(crate) struct Stage<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> {
     last_checkpoint_step: u64,
 }
 
-impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
+impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
+    Stage<'a, P, W, N, I, H>
+{
     /// The stages of `config` for the engine `sim` (prepared, or restored from a
     /// checkpoint); `relax_only`: no shear.
     pub fn new(
         (config, text): (&'a Config, &'a str),
         rd: &'a RunDir,
-        mut sim: Engine<P, W, N>,
+        mut sim: Engine<P, W, N, I>,
         store: CheckpointStore,
         session: &'a Session<'a>,
-        relax_only: bool,
+        (relax_only, hook): (bool, H),
     ) -> Result<Self> {
         let scales = Scales::of_domain(config, sim.domain());
         let height = scales.wall_gap;
@@ -73,7 +76,9 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
         // the sampling asks for contacts every sample_every steps: they are evaluated
         // again then (to round-off) instead of keeping every pair's force
         sim.set_keep_pair_forces(false);
-        let reorderer = Reorderer::new(config.engine.settings.reorder_every, &sim);
+        // the stage counts re-orderings from its start, a sync step (where the clock of
+        // an engine restored from a checkpoint is 0 too)
+        follow_reorder_schedule(&mut sim, config);
         let sim_step = sim.step_count();
         let mut info = RunInfo::load(&rd.root).unwrap_or_default();
         info.grains = sim.grains().len();
@@ -99,7 +104,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
             sim,
             store,
             session,
-            reorderer,
+            hook,
             sample_every: info.sample_every,
             info,
             scales,
@@ -187,7 +192,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
                 return self.stop();
             }
             self.strain_at_stop = self.strain();
-            self.reorderer.now(&mut self.sim)?;
+            sync_lists(&mut self.sim, self.config)?;
             self.checkpoint()?;
         } else if self.stage_name() == "shear" {
             self.strain_at_stop = self.strain();
@@ -203,7 +208,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
             })? {
                 return self.stop();
             }
-            self.reorderer.now(&mut self.sim)?;
+            sync_lists(&mut self.sim, self.config)?;
             self.checkpoint()?;
         }
         self.info.status = "finished".into();
@@ -345,16 +350,16 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
         written.map_err(|e| anyhow::anyhow!("{e}"))
     }
 
-    /// Engine steps up to step `target`, or fewer when a rebuild makes a re-ordering
-    /// due (which follows); a blow-up becomes its report (written to the run folder,
+    /// Engine steps up to step `target`, the hook acting between them (the engine
+    /// re-orders the grains between steps when due); a blow-up becomes its report (written to the run folder,
     /// the run marked `blew-up`; no checkpoint is written, none deleted).
     fn step_engine(&mut self, target: u64) -> Result<()> {
         let steps = target.saturating_sub(self.sim.step_count());
         let start = self.sim.step_count();
-        let result = self.sim.run_until_rebuilds(steps, self.reorderer.due_at());
+        let result = self.sim.run_with(steps, &mut self.hook);
         self.session.count_steps(self.sim.step_count() - start);
         let e = match result {
-            Ok(_) => return Ok(self.reorderer.after_step(&mut self.sim)?),
+            Ok(()) => return Ok(()),
             Err(e) => e,
         };
         let last_good = match self.store.list() {
@@ -392,7 +397,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder> Stage<'a, P, W, N> {
         if k % sync_every(self.config) != 0 {
             return Ok(false);
         }
-        self.reorderer.now(&mut self.sim)?;
+        sync_lists(&mut self.sim, self.config)?;
         let out = &self.config.output;
         let by_steps = out.checkpoint_interval_steps > 0
             && k >= self.last_checkpoint_step + out.checkpoint_interval_steps;

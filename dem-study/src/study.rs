@@ -16,7 +16,7 @@ use crate::rundir::{RunDir, RunInfo, SERIES, preflight_output_dir, prune_pvd, tr
 use crate::stage::Stage;
 use crate::{summary, sweep};
 use anyhow::{Context, Result, bail};
-use dem_core::{NeighborFinder, PairLaw, WallLaw};
+use dem_core::{Integrator, NeighborFinder, PairLaw, StepHook, WallLaw};
 use dem_io::CheckpointStore;
 use dem_io::checkpoint::CheckpointError;
 use dem_io::config::Config;
@@ -65,11 +65,13 @@ fn parse_inner(text: &str, origin: &str, allow_unstable: bool, warn: bool) -> Re
     Ok(parsed.config)
 }
 
-impl<P, W, N> Study<P, W, N>
+impl<P, W, N, I, H> Study<P, W, N, I, H>
 where
     P: PairLaw + Clone,
     W: WallLaw + Clone,
     N: NeighborFinder,
+    I: Integrator + Clone,
+    H: StepHook + Clone + Send + Sync,
 {
     /// Runs a study (a single run or a sweep) into `dir`; `base` is the folder relative
     /// paths of the study (`preparation.from`) are taken from. A folder that already
@@ -228,7 +230,14 @@ where
         };
         let relax_only =
             session.options.relax_only || RunInfo::load(dir).is_some_and(|i| i.relax_only);
-        let mut stages = Stage::new((config, text), &rd, sim, store, session, relax_only)?;
+        let mut stages = Stage::new(
+            (config, text),
+            &rd,
+            sim,
+            store,
+            session,
+            (relax_only, self.hook().clone()),
+        )?;
         stages.strain_at_stop = strain_at_stop;
         let outcome = stages.run()?;
         if outcome == Outcome::Finished {

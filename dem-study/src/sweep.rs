@@ -12,15 +12,15 @@ use crate::study::Outcome;
 use crate::summary::RunSummary;
 use anyhow::{Context, Result};
 use dem_analysis::{PowerLawFit, bagnold_fit, power_law_prefactor_fit};
-use dem_core::{NeighborFinder, PairLaw, WallLaw};
+use dem_core::{Integrator, NeighborFinder, PairLaw, StepHook, WallLaw};
 use dem_io::SeriesWriter;
 use dem_io::config::Config;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Runs the points of a sweep study into their subfolders of `dir`, then gathers them.
-pub(crate) fn run_sweep<P, W, N>(
-    study: &Study<P, W, N>,
+pub(crate) fn run_sweep<P, W, N, I, H>(
+    study: &Study<P, W, N, I, H>,
     config: &Config,
     base: &Path,
     dir: &Path,
@@ -30,6 +30,8 @@ where
     P: PairLaw + Clone,
     W: WallLaw + Clone,
     N: NeighborFinder,
+    I: Integrator + Clone,
+    H: StepHook + Clone + Send + Sync,
 {
     let lengths = if config.sweep.box_lengths.is_empty() {
         vec![config.cell.length]

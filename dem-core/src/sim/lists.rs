@@ -13,7 +13,7 @@ use crate::vector::ZERO;
 use serde::{Deserialize, Serialize};
 
 /// When the engine re-orders the grains along its spatial order
-/// ([`Simulation::set_spatial_order`]), every [`EngineSettings::reorder_every`]
+/// ([`Simulation::set_spatial_order`]), every [`crate::EngineSettings::reorder_every`]
 /// neighbor rebuilds (0: never), counted by [`Simulation::reorder_clock`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum ReorderSchedule {
@@ -24,8 +24,9 @@ pub enum ReorderSchedule {
     AtRebuild,
     /// Between steps: after the step whose rebuild is the `reorder_every`-th since the
     /// last re-ordering (the clock restarts at 0 after it, its own rebuild not counted),
-    /// the grains are re-ordered with [`Simulation::reorder`]. The loop that re-orders
-    /// after [`Simulation::run_until_rebuilds`] stops, on the engine's count.
+    /// the grains are re-ordered with [`Simulation::reorder`]. A study re-orders this
+    /// way: the re-ordering falls between steps, where a checkpoint can be taken, and
+    /// the clock is part of the checkpointed state.
     AfterStep,
 }
 
@@ -206,7 +207,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
 
     /// Sets when the engine re-orders the grains, and starts its count: from now for
     /// [`ReorderSchedule::AfterStep`] (the clock at 0), from the rebuilds so far for
-    /// [`ReorderSchedule::AtRebuild`] (the clock at [`EngineCounters::rebuilds`]).
+    /// [`ReorderSchedule::AtRebuild`] (the clock at [`crate::EngineCounters::rebuilds`]).
     pub fn set_reorder_schedule(&mut self, schedule: ReorderSchedule) {
         self.reorder_schedule = schedule;
         self.reorder_clock = match schedule {

@@ -454,19 +454,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// One step of the integrator. Fails with [`CoreError::BlowUp`] (the state is then
     /// not usable) when a value turns non-finite or an overlap exceeds the guard.
     pub fn step(&mut self) -> Result<(), CoreError> {
-        self.run_steps(1, u64::MAX, &mut NoHook).map(|_| ())
+        self.run_steps(1, &mut NoHook)
     }
 
     /// One step; `drifted`: the first half already taken (by the last step's gather,
-    /// with what it measured). With `more` steps to come, the rebuild counter below
-    /// `rebuilds` after this step's rebuild check and no re-ordering due after this
-    /// step, this step's gather also takes the next step's first half and returns what
+    /// with what it measured). With `more` steps to come and no re-ordering due after
+    /// this step, this step's gather also takes the next step's first half and returns what
     /// it measured (unless the overlap guard trips).
     fn advance(
         &mut self,
         drifted: Option<DriftMeasures>,
         more: bool,
-        rebuilds: u64,
     ) -> Result<Option<DriftMeasures>, CoreError> {
         if drifted.is_none() && !self.forces_current {
             self.setup()?;
@@ -502,7 +500,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             self.rebuild_now()?;
         }
         self.times.neighbor += t1.elapsed().as_secs_f64();
-        let fuse = more && self.counters.rebuilds < rebuilds && !self.reorder_due_after_step();
+        let fuse = more && !self.reorder_due_after_step();
         let next = self.compute_forces(true, true, fuse);
         self.kicked = true;
         self.step += 1;
@@ -515,7 +513,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// faster, since each step's gather also takes the next step's first half, one
     /// pass over the grains instead of two).
     pub fn run(&mut self, n: u64) -> Result<(), CoreError> {
-        self.run_steps(n, u64::MAX, &mut NoHook).map(|_| ())
+        self.run_steps(n, &mut NoHook)
     }
 
     /// `n` steps as [`run`](Self::run), with `hook` called before and after each
@@ -523,39 +521,20 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// [`before_step`](StepHook::before_step), a [`step`](Self::step) and its
     /// [`after_step`](StepHook::after_step). With [`NoHook`] this is `run`, fused.
     pub fn run_with<H: StepHook>(&mut self, n: u64, hook: &mut H) -> Result<(), CoreError> {
-        self.run_steps(n, u64::MAX, hook).map(|_| ())
+        self.run_steps(n, hook)
     }
 
-    /// Up to `n` steps as [`run`](Self::run), stopping early after the step whose
-    /// neighbor rebuild brings [`EngineCounters::rebuilds`] to `rebuilds` (for a
-    /// caller that acts between steps after some rebuilds, as re-ordering the grains);
-    /// returns the steps taken. On an error the steps taken are in
-    /// [`step_count`](Self::step_count); after a [`CoreError::BlowUp`] the state is
-    /// not usable (its failed step may be followed by the next one's first half).
-    ///
-    /// Kept while callers re-order on their own schedule; the engine's own schedule
-    /// ([`ReorderSchedule::AfterStep`]) replaces it.
-    pub fn run_until_rebuilds(&mut self, n: u64, rebuilds: u64) -> Result<u64, CoreError> {
-        self.run_steps(n, rebuilds, &mut NoHook)
-    }
-
-    /// The loop of [`run_with`](Self::run_with) and
-    /// [`run_until_rebuilds`](Self::run_until_rebuilds). A step that is not fused
+    /// The loop of [`run_with`](Self::run_with). A step that is not fused
     /// with the next (the last, one before a re-ordering, every step of a hook that
     /// acts) ends with the hook's `after_step` and a re-ordering when due.
-    fn run_steps<H: StepHook>(
-        &mut self,
-        n: u64,
-        rebuilds: u64,
-        hook: &mut H,
-    ) -> Result<u64, CoreError> {
+    fn run_steps<H: StepHook>(&mut self, n: u64, hook: &mut H) -> Result<(), CoreError> {
         let mut drifted = None;
         for done in 1..=n {
             if H::ACTS {
                 hook.before_step(&mut self.step_context())?;
             }
             let more = done < n && !H::ACTS;
-            drifted = self.advance(drifted, more, rebuilds)?;
+            drifted = self.advance(drifted, more)?;
             if drifted.is_none() {
                 if H::ACTS {
                     hook.after_step(&mut self.step_context())?;
@@ -563,12 +542,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 if self.reorder_due_after_step() {
                     self.reorder_along_spatial_order()?;
                 }
-                if done == n || self.counters.rebuilds >= rebuilds {
-                    return Ok(done);
-                }
             }
         }
-        Ok(n)
+        Ok(())
     }
 
     /// What a hook may read and change between steps.
@@ -577,6 +553,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         StepContext {
             step: self.step,
             time: self.time,
+            id: &g.id,
+            position: &g.position,
             velocity: &mut g.velocity,
             spin: &mut g.spin,
             force: &g.force,
@@ -612,23 +590,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         if self.team.threads() != threads {
             self.team = Team::new(threads);
         }
-    }
-
-    /// Velocities and spins, for thermostats and minimizers that act between steps.
-    /// Unlike [`grains_mut`](Self::grains_mut) this keeps the neighbor list and forces
-    /// (velocity-dependent forces are re-evaluated at the next step as usual).
-    /// Superseded by a [`StepHook`] with [`run_with`](Self::run_with).
-    pub fn kinematics_mut(&mut self) -> (&mut [Vec3], &mut [Vec3]) {
-        (&mut self.grains.velocity, &mut self.grains.spin)
-    }
-
-    /// Forces and torques of the last evaluation with the velocities and spins to
-    /// change, for minimizers that steer the velocities by the forces between steps
-    /// (as [`kinematics_mut`](Self::kinematics_mut), without copying the forces).
-    /// Superseded by a [`StepHook`] with [`run_with`](Self::run_with).
-    pub fn forces_and_kinematics_mut(&mut self) -> (&[Vec3], &[Vec3], &mut [Vec3], &mut [Vec3]) {
-        let g = &mut self.grains;
-        (&g.force, &g.torque, &mut g.velocity, &mut g.spin)
     }
 
     /// Scales the box about its lower corner by `scale` per axis and remaps every

@@ -1,14 +1,18 @@
 //! A checkpoint of a running engine and back: what `Simulation` holds (grains, box,
-//! settings, clock, contact histories) captured, and restored into a new one.
+//! settings, clock, re-ordering clock, contact histories) captured, and restored into a
+//! new one.
 
 use super::format::{Checkpoint, SavedState};
-use dem_core::{CoreError, NeighborFinder, PairLaw, Simulation, WallLaw};
+use dem_core::{
+    CoreError, Integrator, NeighborFinder, PairLaw, ReorderSchedule, Simulation, WallLaw,
+};
 
 impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> {
     /// Captures a simulation: grains (forces and torques included), box, settings,
-    /// clock and contact histories, plus what the engine does not hold.
-    pub fn capture<P, L, N>(
-        sim: &Simulation<P, L, N>,
+    /// clock, re-ordering clock and contact histories, plus what the engine does not
+    /// hold.
+    pub fn capture<P, L, N, I>(
+        sim: &Simulation<P, L, N, I>,
         strain: f64,
         rng_state: Vec<u8>,
         config_toml: String,
@@ -18,6 +22,7 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
         P: PairLaw<History = H>,
         L: WallLaw<History = W>,
         N: NeighborFinder,
+        I: Integrator,
     {
         Self {
             state: SavedState {
@@ -31,26 +36,38 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
                 config_toml,
                 stage: stage.to_string(),
                 preparation: None,
+                reorder_clock: sim.reorder_clock(),
             },
             pair_histories: sim.pair_histories(),
             wall_histories: sim.wall_histories(),
         }
     }
 
-    /// Restores clock and contact histories into a simulation built from
-    /// `self.state` (its grains, domain and settings, as `Simulation::new` takes
-    /// them), so that stepping continues as if never interrupted.
-    pub fn restore_into<P, L, N>(&self, sim: &mut Simulation<P, L, N>) -> Result<(), CoreError>
+    /// Restores clock and contact histories into a simulation built from this
+    /// checkpoint's grains, box and settings, and the re-ordering clock into one that
+    /// re-orders between steps ([`ReorderSchedule::AfterStep`], as a study's engine);
+    /// one that re-orders inside its rebuilds counts its own rebuilds, the restore's
+    /// included.
+    pub fn restore_into<P, L, N, I>(
+        &self,
+        sim: &mut Simulation<P, L, N, I>,
+    ) -> Result<(), CoreError>
     where
         P: PairLaw<History = H>,
         L: WallLaw<History = W>,
         N: NeighborFinder,
+        I: Integrator,
     {
         sim.restore(
             self.state.step,
             self.state.time,
             self.pair_histories.clone(),
             self.wall_histories.clone(),
-        )
+        )?;
+        if sim.reorder_schedule() == ReorderSchedule::AfterStep {
+            // the restore's own list build is not one the saved engine counted
+            sim.set_reorder_clock(self.state.reorder_clock);
+        }
+        Ok(())
     }
 }

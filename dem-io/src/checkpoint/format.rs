@@ -10,9 +10,11 @@ use serde::{Deserialize, Serialize};
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 /// The oldest format version this crate still reads (version 3 had no
-/// [`SavedState::preparation`]; it reads as `None`).
+/// [`SavedState::preparation`], it reads as `None`; versions 3 and 4 had no
+/// [`SavedState::reorder_clock`], they read as 0: they were written right after a
+/// re-ordering).
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Bytes of the header before the payload.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
@@ -41,6 +43,43 @@ pub struct SavedState {
     /// Where the preparation protocol stood, for a checkpoint taken during it (format
     /// version 4 on).
     pub preparation: Option<dem_core::PreparationState>,
+    /// The engine's re-ordering clock ([`dem_core::Simulation::reorder_clock`]), so that
+    /// the restored engine re-orders the grains at the steps the saved one would have
+    /// (format version 5 on).
+    pub reorder_clock: u64,
+}
+
+/// [`SavedState`] as format version 4 wrote it.
+#[derive(Deserialize)]
+struct SavedStateV4 {
+    grains: Grains,
+    domain: Domain,
+    settings: EngineSettings,
+    step: u64,
+    time: f64,
+    strain: f64,
+    rng_state: Vec<u8>,
+    config_toml: String,
+    stage: String,
+    preparation: Option<dem_core::PreparationState>,
+}
+
+impl From<SavedStateV4> for SavedState {
+    fn from(v: SavedStateV4) -> Self {
+        Self {
+            grains: v.grains,
+            domain: v.domain,
+            settings: v.settings,
+            step: v.step,
+            time: v.time,
+            strain: v.strain,
+            rng_state: v.rng_state,
+            config_toml: v.config_toml,
+            stage: v.stage,
+            preparation: v.preparation,
+            reorder_clock: 0,
+        }
+    }
 }
 
 /// [`SavedState`] as format version 3 wrote it.
@@ -70,6 +109,7 @@ impl From<SavedStateV3> for SavedState {
             config_toml: v.config_toml,
             stage: v.stage,
             preparation: None,
+            reorder_clock: 0,
         }
     }
 }
@@ -80,6 +120,10 @@ fn take_state(version: u32, payload: &[u8]) -> Result<(SavedState, &[u8]), Check
         let (v3, rest): (SavedStateV3, _) =
             postcard::take_from_bytes(payload).map_err(decode_error)?;
         Ok((v3.into(), rest))
+    } else if version == 4 {
+        let (v4, rest): (SavedStateV4, _) =
+            postcard::take_from_bytes(payload).map_err(decode_error)?;
+        Ok((v4.into(), rest))
     } else {
         postcard::take_from_bytes(payload).map_err(decode_error)
     }
@@ -98,6 +142,7 @@ impl Default for SavedState {
             config_toml: String::new(),
             stage: String::new(),
             preparation: None,
+            reorder_clock: 0,
         }
     }
 }

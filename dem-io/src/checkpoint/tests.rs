@@ -38,6 +38,7 @@ fn sample(step: u64) -> Ckpt {
             config_toml: crate::config::default_toml(),
             stage: "shear".into(),
             preparation: None,
+            reorder_clock: 0,
         },
         pair_histories: vec![
             (1, 2, [1e-3, -0.0, 1.0 / 3.0]),
