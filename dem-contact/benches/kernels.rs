@@ -1,5 +1,5 @@
 //! Criterion benches of the contact kernels: ns per pair contact (Hertz–Mindlin–Tsuji
-//! with history, about one contact in five sliding, near the 17% of the sheared
+//! with history, about one contact in five sliding, near the share of the sheared
 //! benchmark state), one by one and in batches of 8 lanes, and per wall contact.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
@@ -39,7 +39,7 @@ fn pair_geometries(n: usize) -> Vec<PairGeometry> {
 const U_MAX: f64 = 0.9;
 
 /// Tangential displacements for `geometries` such that about one contact in five
-/// slides (21.6%; 17% of the sheared benchmark state's contacts slide): `ξ` in the
+/// slides (about the share of sliding contacts in the sheared benchmark state): `ξ` in the
 /// tangent plane with `k_t a |ξ| = u μ|F_n|`, `u` spread evenly over `[0, U_MAX)`
 /// (the damping force adds to the spring's, so some with `u < 1` slide too).
 fn histories_like_shear(

@@ -345,9 +345,9 @@ impl PairLaw for HertzMindlin {
             magnitude_sq[l] = tx * tx + ty * ty + tz * tz;
         }
         // stage 4: the Coulomb cap, lane by lane for the lanes in use above the limit
-        // only (17% of the contacts in the sheared benchmark state, in 70% of the
-        // batches: computing all 8 lanes' square root and two divisions whenever one
-        // lane slides cost more than these few lanes one at a time)
+        // only: a minority of contacts slide, but most batches hold one, so computing
+        // all 8 lanes' square root and two divisions whenever one lane slides costs
+        // more than these few lanes one at a time
         let mut over = 0u32;
         for l in 0..used {
             over |= ((magnitude_sq[l] > limit[l] * limit[l]) as u32) << l;

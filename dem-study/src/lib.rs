@@ -1,7 +1,7 @@
 //! # dem-study
 //!
-//! The shear study of SPEC as a library, generic over the pair law, the wall law and
-//! the neighbor finder: a TOML study (dem-io's [`Config`]) and a run folder in, the
+//! The shear study of SPEC as a library, generic over the pair law, the wall law, the
+//! neighbor finder, the integrator and a step hook: a TOML study (dem-io's [`Config`]) and a run folder in, the
 //! whole protocol out.
 //!
 //! ```no_run
@@ -42,6 +42,13 @@
 //! - [`scales`]: one [`Scales`] value (`t_col`, `v_aff` from the wall gap, steps for a
 //!   strain, the time-step bound) every part reads;
 //! - [`blowup`]: the report of a step that blew up.
+//!
+//! [`Study::new`] runs velocity Verlet with no hook; [`Study::with_integrator`] gives
+//! the study another [`dem_core::Integrator`], [`Study::with_hook`] a
+//! [`dem_core::StepHook`] acting between the steps of the shear and relaxation (a
+//! thermostat, say: `dem-cli/examples/langevin.rs`). The engines re-order their grains
+//! between steps ([`follow_reorder_schedule`]), and every sync step ([`sync_every`])
+//! re-orders them ([`sync_lists`]) as an engine restored from a checkpoint has them.
 //!
 //! A caller (the `dem` command line) picks the concrete laws and finder, shows
 //! progress ([`Monitor`]) and raises the interrupt flag ([`RunOptions::interrupt`]).

@@ -152,7 +152,7 @@ fn corrupt_truncated_and_wrong_version_are_reported() {
 }
 
 #[test]
-fn a_preparation_state_round_trips_and_version_3_still_reads() {
+fn a_preparation_state_round_trips_and_versions_3_and_4_still_read() {
     let mut with = sample(7);
     with.state.preparation = Some(dem_core::PreparationState {
         stage: dem_core::PreparationStage::Relax,
@@ -176,23 +176,34 @@ fn a_preparation_state_round_trips_and_version_3_still_reads() {
     let back = decode::<[f64; 3], [f64; 3]>(&bytes).unwrap();
     assert_eq!(back.state.preparation, with.state.preparation);
     assert_eq!(encode(&back).unwrap(), bytes);
-    // a version-3 file: the state without the trailing `preparation` (postcard
-    // writes `None` as one zero byte), then the histories
+    // files of versions 3 and 4: the state without the trailing `reorder_clock`
+    // (version 4) and `preparation` (version 3; postcard writes 0 and `None` as one
+    // zero byte each), then the histories
     let old = sample(7);
-    let mut state = postcard::to_stdvec(&old.state).unwrap();
-    assert_eq!(state.pop(), Some(0));
     let histories = postcard::to_stdvec(&(&old.pair_histories, &old.wall_histories)).unwrap();
-    state.extend_from_slice(&histories);
-    let mut v3 = Vec::new();
-    v3.extend_from_slice(&MAGIC);
-    v3.extend_from_slice(&3u32.to_le_bytes());
-    v3.extend_from_slice(&(state.len() as u64).to_le_bytes());
-    v3.extend_from_slice(&crc32fast::hash(&state).to_le_bytes());
-    v3.extend_from_slice(&state);
-    let back = decode::<[f64; 3], [f64; 3]>(&v3).unwrap();
-    assert_eq!(back.state.preparation, None);
-    assert_eq!(encode(&back).unwrap(), encode(&old).unwrap());
-    assert_eq!(decode_state(&v3).unwrap(), old.state);
+    let file_of = |version: u32, trailing: usize| {
+        let mut state = postcard::to_stdvec(&old.state).unwrap();
+        for _ in 0..trailing {
+            assert_eq!(state.pop(), Some(0));
+        }
+        state.extend_from_slice(&histories);
+        let mut file = Vec::new();
+        file.extend_from_slice(&MAGIC);
+        file.extend_from_slice(&version.to_le_bytes());
+        file.extend_from_slice(&(state.len() as u64).to_le_bytes());
+        file.extend_from_slice(&crc32fast::hash(&state).to_le_bytes());
+        file.extend_from_slice(&state);
+        file
+    };
+    let v4 = file_of(4, 1);
+    let v3 = file_of(3, 2);
+    for file in [&v4, &v3] {
+        let back = decode::<[f64; 3], [f64; 3]>(file).unwrap();
+        assert_eq!(back.state.preparation, None);
+        assert_eq!(back.state.reorder_clock, 0);
+        assert_eq!(encode(&back).unwrap(), encode(&old).unwrap());
+        assert_eq!(decode_state(file).unwrap(), old.state);
+    }
     let mut v2 = v3.clone();
     v2[8] = 2;
     assert!(matches!(
