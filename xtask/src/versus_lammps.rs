@@ -124,7 +124,7 @@ impl Default for Options {
             lmp: "lmp".into(),
             out: None,
             tune: true,
-            skins: vec![0.2, 0.3, 0.4, 0.6],
+            skins: vec![0.3, 0.4, 0.6, 0.8, 1.0],
             tune_steps: 1000,
         }
     }
@@ -134,7 +134,7 @@ impl Default for Options {
 /// study (checked against what it prints), handed to LAMMPS's input.
 const RATE_TCOL: &str = "2.4e-3";
 
-const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out RESULTS.md] [--no-tune] [--skins 0.2,0.3,0.4,0.6] [--tune-steps N (1000)]";
+const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out RESULTS.md] [--no-tune] [--skins 0.3,0.4,0.6,0.8,1.0] [--tune-steps N (1000)]";
 
 fn value<'a>(it: &mut impl Iterator<Item = &'a String>, flag: &str) -> Result<&'a String> {
     it.next()
@@ -583,6 +583,27 @@ pub fn run(args: &[String]) -> Result<()> {
             "\nLAMMPS tuning (best of 2 runs of {} steps, steps/s):\n{table}",
             o.tune_steps
         );
+        let largest = o.skins.iter().copied().fold(0.0_f64, f64::max);
+        let smallest = o.skins.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut table = table;
+        for (k, c) in chosen.iter().enumerate() {
+            // a best skin at an end of the range tried may not be LAMMPS's best
+            let edge = if c.skin >= largest && largest > smallest {
+                Some(("largest", "larger"))
+            } else if c.skin <= smallest && largest > smallest {
+                Some(("smallest", "smaller"))
+            } else {
+                None
+            };
+            if let Some((end, beyond)) = edge {
+                let line = format!(
+                    "\nNote: on {} rank(s) the fastest skin is the {end} tried ({}); a {beyond} one (--skins) may be faster still.\n",
+                    o.counts[k], c.skin
+                );
+                eprint!("{line}");
+                table.push_str(&line);
+            }
+        }
         (chosen, Some(table))
     } else {
         (vec![LammpsConfig::DEFAULT; o.counts.len()], None)
