@@ -75,7 +75,7 @@ enum Command {
     ///
     /// Without STUDY it runs the embedded default: the paper's 13147-grain powder,
     /// unmixed start, gamma_dot t_col = 2.4e-3, for a strain that finishes in about ten
-    /// minutes on 2 cores. A study with a [sweep] table runs each point into its own
+    /// minutes on 2 cores. A study with a `[sweep]` table runs each point into its own
     /// subfolder and gathers steady.csv and the rate-dependence figure. Running again
     /// into the same folder continues (finished runs are skipped). Ctrl-C, SIGTERM and
     /// SIGHUP write a checkpoint (at the next sync step, within 1000 steps) and exit
@@ -85,8 +85,8 @@ enum Command {
         /// The study file (TOML; `dem config default` prints every key). Default: the
         /// embedded default study.
         study: Option<PathBuf>,
-        /// Output folder. Default: output.dir if the study sets it, else runs/<study
-        /// name> (runs/default for the embedded study).
+        /// Output folder. Default: output.dir if the study sets it, else `runs/<study
+        /// name>` (`runs/default` for the embedded study).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: engine.threads; 0 = all cores). More than the cores
@@ -149,8 +149,8 @@ enum Command {
     /// newest, bitwise as if never stopped.
     #[command(after_help = EXIT_CODES)]
     Prepare {
-        /// The study file whose [powder], [box], [material], [engine] and
-        /// [preparation] are used (default: the embedded default study).
+        /// The study file whose `[powder]`, `[box]`, `[material]`, `[engine]` and
+        /// `[preparation]` are used (default: the embedded default study).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Output folder.

@@ -164,7 +164,7 @@ pub struct RunDirLock {
 }
 
 impl RunDirLock {
-    /// Checks the folder ([`preflight_output_dir`]: creating it when missing), locks it
+    /// Checks the folder (creating it when missing), locks it
     /// and removes the temporary files interrupted atomic writes left in it. A folder
     /// locked by another process is an error naming the folder and that process's pid,
     /// and nothing in the folder is touched.
