@@ -27,6 +27,10 @@ pub const DEFAULT_CUBE_SIDE: f64 = 27.0;
 /// Relative tolerance on `L/a` when counting whole cubes.
 const WHOLE_CUBE_TOLERANCE: f64 = 1e-9;
 
+/// The most cubes a grid may have: cubes much smaller than a grain hold nothing, and
+/// beyond this count the per-cube arrays alone take gigabytes.
+pub const MAX_CUBES: f64 = (1u64 << 24) as f64;
+
 /// How the densities `ρ_loc,s`, `ρ_s` of the mixing index are weighted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -112,6 +116,15 @@ impl CubeGrid {
                 });
             }
             counts[k] = n as usize;
+        }
+        let cubes: f64 = counts.iter().map(|&n| n as f64).product();
+        if cubes > MAX_CUBES {
+            return Err(AnalysisError::TooManyCubes {
+                side,
+                cubes,
+                smallest_side: lengths.iter().copied().fold(f64::INFINITY, f64::min)
+                    / MAX_CUBES.cbrt().floor(),
+            });
         }
         Ok(Self {
             side,

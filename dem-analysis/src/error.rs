@@ -24,6 +24,19 @@ pub enum AnalysisError {
         /// The box length along that axis.
         length: f64,
     },
+    /// The mixing cube side `a` gives more cubes than [`crate::cubes::MAX_CUBES`].
+    #[error(
+        "mixing cube side a = {side} gives {cubes:.3e} cubes in the box, more than the {} allowed; a must be at least about {smallest_side:.4}",
+        crate::cubes::MAX_CUBES
+    )]
+    TooManyCubes {
+        /// The cube side `a`.
+        side: f64,
+        /// Cubes it gives.
+        cubes: f64,
+        /// About the smallest side allowed in this box.
+        smallest_side: f64,
+    },
     /// A number of z-layers of zero was asked for.
     #[error("the number of z-layers for {what} is 0; it must be at least 1")]
     NoLayers {

@@ -220,3 +220,34 @@ fn cube_larger_than_box_is_an_error() {
         ));
     }
 }
+
+/// Cubes far below a grain's size are refused before their arrays are allocated (a
+/// side of 1e-3 in a box of 60 would be 1.3e14 cubes), naming the smallest side allowed.
+#[test]
+fn too_many_cubes_is_an_error_not_an_allocation() {
+    let (grains, _) = arrangement();
+    let domain = Domain::shear_cell(60.0, 60.0, 60.0, Vec3::zeros());
+    let contacts = ContactList::default();
+    let snapshot = Snapshot::new(0, 0.0, &grains, &domain, &contacts);
+    for side in [1e-3, 0.1] {
+        let s = CubeSettings {
+            side,
+            ..CubeSettings::default()
+        };
+        let err = cube_analysis(&snapshot, &s).unwrap_err();
+        assert!(
+            matches!(err, AnalysisError::TooManyCubes { cubes, .. } if cubes > dem_analysis::cubes::MAX_CUBES),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("must be at least about 0.234"),
+            "{err}"
+        );
+    }
+    // just inside the limit: 256 cubes per edge
+    let s = CubeSettings {
+        side: 60.0 / 256.0,
+        ..CubeSettings::default()
+    };
+    assert!(cube_analysis(&snapshot, &s).is_ok());
+}

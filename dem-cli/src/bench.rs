@@ -28,6 +28,8 @@ pub struct BenchPlan {
     pub compare: Vec<u32>,
     /// Rounds of the comparison.
     pub rounds: u32,
+    /// The most memory the preparation may take (`--max-memory`).
+    pub max_memory: Option<u64>,
 }
 
 impl BenchPlan {
@@ -109,6 +111,7 @@ pub fn bench(
         }
         None => {
             println!("bench: no --state given; preparing the study's system first");
+            dem_study::check_memory(&config, plan.max_memory)?;
             study.prepare_in_memory(&config, &text)?
         }
     };

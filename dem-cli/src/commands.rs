@@ -18,10 +18,15 @@ use std::process::ExitCode;
 
 /// The options of a run from the command line: its stop, the blow-up guard, Ctrl-C
 /// and the progress on this terminal.
-fn options(stop_after: Option<u64>, allow_unstable: bool) -> RunOptions<'static> {
+fn options(
+    stop_after: Option<u64>,
+    allow_unstable: bool,
+    max_memory: Option<u64>,
+) -> RunOptions<'static> {
     RunOptions {
         stop_after,
         allow_unstable,
+        max_memory,
         interrupt: Some(crate::signal::flag()),
         monitor: Some(&Terminal),
         ..RunOptions::default()
@@ -97,6 +102,7 @@ fn lock(dir: &Path) -> Result<RunDirLock> {
 
 /// Runs the parsed command line.
 pub fn dispatch(cli: Cli) -> Result<ExitCode> {
+    let max_memory = cli.max_memory;
     match cli.command {
         Command::Run {
             study,
@@ -129,7 +135,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &text,
                     &base,
                     &dir,
-                    &options(stop_after, allow_unstable),
+                    &options(stop_after, allow_unstable, max_memory),
                 )?,
                 &dir,
             )
@@ -160,7 +166,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &RunOptions {
                         resuming: true,
                         time_step_override,
-                        ..options(stop_after, allow_unstable)
+                        ..options(stop_after, allow_unstable, max_memory)
                     },
                 )?,
                 &dir,
@@ -181,7 +187,12 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             crate::signal::install();
             let study = assemble::study(&config)?;
             if study
-                .prepare(&config, &text, &out, &options(stop_after, allow_unstable))?
+                .prepare(
+                    &config,
+                    &text,
+                    &out,
+                    &options(stop_after, allow_unstable, max_memory),
+                )?
                 .is_none()
             {
                 println!(
@@ -234,7 +245,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &text,
                     Path::new("."),
                     &out,
-                    &options(stop_after, allow_unstable),
+                    &options(stop_after, allow_unstable, max_memory),
                 )?,
                 &out,
             )
@@ -267,7 +278,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                     &out,
                     &RunOptions {
                         relax_only: true,
-                        ..options(None, allow_unstable)
+                        ..options(None, allow_unstable, max_memory)
                     },
                 )?,
                 &out,
@@ -300,6 +311,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                 oversubscribe,
                 compare: compare_threads,
                 rounds,
+                max_memory,
             },
             allow_unstable,
         ),

@@ -57,6 +57,11 @@ process into the same folder is refused with an error naming the holder's pid (s
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// The most memory a run may take, as bytes or with a unit (`512M`, `2G`, `1.5GiB`).
+    /// Default: what the machine has available. A study estimated above it is refused
+    /// before anything is allocated, with the estimate
+    #[arg(long, global = true, value_parser = input::parse_bytes)]
+    max_memory: Option<u64>,
 }
 
 /// Density weighting of the mixing index δΘ.

@@ -365,6 +365,11 @@ fn physical_preflight_names_the_key() {
             ("volume_fraction = 0.6", "volume_fraction = 0.0"),
             "powder.volume_fraction",
         ),
+        // plans no machine can run: more grains than the engine indexes, cubes far
+        // below a grain, step counts beyond any run (refused before any allocation)
+        (("length = 12.0", "length = 1e7"), "box.length"),
+        (("cube = 6.0", "cube = 0.01"), "sampling.cube"),
+        (("strain = 0.1979", "strain = 1e300"), "shear.strain"),
     ];
     for (k, ((from, to), key)) in cases.iter().enumerate() {
         let file = dir.join(format!("case{k}.toml"));
@@ -627,4 +632,47 @@ fn resume_takes_the_time_step_from_the_checkpoint() {
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("run.json")).unwrap()).unwrap();
     assert_eq!(info["status"], "finished");
     assert_eq!(info["time_step"].as_f64(), Some(8e-6));
+}
+
+/// A study estimated above the memory allowed is refused before anything is allocated,
+/// naming the estimate and the limit; the same study within the limit's reach passes
+/// this check (here: its preparation starts).
+#[test]
+fn a_study_too_large_for_the_memory_allowed_is_refused_with_its_estimate() {
+    let dir = scratch("max-memory");
+    let file = dir.join("large.toml");
+    std::fs::write(&file, edited(&[("length = 12.0", "length = 1000.0")])).unwrap();
+    let out_dir = dir.join("out");
+    let out = run(&["run", s(&file), "--out", s(&out_dir), "--max-memory", "1G"]);
+    let (stdout, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(stderr.contains("the study needs about"), "{stderr}");
+    assert!(
+        stderr.contains("more than the 1.000 GiB allowed by --max-memory"),
+        "{stderr}"
+    );
+    assert!(!out_dir.join("checkpoints").exists(), "nothing computed");
+    let out = run(&[
+        "run",
+        s(&file),
+        "--out",
+        s(&out_dir),
+        "--max-memory",
+        "lots",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out).1.contains("not a size"));
+    let small = dir.join("small.toml");
+    std::fs::write(&small, small_text()).unwrap();
+    let out = run(&[
+        "prepare",
+        "--config",
+        s(&small),
+        "--out",
+        s(&dir.join("prepared")),
+        "--max-memory",
+        "1K",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out).1.contains("allowed by --max-memory"));
 }

@@ -51,6 +51,10 @@ pub struct RunOptions<'a> {
     pub interrupt: Option<&'a AtomicBool>,
     /// Where progress goes (none: nowhere).
     pub monitor: Option<&'a dyn Monitor>,
+    /// The most heap bytes the run may take (`--max-memory`); `None`: what the machine
+    /// has available ([`crate::resources::memory_limit`]). A study estimated above it
+    /// is refused before anything is allocated.
+    pub max_memory: Option<u64>,
 }
 
 impl std::fmt::Debug for RunOptions<'_> {
@@ -61,6 +65,7 @@ impl std::fmt::Debug for RunOptions<'_> {
             .field("allow_unstable", &self.allow_unstable)
             .field("resuming", &self.resuming)
             .field("time_step_override", &self.time_step_override)
+            .field("max_memory", &self.max_memory)
             .field("interrupted", &self.interrupted())
             .finish_non_exhaustive()
     }

@@ -23,6 +23,26 @@ pub enum StudyError {
         /// The study's `engine.time_step`.
         study: f64,
     },
+    /// The study needs more memory than the run may take (estimated from the study file
+    /// before anything is allocated).
+    #[error(
+        "the study needs about {} ({grains:.3e} grains, {cubes:.3e} mixing cubes), more than the {} {source_of_limit}; make box.length (or sweep.box_lengths) smaller or sampling.cube larger, or allow more with --max-memory",
+        dem_io::config::resources::human_bytes(*needed),
+        dem_io::config::resources::human_bytes(*limit)
+    )]
+    TooLarge {
+        /// Estimated peak heap bytes.
+        needed: f64,
+        /// Grains of the largest box.
+        grains: f64,
+        /// Mixing cubes of the largest box.
+        cubes: f64,
+        /// The bytes allowed.
+        limit: f64,
+        /// Where the limit comes from (`available on this machine (MemAvailable)`, or
+        /// `allowed by --max-memory`).
+        source_of_limit: String,
+    },
     /// Anything else (a bad study file, an unusable folder, I/O, a failed step): the
     /// message names the key, path or value, with its causes after `: `.
     #[error("{0}")]

@@ -528,6 +528,7 @@ where
         dir: &Path,
         options: &crate::RunOptions<'_>,
     ) -> crate::Result<Option<PreparationReport>> {
+        crate::resources::check_memory(config, options.max_memory)?;
         Ok(self.prepare_into(config, text, dir, &Session::new(options))?)
     }
 

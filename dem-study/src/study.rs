@@ -95,6 +95,7 @@ where
         session: &Session<'_>,
     ) -> Result<Outcome> {
         let config = parse_quiet(text, "study", session.options.allow_unstable)?;
+        crate::resources::check_memory(&config, session.options.max_memory)?;
         preflight_output_dir(dir)?;
         let study = dir.join("study.toml");
         if study.exists() {

@@ -24,6 +24,7 @@
 //! ```
 
 mod error;
+pub mod resources;
 mod scales;
 mod schema;
 mod spans;
@@ -35,6 +36,7 @@ pub use dem_contact::DampingMode;
 pub use dem_contact::hertz_mindlin::HERTZ_DURATION_FACTOR;
 pub use dem_core::RelaxationMethod;
 pub use error::{ConfigError, Location, StabilityWarning};
+pub use resources::Resources;
 pub use scales::Scales;
 pub use schema::{
     BoxConfig, Config, DumpFormat, EngineConfig, GrainTypeConfig, MaterialConfig, NeighborKind,

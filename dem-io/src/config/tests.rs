@@ -415,3 +415,35 @@ fn hertz_duration_factor_is_the_integral() {
     let integral = 2.0 * sum * h / 3.0;
     approx::assert_relative_eq!(HERTZ_DURATION_FACTOR, integral, max_relative = 1e-12);
 }
+
+#[test]
+fn plans_beyond_any_machine_are_refused_by_key() {
+    // 3e19 grains: more than the engine's 32-bit indices
+    let e = err("[box]\nlength = 1e7\n[sampling]\ncube = 1e6\n");
+    assert_names(&e, "box.length", Some(2));
+    assert!(
+        e.to_string()
+            .contains("the engine holds at most 4294967295"),
+        "{e}"
+    );
+    // cubes far below a grain
+    let e = err("[sampling]\ncube = 0.01\n");
+    assert_names(&e, "sampling.cube", Some(2));
+    assert!(e.to_string().contains("mixing cubes"), "{e}");
+    // a strain that needs more steps than any run
+    let e = err("[shear]\nstrain = 1e300\n");
+    assert_names(&e, "shear.strain", Some(2));
+    assert!(
+        e.to_string().contains("a stage may plan at most 1e13"),
+        "{e}"
+    );
+    let e = err("[preparation]\nmax_steps = 100000000000000\n");
+    assert_names(&e, "preparation.max_steps", Some(2));
+    // a sweep's box is checked as the study's
+    let e = err("[sweep]\nbox_lengths = [54.241, 1e7]\n");
+    assert_names(&e, "sweep.box_lengths[1]", Some(2));
+    // the default study's estimate: 13147 grains, well under a gigabyte
+    let r = Resources::of(&Config::default());
+    assert!((13_000.0..13_300.0).contains(&r.grains), "{r:?}");
+    assert!(r.bytes < 1e9, "{r:?}");
+}

@@ -4,6 +4,7 @@
 
 use super::Config;
 use super::error::{ConfigError, StabilityWarning, collect};
+use super::resources::{MAX_GRAINS, MAX_MIXING_CUBES, MAX_STEPS, Resources};
 use super::spans::SpanIndex;
 use dem_contact::DampingMode;
 use std::fmt;
@@ -185,6 +186,22 @@ impl Config {
             }
         };
         min_length(&mut c, "box.length", self.cell.length);
+        let phi = p.volume_fraction;
+        let counts_ok = table_ok && !p.types.is_empty() && pos(phi) && phi <= MAX_VOLUME_FRACTION;
+        let grains_fit = |c: &mut Checker<'_>, key: &str, l: f64| {
+            if counts_ok && pos(l) {
+                let grains = Resources::of_box(self, l).grains;
+                c.check(
+                    key,
+                    grains <= MAX_GRAINS,
+                    l,
+                    format!(
+                        "gives {grains:.3e} grains at powder.volume_fraction = {phi}; the engine holds at most {MAX_GRAINS} (32-bit grain indices)"
+                    ),
+                );
+            }
+        };
+        grains_fit(&mut c, "box.length", self.cell.length);
 
         let pr = &self.preparation;
         let n_types = p.types.len() as u32;
@@ -205,9 +222,9 @@ impl Config {
         );
         c.check(
             "preparation.shrink_steps",
-            pr.shrink_steps > 0,
+            pr.shrink_steps > 0 && pr.shrink_steps as f64 <= MAX_STEPS,
             pr.shrink_steps,
-            "must be > 0",
+            format!("must be > 0 and at most {MAX_STEPS:e}"),
         );
         c.check(
             "preparation.max_force_ratio",
@@ -223,9 +240,9 @@ impl Config {
         );
         c.check(
             "preparation.max_steps",
-            pr.max_steps > 0,
+            pr.max_steps > 0 && pr.max_steps as f64 <= MAX_STEPS,
             pr.max_steps,
-            "must be > 0",
+            format!("must be > 0 and at most {MAX_STEPS:e}"),
         );
         c.check(
             "preparation.time_step",
@@ -260,6 +277,26 @@ impl Config {
             POS,
         );
         c.check("shear.strain", pos(s.strain), s.strain, POS);
+        let scales_ok = table_ok && !p.types.is_empty() && pos(self.material.kn);
+        if scales_ok && pos(s.strain) && pos(s.strain_rate_tcol) && pos(e.time_step) {
+            let rate = super::Scales::of_config(self).strain_rate;
+            let steps = s.strain / (rate * e.time_step);
+            c.check(
+                "shear.strain",
+                steps <= MAX_STEPS,
+                s.strain,
+                format!(
+                    "needs {steps:.3e} steps of engine.time_step = {} at shear.strain_rate_tcol = {}; a stage may plan at most {MAX_STEPS:e}",
+                    e.time_step, s.strain_rate_tcol
+                ),
+            );
+        }
+        c.check(
+            "shear.relax_steps",
+            s.relax_steps as f64 <= MAX_STEPS,
+            s.relax_steps,
+            format!("a stage may plan at most {MAX_STEPS:e} steps"),
+        );
         if s.relax {
             c.check(
                 "shear.relax_steps",
@@ -287,7 +324,7 @@ impl Config {
             }
         }
         if c.check("sampling.cube", pos(sa.cube), sa.cube, POS) && pos(self.cell.length) {
-            c.check(
+            let whole = c.check(
                 "sampling.cube",
                 sa.cube <= self.cell.length,
                 sa.cube,
@@ -296,6 +333,19 @@ impl Config {
                     self.cell.length
                 ),
             );
+            let cubes = Resources::of(self).mixing_cubes;
+            if whole {
+                c.check(
+                    "sampling.cube",
+                    cubes <= MAX_MIXING_CUBES,
+                    sa.cube,
+                    format!(
+                        "gives {cubes:.3e} mixing cubes in box.length = {}; at most {MAX_MIXING_CUBES} (a side of at least {:.4})",
+                        self.cell.length,
+                        self.cell.length / MAX_MIXING_CUBES.cbrt().floor()
+                    ),
+                );
+            }
         }
         c.check(
             "sampling.profile_layers",
@@ -365,6 +415,7 @@ impl Config {
         }
         for (k, &l) in sw.box_lengths.iter().enumerate() {
             min_length(&mut c, &format!("sweep.box_lengths[{k}]"), l);
+            grains_fit(&mut c, &format!("sweep.box_lengths[{k}]"), l);
         }
         c.errors
     }
