@@ -90,7 +90,7 @@ pub use stress::{
     Stress, StressDecomposition, StressTensor, WallForces, WallLoad, pair_branch,
     stress_decomposition, stress_tensor, wall_loads,
 };
-pub use summary::{SteadyStateSummary, Summary};
+pub use summary::{Steadiness, SteadyStateSummary, Summary};
 pub use thermo::{
     DEFAULT_TEMPERATURE_LAYERS, MixingRow, PAPER_NORMAL_STIFFNESS, ThermoRow, ThermoSettings,
     collision_time, shear_strain,

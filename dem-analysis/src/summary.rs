@@ -31,6 +31,64 @@ pub struct SteadyStateSummary {
     /// Whether the averaging window starts at or after the onset (`None` without onset):
     /// `false` warns that the window still holds part of the transient.
     pub window_after_onset: Option<bool>,
+    /// Whether the window is a steady state by the tests above, and why not.
+    #[serde(default)]
+    pub steadiness: Steadiness,
+}
+
+/// The verdict on an averaging window: steady only when the MSER onset of `P/k_n` lies
+/// inside the series (not at the limit of its search, half the series), the window
+/// starts after it, and the block-averaging errors of `P/k_n` and `τ/k_n` converged.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Steadiness {
+    /// Every test passed.
+    pub steady: bool,
+    /// Why not, one sentence per failed test (empty when steady).
+    pub reasons: Vec<String>,
+}
+
+impl Steadiness {
+    /// The verdict for `samples` samples of `P/k_n` with these results.
+    pub fn judge(
+        samples: usize,
+        onset: Option<MserOnset>,
+        window_after_onset: Option<bool>,
+        pressure: &SteadyState,
+        shear_stress: &SteadyState,
+    ) -> Self {
+        let mut reasons = Vec::new();
+        match onset {
+            None => reasons.push(format!(
+                "too few samples ({samples}) for the MSER-{MSER_BATCH} onset test (at least {})",
+                4 * MSER_BATCH
+            )),
+            Some(o) => {
+                let batches = samples / o.batch_size.max(1);
+                if o.index / o.batch_size.max(1) >= batches / 2 {
+                    reasons.push(
+                        "the MSER onset of P lies at the limit of its search (half the series): P is still drifting"
+                            .to_string(),
+                    );
+                } else if window_after_onset == Some(false) {
+                    reasons.push(
+                        "the averaging window starts before the MSER onset of P: it holds part of the transient"
+                            .to_string(),
+                    );
+                }
+            }
+        }
+        for (name, s) in [("P", pressure), ("tau", shear_stress)] {
+            if !s.converged {
+                reasons.push(format!(
+                    "the block-averaging error of {name} did not converge (too few independent blocks in the window)"
+                ));
+            }
+        }
+        Self {
+            steady: reasons.is_empty(),
+            reasons,
+        }
+    }
 }
 
 impl SteadyStateSummary {
@@ -48,6 +106,13 @@ impl SteadyStateSummary {
         let onset = mser_onset(&p, MSER_BATCH).ok();
         let onset_strain = onset.and_then(|o| strain.get(o.index).copied());
         let window_after_onset = onset_strain.map(|s| pressure_kn.strain_start >= s);
+        let steadiness = Steadiness::judge(
+            p.len(),
+            onset,
+            window_after_onset,
+            &pressure_kn,
+            &shear_stress_kn,
+        );
         Ok(Self {
             window,
             pressure_kn,
@@ -57,6 +122,7 @@ impl SteadyStateSummary {
             onset,
             onset_strain,
             window_after_onset,
+            steadiness,
         })
     }
 }

@@ -279,3 +279,80 @@ fn steady_state_summary_of_a_thermo_series() {
     assert_eq!(s.window_after_onset, Some(true));
     assert!(s.onset_strain.unwrap() < 699.5);
 }
+
+/// A thermo row at `strain` with pressure `p` and shear stress `tau` (over k_n).
+fn thermo_row(k: u64, strain: f64, p: f64, tau: f64) -> ThermoRow {
+    ThermoRow {
+        step: k,
+        time: k as f64,
+        strain,
+        P_kn: p,
+        Pkin_kn: 1e-6,
+        sxx_kn: 0.0,
+        syy_kn: 0.0,
+        szz_kn: p,
+        sxy_kn: 0.0,
+        sxz_kn: -tau,
+        syz_kn: 0.0,
+        contacts: 10,
+        wall_contacts: 2,
+        ke_trans: 0.0,
+        ke_rot: 0.0,
+    }
+}
+
+/// Uncorrelated noise in [-1, 1] (SplitMix64), so that the block errors can converge.
+fn noise(k: u64) -> f64 {
+    let mut z = k.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    2.0 * ((z >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+}
+
+/// The verdict: a stationary series after a short transient is steady; one still
+/// falling through its whole length (as the default run's P, which drops 32% inside
+/// its window) is "not steady", saying that the MSER onset is at its limit.
+#[test]
+fn steadiness_tells_a_stationary_series_from_a_falling_one() {
+    let stationary: Vec<ThermoRow> = (0..3000u64)
+        .map(|k| {
+            let g = 0.1 * k as f64;
+            let p = 1e-4 * (1.0 + 2.0 * (-g / 5.0).exp() + 0.02 * noise(k));
+            thermo_row(k, g, p, 4e-5 * (1.0 + 0.02 * noise(k + 7_000)))
+        })
+        .collect();
+    let s = SteadyStateSummary::from_thermo(&stationary, 100.0).unwrap();
+    assert!(s.steadiness.steady, "{:?}", s.steadiness);
+    assert!(s.steadiness.reasons.is_empty());
+
+    let falling: Vec<ThermoRow> = (0..3000u64)
+        .map(|k| {
+            let g = 0.1 * k as f64;
+            let p = 1e-4 * (3.0 * (-g / 200.0).exp() + 0.02 * noise(k));
+            thermo_row(k, g, p, 4e-5 * (-g / 200.0).exp())
+        })
+        .collect();
+    let s = SteadyStateSummary::from_thermo(&falling, 100.0).unwrap();
+    assert!(!s.steadiness.steady, "{s:?}");
+    assert!(
+        s.steadiness
+            .reasons
+            .iter()
+            .any(|r| r.contains("limit of its search")),
+        "{:?}",
+        s.steadiness.reasons
+    );
+
+    // too short for the onset test
+    let short: Vec<ThermoRow> = (0..10u64)
+        .map(|k| thermo_row(k, k as f64, 1e-4, 4e-5))
+        .collect();
+    let s = SteadyStateSummary::from_thermo(&short, 5.0).unwrap();
+    assert!(!s.steadiness.steady);
+    assert!(
+        s.steadiness.reasons[0].contains("too few samples"),
+        "{:?}",
+        s.steadiness
+    );
+}

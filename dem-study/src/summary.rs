@@ -82,7 +82,15 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     let max_strain = thermo.iter().map(|r| r.strain).fold(0.0, f64::max);
     let window = steady_window(config, max_strain);
     let steady = match SteadyStateSummary::from_thermo(&thermo, window) {
-        Ok(s) => Some(s),
+        Ok(s) => {
+            if !s.steadiness.steady {
+                notes.push(format!(
+                    "not steady: {}; the averages are of the last window only",
+                    s.steadiness.reasons.join("; ")
+                ));
+            }
+            Some(s)
+        }
         Err(e) => {
             notes.push(format!("no steady-state average: {e}"));
             None
@@ -179,6 +187,11 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
             relaxation: relaxation.as_ref(),
             t_col,
             weighting: weighting(config).name(),
+            steady: summary
+                .summary
+                .steady_state
+                .as_ref()
+                .is_some_and(|s| s.steadiness.steady),
         },
     )?;
     for skipped in &figures.skipped {
@@ -230,8 +243,16 @@ fn write_readme(dir: &Path, info: Option<&RunInfo>, summary: &RunSummary) -> Res
         }
     }
     if let Some(s) = &summary.summary.steady_state {
+        let heading = if s.steadiness.steady {
+            "Steady state".to_string()
+        } else {
+            format!(
+                "NOT a steady state ({}); averages",
+                s.steadiness.reasons.join("; ")
+            )
+        };
         text.push_str(&format!(
-            "Steady state over the last {:.3} strain units (gamma in [{:.3}, {:.3}]):\n  P/k_n = {:.4e} +- {:.1e}\n  P_kin/k_n = {:.4e} +- {:.1e}\n  tau/k_n = -sigma_xz/k_n = {:.4e} +- {:.1e}\n\n",
+            "{heading} over the last {:.3} strain units (gamma in [{:.3}, {:.3}]):\n  P/k_n = {:.4e} +- {:.1e}\n  P_kin/k_n = {:.4e} +- {:.1e}\n  tau/k_n = -sigma_xz/k_n = {:.4e} +- {:.1e}\n\n",
             s.window,
             s.pressure_kn.strain_start,
             s.pressure_kn.strain_end,

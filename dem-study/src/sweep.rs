@@ -124,6 +124,10 @@ pub struct SteadyRow {
     pub tau_kn: f64,
     /// Its error.
     pub tau_kn_error: f64,
+    /// Whether the run's final window passed the steady-state tests
+    /// ([`dem_analysis::Steadiness`]); a fit over runs that are not steady tests nothing.
+    #[serde(default)]
+    pub steady: bool,
     /// The run folder.
     pub run: String,
 }
@@ -175,6 +179,7 @@ pub(crate) fn gather_sweep(
                 Pkin_kn_error: st.kinetic_pressure_kn.error,
                 tau_kn: st.shear_stress_kn.mean,
                 tau_kn_error: st.shear_stress_kn.error,
+                steady: st.steadiness.steady,
                 run: sub.display().to_string(),
             }),
             None => out
@@ -185,11 +190,17 @@ pub(crate) fn gather_sweep(
     let mut w = SeriesWriter::create(
         dir.join("steady.csv"),
         &[
-            "steady-state values of each sweep run over its last steady window; tau = -sigma_xz; values over k_n",
+            "values of each sweep run averaged over its last window (steady = whether that window passed the steady-state tests); tau = -sigma_xz; values over k_n",
         ],
     )?;
     for r in &rows {
         w.write(r)?;
+        if !r.steady {
+            out.notes.push(format!(
+                "{}: its final window is not a steady state (see its summary.json); the fits include it",
+                r.run
+            ));
+        }
     }
     let mut lengths: Vec<f64> = rows.iter().map(|r| r.box_length).collect();
     lengths.sort_by(f64::total_cmp);

@@ -44,6 +44,9 @@ pub struct RunData<'a> {
     pub t_col: f64,
     /// Name of the mixing index's weighting, for the title.
     pub weighting: &'a str,
+    /// Whether the final window passed the steady-state tests (the profile's title says
+    /// "last window, not steady" otherwise).
+    pub steady: bool,
 }
 
 /// The figures [`run_figures`] wrote and those it left out for want of data.
@@ -170,7 +173,11 @@ pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError>
     {
         line_chart(
             &path,
-            "Velocity profile over the steady window",
+            if data.steady {
+                "Velocity profile over the steady window"
+            } else {
+                "Velocity profile over the last window (not steady)"
+            },
             "z / L",
             "v_x / v_aff",
             &[

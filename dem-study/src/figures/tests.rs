@@ -103,6 +103,7 @@ fn run_figures_writes_every_figure() {
             relaxation: Some(&fit),
             t_col,
             weighting: "mass",
+            steady: true,
         },
     )
     .unwrap();
@@ -143,6 +144,7 @@ fn run_figures_without_data_skips_with_reasons() {
             relaxation: None,
             t_col: 1.0,
             weighting: "number",
+            steady: false,
         },
     )
     .unwrap();
