@@ -171,7 +171,7 @@ pub fn convert(
         })?;
         let state = checkpoint::decode_state(&bytes).map_err(|e| CheckpointError::InFile {
             path: input.display().to_string(),
-            source: Box::new(e),
+            error: Box::new(e),
         })?;
         crate::atomic::write_atomically(output, &bytes).map_err(|e| CheckpointError::Io {
             path: output.display().to_string(),

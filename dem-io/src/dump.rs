@@ -61,12 +61,12 @@ pub enum DumpError {
         message: String,
     },
     /// An error in a named file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     InFile {
         /// The path.
         path: String,
         /// The error.
-        source: Box<DumpError>,
+        error: Box<DumpError>,
     },
 }
 
@@ -290,7 +290,7 @@ pub fn read_dump_file(path: impl AsRef<Path>) -> Result<Vec<DumpFrame>, DumpErro
         e @ DumpError::Io { .. } => e,
         e => DumpError::InFile {
             path: path.display().to_string(),
-            source: Box::new(e),
+            error: Box::new(e),
         },
     };
     DumpReader::open(path)?
@@ -305,7 +305,7 @@ pub fn read_last_frame(path: impl AsRef<Path>) -> Result<DumpFrame, DumpError> {
     for frame in DumpReader::open(path)? {
         last = Some(frame.map_err(|e| DumpError::InFile {
             path: path.display().to_string(),
-            source: Box::new(e),
+            error: Box::new(e),
         })?);
     }
     last.ok_or(DumpError::Empty)

@@ -71,28 +71,28 @@ pub enum PlotError {
         what: String,
     },
     /// The folder of the figure could not be created.
-    #[error("cannot create the folder {} for figures: {source}", path.display())]
+    #[error("cannot create the folder {} for figures: {cause}", path.display())]
     CreateDir {
         /// The folder.
         path: PathBuf,
         /// The cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Drawing failed (font, backend).
-    #[error("cannot draw {}: {source}", path.display())]
+    #[error("cannot draw {}: {cause}", path.display())]
     Draw {
         /// The figure.
         path: PathBuf,
         /// The cause, from plotters.
-        source: Box<dyn std::error::Error + Send + Sync>,
+        cause: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The PNG file could not be written.
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}: {cause}", path.display())]
     Write {
         /// The figure.
         path: PathBuf,
         /// The cause, from plotters' PNG encoder.
-        source: Box<dyn std::error::Error + Send + Sync>,
+        cause: Box<dyn std::error::Error + Send + Sync>,
     },
 }
 
@@ -130,9 +130,9 @@ fn init_font() {
 fn create_parent(path: &Path) -> Result<(), PlotError> {
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => {
-            std::fs::create_dir_all(dir).map_err(|source| PlotError::CreateDir {
+            std::fs::create_dir_all(dir).map_err(|cause| PlotError::CreateDir {
                 path: dir.to_path_buf(),
-                source,
+                cause,
             })
         }
         _ => Ok(()),
@@ -151,11 +151,11 @@ pub fn render(
     let root = BitMapBackend::new(path, size).into_drawing_area();
     draw(&root).map_err(|e| PlotError::Draw {
         path: path.to_path_buf(),
-        source: Box::new(e),
+        cause: Box::new(e),
     })?;
     root.present().map_err(|e| PlotError::Write {
         path: path.to_path_buf(),
-        source: Box::new(e),
+        cause: Box::new(e),
     })
 }
 

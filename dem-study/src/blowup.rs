@@ -117,9 +117,19 @@ impl BlowUp {
                 "next: lower preparation.time_step (the study check bounds only engine.time_step; {bound:.3e} is that bound) or check material.kn, then run the corrected study again"
             );
         } else {
+            // within the bound the step is not too long for the stated speed scale, but
+            // the grains' impacts are faster than it assumes: a bound is no advice then
+            let lower = if time_step <= bound {
+                format!(
+                    "lower engine.time_step below the bound it already meets (the impacts here are faster than the wall speed the bound assumes; {:.1e}, a quarter, is a start)",
+                    time_step / 4.0
+                )
+            } else {
+                format!("lower engine.time_step (at most {bound:.3e})")
+            };
             let _ = writeln!(
                 r,
-                "next: lower engine.time_step (at most {bound:.3e}) or check material.kn and the strain rate, then run the corrected study into a new folder (or `dem shear --state <the last good checkpoint> --config <corrected study> --out <new folder>`)"
+                "next: {lower} or check material.kn and the strain rate, then run the corrected study into a new folder (or `dem shear --state <the last good checkpoint> --config <corrected study> --out <new folder>`)"
             );
         }
         Some(Self {
@@ -148,4 +158,49 @@ impl BlowUp {
 /// The blow-up in an error's chain, if any.
 pub(crate) fn find(e: &anyhow::Error) -> Option<&BlowUp> {
     e.chain().find_map(|c| c.downcast_ref::<BlowUp>())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(time_step: f64) -> String {
+        let config = Config::default();
+        let scales = Scales::of_config(&config);
+        let err = CoreError::BlowUp {
+            step: 3120,
+            what: "grains 1 and 2 overlap by 1.505 of their reduced radius".into(),
+            grains: vec![],
+            hint: "a time step too large".into(),
+        };
+        BlowUp::from_error(
+            &err,
+            &config,
+            (0.0312, &Grains::new()),
+            &scales,
+            ("shear", time_step),
+            "none",
+        )
+        .expect("a blow-up")
+        .report
+    }
+
+    /// Above the stability bound the advice names the bound; within it (the campaign
+    /// at the paper's fastest rate blew up at 0.4x the bound) naming the bound would
+    /// tell the user to do what was done: the advice is a smaller step than the one run.
+    #[test]
+    fn the_advice_depends_on_whether_the_step_met_the_bound() {
+        let bound = Scales::of_config(&Config::default()).time_step_bound;
+        let above = report(2.0 * bound);
+        assert!(
+            above.contains(&format!("lower engine.time_step (at most {bound:.3e})")),
+            "{above}"
+        );
+        let within = report(0.4 * bound);
+        assert!(
+            within.contains("below the bound it already meets"),
+            "{within}"
+        );
+        assert!(!within.contains("(at most"), "{within}");
+    }
 }

@@ -91,12 +91,12 @@ pub enum CheckpointError {
         message: String,
     },
     /// An error in a named file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     InFile {
         /// The path.
         path: String,
         /// The error.
-        source: Box<CheckpointError>,
+        error: Box<CheckpointError>,
     },
     /// No checkpoint in the directory could be loaded.
     #[error("no valid checkpoint in {dir}{}", skipped_text(.skipped))]

@@ -23,7 +23,7 @@ fn in_file(path: &Path) -> impl Fn(CheckpointError) -> CheckpointError + '_ {
         e @ CheckpointError::Io { .. } => e,
         e => CheckpointError::InFile {
             path: path.display().to_string(),
-            source: Box::new(e),
+            error: Box::new(e),
         },
     }
 }

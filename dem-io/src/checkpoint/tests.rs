@@ -386,13 +386,34 @@ fn load_falls_back_past_corrupt_files() {
     assert_eq!(loaded.checkpoint.state.step, 1);
     assert_eq!(loaded.skipped.len(), 2);
     assert!(
-        matches!(&loaded.skipped[0].1, CheckpointError::InFile { source, .. } if matches!(**source, CheckpointError::Checksum { .. }))
+        matches!(&loaded.skipped[0].1, CheckpointError::InFile { error, .. } if matches!(**error, CheckpointError::Checksum { .. }))
     );
     assert!(
-        matches!(&loaded.skipped[1].1, CheckpointError::InFile { source, .. } if matches!(**source, CheckpointError::Truncated { .. }))
+        matches!(&loaded.skipped[1].1, CheckpointError::InFile { error, .. } if matches!(**error, CheckpointError::Truncated { .. }))
     );
     std::fs::remove_file(store.dir.join(CheckpointStore::file_name(1))).unwrap();
     let e = store.load_newest::<[f64; 3], [f64; 3]>().unwrap_err();
     assert!(matches!(&e, CheckpointError::NoneValid { skipped, .. } if skipped.len() == 2));
     assert!(e.to_string().contains("skipped"), "{e}");
+}
+
+/// An error in a named file says its cause once: the message holds it, and it is not
+/// also the error's `source` (an error chain printed whole would repeat it).
+#[test]
+fn an_error_in_a_file_says_its_cause_once() {
+    use std::error::Error as _;
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("future.dem");
+    let mut bytes = encode(&sample(3)).unwrap();
+    bytes[8] = 99;
+    std::fs::write(&p, &bytes).unwrap();
+    let e = read_file::<[f64; 3], [f64; 3]>(&p).unwrap_err();
+    let text = e.to_string();
+    assert_eq!(
+        text.matches("checkpoint format version 99").count(),
+        1,
+        "{text}"
+    );
+    assert!(text.contains("future.dem"), "{text}");
+    assert!(e.source().is_none(), "{text}");
 }
