@@ -119,18 +119,17 @@ impl BlowUp {
         } else {
             // within the bound the step is not too long for the stated speed scale, but
             // the grains' impacts are faster than it assumes: a bound is no advice then
-            let lower = if time_step <= bound {
+            let next = if time_step <= bound {
                 format!(
-                    "lower engine.time_step below the bound it already meets (the impacts here are faster than the wall speed the bound assumes; {:.1e}, a quarter, is a start)",
+                    "the time step already meets the bound, so the impacts here are faster than the wall speed it assumes: rerun with a quarter of it ({:.1e}) into a new folder; if the same grains then overlap as deeply at the same time, the overlap is the model's, not the integration's, and a larger engine.max_overlap_ratio lets the run go on through it (or check material.kn and the strain rate)",
                     time_step / 4.0
                 )
             } else {
-                format!("lower engine.time_step (at most {bound:.3e})")
+                format!(
+                    "lower engine.time_step (at most {bound:.3e}) or check material.kn and the strain rate, then run the corrected study into a new folder (or `dem shear --state <the last good checkpoint> --config <corrected study> --out <new folder>`)"
+                )
             };
-            let _ = writeln!(
-                r,
-                "next: {lower} or check material.kn and the strain rate, then run the corrected study into a new folder (or `dem shear --state <the last good checkpoint> --config <corrected study> --out <new folder>`)"
-            );
+            let _ = writeln!(r, "next: {next}");
         }
         Some(Self {
             report: r,
@@ -197,10 +196,8 @@ mod tests {
             "{above}"
         );
         let within = report(0.4 * bound);
-        assert!(
-            within.contains("below the bound it already meets"),
-            "{within}"
-        );
+        assert!(within.contains("already meets the bound"), "{within}");
+        assert!(within.contains("engine.max_overlap_ratio"), "{within}");
         assert!(!within.contains("(at most"), "{within}");
     }
 }
