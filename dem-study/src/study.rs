@@ -94,7 +94,7 @@ where
         dir: &Path,
         session: &Session<'_>,
     ) -> Result<Outcome> {
-        let config = parse_quiet(text, "study", session.options.allow_unstable)?;
+        let config = parse_quiet(text, "study.toml", session.options.allow_unstable)?;
         crate::resources::check_memory(&config, session.options.max_memory)?;
         preflight_output_dir(dir)?;
         let study = dir.join("study.toml");
