@@ -311,8 +311,8 @@ fn noise(k: u64) -> f64 {
 }
 
 /// The verdict: a stationary series after a short transient is steady; one still
-/// falling through its whole length (as the default run's P, which drops 32% inside
-/// its window) is "not steady", saying that the MSER onset is at its limit.
+/// falling through its whole length (as a run stopped in its transient) is "not
+/// steady", saying that the MSER onset is at its limit.
 #[test]
 fn steadiness_tells_a_stationary_series_from_a_falling_one() {
     let stationary: Vec<ThermoRow> = (0..3000u64)

@@ -368,7 +368,7 @@ fn langevin_hook_holds_a_gas_at_the_bath_temperature() {
 /// files of the run in one go, bit for bit (the hook keeps no state). After nine
 /// relaxation times of the bath the relaxed packing's kinetic energy per grain is of
 /// the bath's order: below equipartition's `3/2 k_B T` (the contacts dissipate too;
-/// 152 grains in one snapshot spread by ~7%), above a quarter of it, where the bath's
+/// one snapshot of the small study's grains is a noisy sample), above a quarter of it, where the bath's
 /// friction alone (no noise) would leave e^-18 of the shear's 1e3 per grain.
 #[test]
 fn langevin_example_shears_and_resumes_bitwise() {

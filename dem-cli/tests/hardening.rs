@@ -45,8 +45,8 @@ fn small_study() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/small.toml")
 }
 
-/// The small study sheared to `strain` (no relaxation): long enough, at a few
-/// 1e4 steps/s, for a second process or a signal to arrive while it shears.
+/// The small study sheared to `strain` (no relaxation): long enough for a second
+/// process or a signal to arrive while it shears.
 fn long_study(dir: &Path, strain: f64) -> PathBuf {
     let small = std::fs::read_to_string(small_study()).unwrap();
     let text = small
