@@ -6,7 +6,7 @@ use crate::error::{StudyError, TimeStepMismatch};
 use anyhow::{Context, Result, bail};
 use dem_core::{
     Domain, Grains, Integrator, NeighborFinder, NoHook, PairLaw, ReorderSchedule, Simulation,
-    SpatialOrder, StepHook, VelocityVerlet, WallLaw,
+    StepHook, VelocityVerlet, WallLaw,
 };
 use dem_io::config::Config;
 use dem_io::convert::{ConvertOptions, Format, read_state};
@@ -223,11 +223,12 @@ pub fn sync_lists<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
     sim: &mut Engine<P, W, N, I>,
     config: &Config,
 ) -> crate::Result<()> {
-    if config.engine.settings.reorder_every > 0 {
-        let order = MortonOrder.order(&sim.grains().position, sim.domain());
-        sim.reorder(&order)
+    // the engine's own spatial order (Morton, set by follow_reorder_schedule)
+    let reordered = config.engine.settings.reorder_every > 0
+        && sim
+            .reorder_along_spatial_order()
             .map_err(|e| StudyError::Failed(format!("re-ordering failed: {e}")))?;
-    } else {
+    if !reordered {
         sim.rebuild()
             .map_err(|e| StudyError::Failed(format!("neighbor rebuild failed: {e}")))?;
     }
