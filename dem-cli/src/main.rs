@@ -40,8 +40,8 @@ pressures and stresses as P/k_n, strain rates as gamma_dot t_col.
 
 Exit status: 0 done (or stopped by --stop-after with a checkpoint); 1 an error (bad \
 study file, unusable output folder, I/O; the message names the key or path); 2 bad \
-command-line arguments; 3 the run blew up (a value turned non-finite or an overlap \
-exceeded engine.max_overlap_ratio): the report is printed and written to \
+command-line arguments; 3 the run blew up (a value turned non-finite, a grain went \
+through a wall, or an overlap exceeded engine.max_overlap_ratio): the report is printed and written to \
 DIR/blowup.txt, the last good checkpoint is kept and none of the broken state is \
 written; 130 interrupted by Ctrl-C, SIGTERM or SIGHUP (batch schedulers such as Slurm \
 and PBS send SIGTERM before a kill): a checkpoint was written and `dem resume DIR` \

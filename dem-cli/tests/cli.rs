@@ -187,6 +187,7 @@ fn run_writes_every_output() {
         "thermo.csv",
         "mixing.csv",
         "profiles.csv",
+        "walls.csv",
         "profile.csv",
         "relax.csv",
         "summary.json",
@@ -215,6 +216,55 @@ fn run_writes_every_output() {
         ],
     );
     assert_eq!(thermo.len(), 21, "samples at steps 0, 100, ..., 2000");
+    let walls = assert_columns(
+        &out_dir.join("walls.csv"),
+        &[
+            "step",
+            "strain",
+            "wall",
+            "z",
+            "vx",
+            "vy",
+            "vz",
+            "fx",
+            "fy",
+            "fz",
+            "normal_kn",
+            "shear_x_kn",
+            "shear_y_kn",
+            "contacts",
+        ],
+    );
+    assert_eq!(walls.len(), 42, "two walls at each of the 21 samples");
+    // sigma_zz holds the wall contacts' virial: averaged over the samples it equals the
+    // walls' mean normal load per area (the grains' momentum flux meets the walls);
+    // the tolerance is three standard errors of the top wall's load over 21 samples
+    let value = |r: &Vec<String>, k: usize| r[k].parse::<f64>().unwrap();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let szz: Vec<f64> = thermo.iter().map(|r| value(r, 7)).collect();
+    let load: Vec<f64> = walls.iter().map(|r| value(r, 10)).collect();
+    let top: Vec<f64> = walls
+        .iter()
+        .filter(|r| r[2] == "top")
+        .map(|r| value(r, 10))
+        .collect();
+    let spread =
+        (top.iter().map(|x| (x - mean(&top)).powi(2)).sum::<f64>() / (top.len() - 1) as f64).sqrt();
+    let error = spread / (top.len() as f64).sqrt();
+    assert!(
+        (mean(&szz) - mean(&load)).abs() < 3.0 * error,
+        "<sigma_zz>/k_n = {}, <wall load>/k_n = {}, standard error {error}",
+        mean(&szz),
+        mean(&load)
+    );
+    assert!(walls.iter().all(|r| r[2] == "bottom" || r[2] == "top"));
+    assert!(
+        walls
+            .iter()
+            .filter(|r| r[2] == "top")
+            .all(|r| value(r, 3) == 12.0 && value(r, 4) > 0.0),
+        "the top wall at z = L moving along +x"
+    );
     let header = std::fs::read_to_string(out_dir.join("thermo.csv")).unwrap();
     assert!(header.contains("tau = -sigma_xz") && header.contains("weighting: mass"));
     let mixing = assert_columns(

@@ -141,3 +141,58 @@ fn non_finite_force_is_caught_within_one_step() {
         other => panic!("expected a blow-up report, got {other:?}"),
     }
 }
+
+/// One type-2 grain (radius 0.615, mass 2.504) fired at the top wall of a shear cell
+/// along +z at `speed`; the grain and the outcome of `steps` steps of the paper's model.
+fn fired_at_the_top_wall(speed: f64, steps: usize) -> (dem_core::Grains, Result<(), CoreError>) {
+    let l = 10.0;
+    let domain = Domain::shear_cell(l, l, l, Vec3::zeros());
+    let mut grain = dem_core::Grain::at_rest(7, 2, 0.615, 2.504, Vec3::new(5.0, 5.0, l - 0.7));
+    grain.velocity = Vec3::new(0.0, 0.0, speed);
+    let grains = dem_core::Grains::from_grains(&[grain]);
+    let mut sim = paper_sim(grains, domain, dem_core::EngineSettings::default());
+    let mut outcome = Ok(());
+    for _ in 0..steps {
+        if let Err(e) = sim.step() {
+            outcome = Err(e);
+            break;
+        }
+    }
+    (sim.grains().clone(), outcome)
+}
+
+/// A grain that hits a flat wall with more kinetic energy than the wall's repulsion takes
+/// up over one radius passes its plane, and the wall law (δ_w = R − |z − z_w|, as
+/// LAMMPS's) then pushes it outward for good: the guard stops the run at the step its
+/// centre crosses, naming the grain and the wall. A slower grain bounces back. The Hertz
+/// wall's energy over one radius, (2/5) k_n R³ = 1.6e6 for this grain, is that of a
+/// speed of about 1100; 300 and 20000 lie well on either side of it.
+#[test]
+fn a_grain_through_a_wall_is_caught_at_the_crossing() {
+    let (bounced, outcome) = fired_at_the_top_wall(300.0, 400);
+    outcome.expect("a grain at 300 bounces off the wall");
+    assert!(
+        bounced.velocity[0].z < 0.0,
+        "it comes back: {:?}",
+        bounced.velocity[0]
+    );
+    assert!(bounced.position[0].z < 10.0);
+    let (lost, outcome) = fired_at_the_top_wall(20_000.0, 400);
+    match outcome {
+        Err(CoreError::BlowUp {
+            grains,
+            what,
+            cause,
+            ..
+        }) => {
+            assert_eq!(cause, dem_core::BlowUpCause::ThroughWall);
+            assert_eq!(grains, vec![7]);
+            assert!(what.contains("went through the top wall"), "{what}");
+            // stopped at the crossing: the centre is beyond the plane by less than one
+            // step's travel
+            let beyond = lost.position[0].z - 10.0;
+            assert!(beyond > 0.0 && beyond < 20_000.0 * 1e-5, "{beyond}");
+        }
+        other => panic!("expected the guard to stop the run, got {other:?}"),
+    }
+}

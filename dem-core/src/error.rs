@@ -64,11 +64,14 @@ pub enum CoreError {
     /// The neighbor finder could not build the pair list.
     #[error("neighbor search failed: {0}")]
     Neighbor(#[from] NeighborError),
-    /// The simulation blew up: a non-finite value or an overlap beyond the guard.
+    /// The simulation blew up: a non-finite value, a grain through a wall or an overlap
+    /// beyond the guard.
     #[error("the run blew up at step {step}: {what}. Hint: {hint}")]
     BlowUp {
         /// The step that failed.
         step: u64,
+        /// Which check tripped.
+        cause: BlowUpCause,
         /// What was found, with the values involved.
         what: String,
         /// Ids of the grains involved.
@@ -113,4 +116,15 @@ pub enum NeighborError {
     /// Any other reason, in words.
     #[error("{0}")]
     Other(String),
+}
+
+/// Which check of the blow-up guard tripped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BlowUpCause {
+    /// A position, velocity, spin, force or torque turned non-finite.
+    NonFinite,
+    /// A grain's centre passed a wall plane (the wall law would push it out of the box).
+    ThroughWall,
+    /// A pair overlap exceeded `engine.max_overlap_ratio` R*.
+    Overlap,
 }

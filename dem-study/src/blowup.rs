@@ -4,7 +4,7 @@
 //! written and no older checkpoint is deleted.
 
 use crate::scales::Scales;
-use dem_core::{CoreError, Grains};
+use dem_core::{BlowUpCause, CoreError, Grains};
 use dem_io::config::Config;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -55,6 +55,7 @@ impl BlowUp {
     ) -> Option<Self> {
         let CoreError::BlowUp {
             step,
+            cause,
             what,
             grains,
             hint,
@@ -116,6 +117,12 @@ impl BlowUp {
                 r,
                 "next: lower preparation.time_step (the study check bounds only engine.time_step; {bound:.3e} is that bound) or check material.kn, then run the corrected study again"
             );
+        } else if *cause == BlowUpCause::ThroughWall {
+            let _ = writeln!(
+                r,
+                "next: the grain's kinetic energy at the wall exceeded the wall's repulsion over one radius; rerun with a quarter of the time step ({:.1e}) into a new folder: if grains go through a wall there too, the crossing is the model's at this strain rate, and a lower shear.strain_rate_tcol (or a stiffer material.kn) keeps the grains in the box",
+                time_step / 4.0
+            );
         } else {
             // within the bound the step is not too long for the stated speed scale, but
             // the grains' impacts are faster than it assumes: a bound is no advice then
@@ -168,6 +175,7 @@ mod tests {
         let scales = Scales::of_config(&config);
         let err = CoreError::BlowUp {
             step: 3120,
+            cause: BlowUpCause::Overlap,
             what: "grains 1 and 2 overlap by 1.505 of their reduced radius".into(),
             grains: vec![],
             hint: "a time step too large".into(),

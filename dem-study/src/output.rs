@@ -289,6 +289,112 @@ impl Measure for Profiles {
     }
 }
 
+/// One wall at one sample (a row of `walls.csv`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallSample {
+    /// Step of the sample.
+    pub step: u64,
+    /// Shear strain `γ` of the sample.
+    pub strain: f64,
+    /// `bottom` or `top`.
+    pub wall: WallName,
+    /// Height `z_w` of the wall plane.
+    pub z: f64,
+    /// Wall velocity, x component.
+    pub vx: f64,
+    /// Wall velocity, y component.
+    pub vy: f64,
+    /// Wall velocity, z component.
+    pub vz: f64,
+    /// Force the grains exert on the wall, x component (mass × length / time²).
+    pub fx: f64,
+    /// Force the grains exert on the wall, y component.
+    pub fy: f64,
+    /// Force the grains exert on the wall, z component.
+    pub fz: f64,
+    /// Normal load per area over `k_n`, positive in compression (at rest it is `σ_zz/k_n`).
+    pub normal_kn: f64,
+    /// Tangential load per area along x over `k_n`: `f_x / (A k_n)` on the wall.
+    pub shear_x_kn: f64,
+    /// Tangential load per area along y over `k_n`.
+    pub shear_y_kn: f64,
+    /// Grains touching the wall.
+    pub contacts: usize,
+}
+
+/// The name of a wall in `walls.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WallName {
+    /// The wall at the lower z bound.
+    Bottom,
+    /// The wall at the upper z bound.
+    Top,
+}
+
+impl From<WallSide> for WallName {
+    fn from(side: WallSide) -> Self {
+        match side {
+            WallSide::Bottom => Self::Bottom,
+            WallSide::Top => Self::Top,
+        }
+    }
+}
+
+/// The walls series `walls.csv`: per wall and sample, its position, its velocity and
+/// the force the grains exert on it (from the wall contacts, Newton's third law).
+pub struct Walls {
+    normal_stiffness: f64,
+}
+
+impl Walls {
+    /// The walls series of a stage, written on `schedule`.
+    pub fn series(config: &Config, schedule: Schedule) -> Series<Self> {
+        let preamble = vec![
+            "dem wall series: per wall and sample, the wall plane's height z and velocity, and the force the grains exert on it (f = -sum of the wall contacts' forces on the grains)".into(),
+            "normal_kn = load per area along the wall's normal into the box over k_n (positive in compression); shear_x_kn, shear_y_kn = f_x/(A k_n), f_y/(A k_n) with A = Lx Ly".into(),
+        ];
+        let walls = Self {
+            normal_stiffness: config.material.kn,
+        };
+        Series::new(walls, "walls.csv", preamble, schedule)
+    }
+}
+
+impl Measure for Walls {
+    type Row = WallSample;
+    fn needs_contacts(&self) -> bool {
+        true
+    }
+    fn measure(&self, sample: &Sample<'_>) -> crate::Result<Vec<WallSample>> {
+        let s = sample.snapshot;
+        let loads = dem_analysis::wall_loads(s).context("cannot measure the wall loads")?;
+        let kn = self.normal_stiffness;
+        Ok(loads
+            .into_iter()
+            .filter_map(|load| {
+                let wall = s.domain.wall(load.side)?;
+                Some(WallSample {
+                    step: s.step,
+                    strain: sample.strain,
+                    wall: load.side.into(),
+                    z: wall.z,
+                    vx: wall.velocity.x,
+                    vy: wall.velocity.y,
+                    vz: wall.velocity.z,
+                    fx: load.force.x,
+                    fy: load.force.y,
+                    fz: load.force.z,
+                    normal_kn: load.normal_stress / kn,
+                    shear_x_kn: load.traction.x / kn,
+                    shear_y_kn: load.traction.y / kn,
+                    contacts: load.contacts,
+                })
+            })
+            .collect())
+    }
+}
+
 /// Frames of the grains in `dumps/`: LAMMPS dumps (`dump.<step>.lammpstrj`, OVITO) or
 /// VTU files listed in `grains.pvd` (ParaView).
 pub struct Frames {

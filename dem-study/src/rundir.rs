@@ -1,7 +1,8 @@
 //! The files of one run folder (`DIR`):
 //! - `study.toml` (the study as given), `run.json` (status, scale, speed), `README.txt`;
 //! - `prepared.dem`, `prepared.data`, `prepare.json`, `prepare.txt`: the prepared state;
-//! - `thermo.csv`, `mixing.csv`, `profiles.csv` (one profile per sample), `relax.csv`;
+//! - `thermo.csv`, `mixing.csv`, `profiles.csv` (one profile per sample), `walls.csv`
+//!   (per wall and sample: position, velocity, the grains' force on it), `relax.csv`;
 //! - `profile.csv` (steady window), `summary.json`, `plots/*.png`;
 //! - `dumps/` (LAMMPS dump frames, VTU frames with `grains.pvd`), `checkpoints/`;
 //! - `blowup.txt` when a step blew up ([`crate::blowup`]: the last good checkpoint
@@ -301,7 +302,13 @@ fn remove_temporaries_of_run(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// The series files of a run, truncated to a checkpoint's step on resume.
-pub(crate) const SERIES: [&str; 4] = ["thermo.csv", "mixing.csv", "profiles.csv", "relax.csv"];
+pub(crate) const SERIES: [&str; 5] = [
+    "thermo.csv",
+    "mixing.csv",
+    "profiles.csv",
+    "walls.csv",
+    "relax.csv",
+];
 
 /// Pre-flight checks of an output folder before any computation: creates it when
 /// missing, and fails with a clear message when a file stands where it (or one of its

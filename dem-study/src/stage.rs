@@ -9,7 +9,7 @@
 use crate::blowup::BlowUp;
 use crate::control::{PROGRESS_EVERY, Progress, Session};
 use crate::engine::{Engine, EngineCheckpoint, follow_reorder_schedule, sync_every, sync_lists};
-use crate::output::{Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo};
+use crate::output::{Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo, Walls};
 use crate::rundir::{RunDir, RunInfo};
 use crate::scales::Scales;
 use crate::study::Outcome;
@@ -153,6 +153,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             Box::new(Thermo::shear(self.config, &self.scales, samples)),
             Box::new(Mixing::series(self.config, &self.scales, samples)),
             Box::new(Profiles::series(self.config, samples)),
+            Box::new(Walls::series(self.config, samples)),
         ];
         for f in Frames::configured(self.config) {
             outputs.push(Box::new(f));

@@ -278,6 +278,7 @@ fn write_readme(dir: &Path, info: Option<&RunInfo>, summary: &RunSummary) -> Res
          thermo.csv        step, time, strain, P/k_n, kinetic P/k_n, sigma/k_n (sxz_kn = sigma_xz/k_n; tau = -sigma_xz), contacts, energies\n\
          mixing.csv        per z-plane: <delta_theta>, <gamma_dot_loc>, <n_c> against strain (weighting in its header)\n\
          profiles.csv      velocity profile of every sample; profile.csv: averaged over the steady window\n\
+         walls.csv         per wall and sample: height, velocity, force of the grains on it, load per area/k_n\n\
          relax.csv         P(t) after the shear is switched off (when shear.relax = true)\n\
          summary.json      steady values with errors, fits, weighting\n\
          plots/*.png       figures (dem plot DIR re-draws them)\n\

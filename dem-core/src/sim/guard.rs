@@ -1,6 +1,6 @@
 //! The blow-up guard: non-finite values and overlaps beyond the limit.
 
-use crate::error::CoreError;
+use crate::error::{BlowUpCause, CoreError};
 use crate::integrator::Integrator;
 use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
@@ -35,7 +35,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     }
 
     /// Fails with [`CoreError::BlowUp`] if the last evaluation found a non-finite
-    /// value or an overlap beyond `max_overlap_ratio` R*.
+    /// value, a grain beyond a wall plane or an overlap beyond `max_overlap_ratio` R*.
     pub(crate) fn check_blow_up(&self) -> Result<(), CoreError> {
         let hint = "usual causes: a time step too large for the contact stiffness (see the stability bound of engine.time_step), a stiffness or strain rate out of range, or overlapping grains in the initial state";
         if self.first_non_finite != usize::MAX {
@@ -63,6 +63,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             ids.truncate(16);
             return Err(CoreError::BlowUp {
                 step: self.step,
+                cause: BlowUpCause::NonFinite,
                 what: format!(
                     "{count} grains have non-finite values; grain {} has position {:?}, velocity {:?}, spin {:?}, force {:?}",
                     g.id[i],
@@ -75,6 +76,40 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 hint: hint.into(),
             });
         }
+        if self.first_crossed != usize::MAX {
+            let i = self.first_crossed;
+            let g = &self.grains;
+            let z = g.position[i].z;
+            // the wall it is beyond (the candidate lists hold it for one of them)
+            let wall = self
+                .domain
+                .walls
+                .iter()
+                .find(|w| w.signed_distance(z) < 0.0)
+                .copied();
+            let (side, z_w) = wall.map_or(("a", f64::NAN), |w| {
+                let side = match w.side {
+                    crate::domain::WallSide::Bottom => "the bottom",
+                    crate::domain::WallSide::Top => "the top",
+                };
+                (side, w.z)
+            });
+            return Err(CoreError::BlowUp {
+                step: self.step,
+                cause: BlowUpCause::ThroughWall,
+                what: format!(
+                    "grain {} (type {}, radius {}, mass {}) went through {side} wall: its centre is at z = {z}, {:.6e} beyond the wall plane z = {z_w}, with velocity {:?}. Beyond a wall the wall law (delta_w = R - |z - z_w|) pushes a grain outward, so it would leave the box for good (LAMMPS stops such a run with 'Lost atoms')",
+                    g.id[i],
+                    g.grain_type[i],
+                    g.radius[i],
+                    g.mass[i],
+                    (z - z_w).abs(),
+                    g.velocity[i].as_slice(),
+                ),
+                grains: vec![g.id[i]],
+                hint: "a grain goes through a flat wall when it meets the wall (or is pressed into it by heavier grains) with more kinetic energy than the wall's repulsion takes up over one radius: an impact speed the strain rate sets, not the time step, unless the step is too long to resolve the impact".into(),
+            });
+        }
         let (ratio, k) = self.worst_overlap;
         if ratio > self.settings.max_overlap_ratio {
             let pair = self.pairs.pairs[k];
@@ -82,6 +117,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             let g = &self.grains;
             return Err(CoreError::BlowUp {
                 step: self.step,
+                cause: BlowUpCause::Overlap,
                 what: format!(
                     "grains {} and {} (radii {}, {}) overlap by {:.3} of their reduced radius, above the limit {} (engine.max_overlap_ratio); relative velocity {:?}",
                     g.id[i],

@@ -150,6 +150,9 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     /// Lowest index of a grain with a non-finite force, torque, velocity or spin at the
     /// last evaluation (`usize::MAX`: none).
     first_non_finite: usize,
+    /// Lowest index of a grain whose centre lay beyond a wall plane at the last
+    /// evaluation (`usize::MAX`: none).
+    first_crossed: usize,
     /// The threads of the step's phases (as many as the rayon pool the simulation is
     /// stepped in).
     team: Team,
@@ -241,6 +244,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             times: PhaseTimes::default(),
             worst_overlap: (f64::NEG_INFINITY, usize::MAX),
             first_non_finite: usize::MAX,
+            first_crossed: usize::MAX,
             team: Team::new(rayon::current_num_threads()),
         })
     }

@@ -352,10 +352,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 part_len(wall_chunks, part, parts),
             )
         };
-        let (worst, wall_seconds) = self.team.fold_parts(
+        let (worst, wall_seconds, first_crossed) = self.team.fold_parts(
             members,
             split_off,
-            (NO_CONTACT, 0.0),
+            (NO_CONTACT, 0.0, usize::MAX),
             |item| match item {
                 Work::Block {
                     block,
@@ -377,6 +377,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                             block * block_size,
                         ),
                         0.0,
+                        usize::MAX,
                     )
                 }
                 Work::Boundary {
@@ -393,7 +394,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         out,
                         &mut BoundarySlots(slots),
                     );
-                    (worst, 0.0)
+                    (worst, 0.0, usize::MAX)
                 }
                 Work::Walls {
                     candidates,
@@ -401,10 +402,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                     forces,
                 } => {
                     let start = Instant::now();
+                    let mut first_crossed = usize::MAX;
                     for ((candidate, h), wf) in candidates.iter().zip(histories).zip(forces) {
                         let i = candidate.grain as usize;
                         let wall = &walls[candidate.wall as usize];
-                        let distance = wall.signed_distance(inputs.position[i].z).abs();
+                        let signed = wall.signed_distance(inputs.position[i].z);
+                        // a centre beyond the plane is pushed outward by the wall law
+                        // (SPEC's |z_i − z_w|): the grain is lost, as LAMMPS's are
+                        if signed < 0.0 {
+                            first_crossed = first_crossed.min(i);
+                        }
+                        let distance = signed.abs();
                         let overlap = inputs.radius[i] - distance;
                         if overlap <= 0.0 {
                             *h = W::History::default();
@@ -422,12 +430,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         };
                         *wf = wall_law.force(&geometry, h, &info);
                     }
-                    (NO_CONTACT, start.elapsed().as_secs_f64())
+                    (NO_CONTACT, start.elapsed().as_secs_f64(), first_crossed)
                 }
             },
-            |a, b| (max_ratio(a.0, b.0), a.1 + b.1),
+            |a, b| (max_ratio(a.0, b.0), a.1 + b.1, a.2.min(b.2)),
         );
         self.worst_overlap = worst;
+        self.first_crossed = first_crossed;
         self.times.wall += wall_seconds;
         if let ScreenMode::RecordInnerList(_) = mode {
             self.inner.travel = 0.0;
@@ -437,7 +446,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         // 3. every grain gathers its pairs and walls in a fixed order, adds damping,
         //    and takes the second half kick (then, fused, the next step's first half
         //    kick and drift: the same operations as the two passes, one pass)
-        let then_drift = then_drift && self.worst_overlap.0 <= self.settings.max_overlap_ratio;
+        let then_drift = then_drift
+            && self.worst_overlap.0 <= self.settings.max_overlap_ratio
+            && first_crossed == usize::MAX;
         let measure = self.skin_check().measure;
         let boundary_slots = &self.boundary_slots;
         let wall_forces = &self.wall_forces;
