@@ -24,7 +24,8 @@ pub struct Wall {
     pub side: WallSide,
     /// Height `z_w` of the wall plane.
     pub z: f64,
-    /// Wall velocity `v_w` (its z component must be zero: the walls do not move in z).
+    /// Wall velocity `v_w` (its z component is non-zero only while a
+    /// [`WallDrive`](crate::WallDrive) moves the wall along its normal).
     pub velocity: Vec3,
 }
 
@@ -242,12 +243,6 @@ impl Domain {
                 return Err(CoreError::InvalidDomain(format!(
                     "{:?} wall has a non-finite height or velocity",
                     w.side
-                )));
-            }
-            if w.velocity.z != 0.0 {
-                return Err(CoreError::InvalidDomain(format!(
-                    "{:?} wall velocity has z component {}; walls move only in their plane",
-                    w.side, w.velocity.z
                 )));
             }
         }

@@ -105,7 +105,8 @@ pub use prepare::{
 };
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
 pub use sim::{
-    EngineCounters, EngineSettings, PhaseTimes, ReorderSchedule, Simulation, force_block_size,
+    EngineCounters, EngineSettings, PhaseTimes, PressureControl, ReorderSchedule, Simulation,
+    VelocityTable, WallDrive, force_block_size,
 };
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

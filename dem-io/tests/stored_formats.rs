@@ -91,6 +91,8 @@ fn checkpoint() -> Checkpoint<[f64; 3], [f64; 3]> {
             stage: "shear".into(),
             preparation: None,
             reorder_clock: 7,
+            wall_loads: vec![(WallSide::Top, -1.0 / 3.0)],
+            wall_gap: 54.241,
         },
         pair_histories: vec![(1, 2, [1e-3, -0.0, 1.0 / 3.0]), (3, 9, [0.0, 2.0, 1e-300])],
         wall_histories: (0..5)
@@ -114,11 +116,25 @@ fn study_text_is_unchanged() {
 fn checkpoint_bytes_are_unchanged_and_read_back() {
     let ckpt = checkpoint();
     let bytes = checkpoint::encode(&ckpt).unwrap();
-    check_fixture("checkpoint-v5.dem", &bytes);
-    let stored = std::fs::read(fixture("checkpoint-v5.dem")).unwrap();
+    check_fixture("checkpoint-v6.dem", &bytes);
+    let stored = std::fs::read(fixture("checkpoint-v6.dem")).unwrap();
     let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
     assert_eq!(back, ckpt);
     assert_eq!(checkpoint::encode(&back).unwrap(), stored);
+    assert_eq!(checkpoint::decode_state(&stored).unwrap(), ckpt.state);
+}
+
+/// A checkpoint of format version 5 (no wall loads, written by an earlier build) still
+/// reads: the same state, with no wall loads.
+#[test]
+fn a_version_5_checkpoint_reads_back() {
+    let mut ckpt = checkpoint();
+    ckpt.state.wall_loads.clear();
+    ckpt.state.wall_gap = 0.0;
+    let stored = std::fs::read(fixture("checkpoint-v5.dem")).unwrap();
+    assert_eq!(u32::from_le_bytes(stored[8..12].try_into().unwrap()), 5);
+    let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
+    assert_eq!(back, ckpt);
     assert_eq!(checkpoint::decode_state(&stored).unwrap(), ckpt.state);
 }
 
@@ -128,6 +144,8 @@ fn checkpoint_bytes_are_unchanged_and_read_back() {
 fn a_version_4_checkpoint_reads_back() {
     let mut ckpt = checkpoint();
     ckpt.state.reorder_clock = 0;
+    ckpt.state.wall_loads.clear();
+    ckpt.state.wall_gap = 0.0;
     let stored = std::fs::read(fixture("checkpoint-v4.dem")).unwrap();
     assert_eq!(u32::from_le_bytes(stored[8..12].try_into().unwrap()), 4);
     let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();

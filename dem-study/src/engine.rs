@@ -5,10 +5,10 @@
 use crate::error::{StudyError, TimeStepMismatch};
 use anyhow::{Context, Result, bail};
 use dem_core::{
-    Domain, Grains, Integrator, NeighborFinder, NoHook, PairLaw, ReorderSchedule, Simulation,
-    StepHook, VelocityVerlet, WallLaw,
+    Domain, Grains, Integrator, NeighborFinder, NoHook, PairLaw, PressureControl, ReorderSchedule,
+    Simulation, StepHook, VelocityTable, VelocityVerlet, WallDrive, WallLaw,
 };
-use dem_io::config::Config;
+use dem_io::config::{Config, TopWallControl};
 use dem_io::convert::{ConvertOptions, Format, read_state};
 use dem_io::{Checkpoint, checkpoint};
 use dem_neighbor::MortonOrder;
@@ -234,6 +234,38 @@ pub fn sync_lists<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
     }
     sim.set_reorder_clock(0);
     Ok(())
+}
+
+/// How `config`'s `[walls]` drives the top wall along z, for an engine holding
+/// `grains` (a pressure wall of `walls.mass = 0` weighs as much as all of them, summed
+/// in the order of their ids so that a re-ordered state gives the same mass).
+pub fn top_wall_drive(config: &Config, grains: &Grains) -> WallDrive {
+    let w = &config.walls;
+    match w.top {
+        TopWallControl::Height => WallDrive::Fixed,
+        TopWallControl::Velocity => WallDrive::Velocity(VelocityTable {
+            points: w.velocity_table.iter().map(|p| (p[0], p[1])).collect(),
+        }),
+        TopWallControl::Pressure => {
+            let mass = if w.mass > 0.0 {
+                w.mass
+            } else {
+                let mut by_id: Vec<(u64, f64)> = grains
+                    .id
+                    .iter()
+                    .copied()
+                    .zip(grains.mass.iter().copied())
+                    .collect();
+                by_id.sort_unstable_by_key(|g| g.0);
+                by_id.iter().map(|g| g.1).sum()
+            };
+            WallDrive::Pressure(PressureControl {
+                pressure: w.pressure_kn * config.material.kn,
+                mass,
+                damping_rate: w.damping_rate,
+            })
+        }
+    }
 }
 
 /// Steps between sync points: multiples of this (and the ends of the stages) are where

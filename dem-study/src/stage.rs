@@ -15,7 +15,7 @@ use crate::scales::Scales;
 use crate::study::Outcome;
 use anyhow::{Context, Result};
 use dem_core::{
-    ContactList, Integrator, NeighborFinder, PairLaw, Snapshot, StepHook, Vec3, WallLaw, WallSide,
+    ContactList, Integrator, NeighborFinder, PairLaw, Snapshot, StepHook, WallLaw, WallSide,
 };
 use dem_io::CheckpointStore;
 use dem_io::config::Config;
@@ -46,7 +46,8 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
     Stage<'a, P, W, N, I, H>
 {
     /// The stages of `config` for the engine `sim` (prepared, or restored from a
-    /// checkpoint); `relax_only`: no shear.
+    /// checkpoint); `relax_only`: no shear; `wall_gap`: the gap the stage's scales
+    /// were set from, for a resumed stage (its checkpoint's, when recorded).
     pub fn new(
         (config, text): (&'a Config, &'a str),
         rd: &'a RunDir,
@@ -54,8 +55,14 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         store: CheckpointStore,
         session: &'a Session<'a>,
         (relax_only, hook): (bool, H),
+        wall_gap: Option<f64>,
     ) -> Result<Self> {
-        let scales = Scales::of_domain(config, sim.domain());
+        // a resumed stage keeps the gap its scales were set from (a wall driven along
+        // z has left it); a fresh one takes the state's
+        let scales = match wall_gap {
+            Some(gap) => Scales::new(config, gap),
+            None => Scales::of_domain(config, sim.domain()),
+        };
         let height = scales.wall_gap;
         if (height - config.cell.length).abs() > 1e-9 * height {
             println!(
@@ -182,11 +189,15 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
 
     /// Runs the stages to their end (or to a stop).
     pub fn run(&mut self) -> Result<Outcome> {
+        // the top wall along z, in the shear and the relaxation ([walls])
+        let drive = crate::engine::top_wall_drive(self.config, self.sim.grains());
+        self.sim
+            .set_wall_drive(WallSide::Top, drive)
+            .map_err(|e| crate::StudyError::Failed(format!("invalid [walls]: {e}")))?;
         // the shear
         if self.sim.step_count() < self.shear_steps {
             let v_aff = self.scales.wall_speed;
-            self.sim
-                .set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
+            self.sim.set_wall_shear_velocity(WallSide::Top, v_aff, 0.0);
             let mut outputs = self.shear_outputs();
             let shear_gamma = |s: &Self| format!("gamma = {:.4}", s.strain());
             if self.phase(("shear", true), &mut outputs, self.shear_steps, shear_gamma)? {
@@ -201,7 +212,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         // the relaxation: wall stopped, P(t) recorded
         let end = self.shear_steps + self.relax_steps;
         if self.relax_steps > 0 && self.sim.step_count() < end {
-            self.sim.set_wall_velocity(WallSide::Top, Vec3::zeros());
+            self.sim.set_wall_shear_velocity(WallSide::Top, 0.0, 0.0);
             let every = self.sample_every.min((self.relax_steps / 100).max(1));
             let mut outputs = self.relax_outputs(every);
             if self.phase(("relax", false), &mut outputs, end, |_| {
@@ -418,13 +429,14 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
     /// right after the re-ordering there).
     fn checkpoint(&mut self) -> Result<PathBuf> {
         let stage = self.stage_name();
-        let ckpt: EngineCheckpoint<P, W> = EngineCheckpoint::<P, W>::capture(
+        let mut ckpt: EngineCheckpoint<P, W> = EngineCheckpoint::<P, W>::capture(
             &self.sim,
             self.strain(),
             Vec::new(),
             self.text.to_string(),
             stage,
         );
+        ckpt.state.wall_gap = self.scales.wall_gap;
         let path = self
             .store
             .save(&ckpt)

@@ -178,7 +178,7 @@ where
         }
         let store =
             CheckpointStore::new(rd.checkpoints(), config.output.keep_checkpoints as usize)?;
-        let (sim, strain_at_stop) = match Self::newest_checkpoint(&store)? {
+        let (sim, strain_at_stop, wall_gap) = match Self::newest_checkpoint(&store)? {
             Some((path, ckpt)) => {
                 // the time step is checked before anything in the folder changes
                 let sim = self.engine_from_checkpoint(
@@ -190,7 +190,8 @@ where
                     truncate_series(&rd.path(name), Some(ckpt.state.step))?;
                 }
                 prune_pvd(&rd.dumps().join("grains.pvd"), ckpt.state.time)?;
-                (sim, ckpt.state.strain)
+                let gap = ckpt.state.wall_gap;
+                (sim, ckpt.state.strain, (gap > 0.0).then_some(gap))
             }
             None => {
                 for name in SERIES {
@@ -226,7 +227,7 @@ where
                     .with_context(|| format!("cannot read {}", prepared.display()))?;
                 let mut sim = self.engine_from_checkpoint(config, &ckpt, None)?;
                 sim.set_clock(0, 0.0);
-                (sim, 0.0)
+                (sim, 0.0, None)
             }
         };
         let relax_only =
@@ -238,6 +239,7 @@ where
             store,
             session,
             (relax_only, self.hook().clone()),
+            wall_gap,
         )?;
         stages.strain_at_stop = strain_at_stop;
         let outcome = stages.run()?;

@@ -343,6 +343,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.wall_forces
             .resize(self.wall_candidates.len(), WallForce::ZERO);
         self.reference_positions.clone_from(&self.grains.position);
+        self.note_wall_heights();
         self.travel = 0.0;
         self.needs_rebuild = false;
         self.counters.rebuilds += 1;

@@ -34,6 +34,7 @@
 //! list order, so forces, histories and sums are bitwise those without it.
 
 mod counters;
+mod drive;
 mod force;
 mod guard;
 mod integrate;
@@ -42,6 +43,7 @@ mod settings;
 mod state;
 
 pub use counters::{EngineCounters, PhaseTimes};
+pub use drive::{PressureControl, VelocityTable, WallDrive};
 pub use force::layout::{WallCandidate, force_block_size};
 pub use settings::EngineSettings;
 
@@ -153,6 +155,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     /// Lowest index of a grain whose centre lay beyond a wall plane at the last
     /// evaluation (`usize::MAX`: none).
     first_crossed: usize,
+    /// How each wall (by index) moves along z, with its load.
+    driven: Vec<drive::DrivenWall>,
     /// The threads of the step's phases (as many as the rayon pool the simulation is
     /// stepped in).
     team: Team,
@@ -245,6 +249,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             worst_overlap: (f64::NEG_INFINITY, usize::MAX),
             first_non_finite: usize::MAX,
             first_crossed: usize::MAX,
+            driven: Vec::new(),
             team: Team::new(rayon::current_num_threads()),
         })
     }
@@ -259,6 +264,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     pub fn grains_mut(&mut self) -> &mut Grains {
         self.needs_rebuild = true;
         self.forces_current = false;
+        self.forget_wall_loads();
         &mut self.grains
     }
 
@@ -273,6 +279,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     pub fn set_domain(&mut self, domain: Domain) -> Result<(), CoreError> {
         domain.validate()?;
         self.detach_all();
+        self.forget_wall_loads();
         // keep wall histories by side
         let old_sides: Vec<WallSide> = self.domain.walls.iter().map(|w| w.side).collect();
         let new_index = |side: WallSide| domain.walls.iter().position(|w| w.side == side);
@@ -450,6 +457,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             self.rebuild_now()?;
         }
         self.compute_forces(false, false, false);
+        self.measure_wall_loads();
         self.forces_current = true;
         self.kicked = false;
         self.check_blow_up()
@@ -481,9 +489,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             slack,
             measure,
         } = self.skin_check();
+        let driven = self.walls_driven();
         let drifted = match drifted {
             Some(d) => d,
-            None => self.first_half(measure),
+            None => {
+                let d = self.first_half(measure);
+                if driven {
+                    self.kick_walls();
+                    self.drift_walls(self.time);
+                }
+                d
+            }
         };
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();
@@ -500,12 +516,24 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         } else {
             self.largest_displacement_sq() > limit * limit
         };
-        if self.needs_rebuild || skin_left <= 0.0 || moved_too_far {
+        // a wall candidate is within the skin of its wall at a rebuild: half of it
+        // for the grain's travel, half for the wall's
+        let wall_moved_too_far = driven && self.wall_travel() > limit;
+        if self.needs_rebuild || skin_left <= 0.0 || moved_too_far || wall_moved_too_far {
             self.rebuild_now()?;
         }
         self.times.neighbor += t1.elapsed().as_secs_f64();
         let fuse = more && !self.reorder_due_after_step();
         let next = self.compute_forces(true, true, fuse);
+        if driven {
+            self.measure_wall_loads();
+            self.kick_walls();
+            if next.is_some() {
+                // the next step's first half, as the grains' was fused into the gather
+                self.kick_walls();
+                self.drift_walls(self.time + dt);
+            }
+        }
         self.kicked = true;
         self.step += 1;
         self.time += self.settings.time_step;

@@ -1,5 +1,5 @@
 //! A checkpoint of a running engine and back: what `Simulation` holds (grains, box,
-//! settings, clock, re-ordering clock, contact histories) captured, and restored into a
+//! settings, clock, re-ordering clock, contact histories, driven walls' loads) captured, and restored into a
 //! new one.
 
 use super::format::{Checkpoint, SavedState};
@@ -37,6 +37,8 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
                 stage: stage.to_string(),
                 preparation: None,
                 reorder_clock: sim.reorder_clock(),
+                wall_loads: sim.wall_loads(),
+                wall_gap: 0.0,
             },
             pair_histories: sim.pair_histories(),
             wall_histories: sim.wall_histories(),
@@ -68,6 +70,7 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
             // the restore's own list build is not one the saved engine counted
             sim.set_reorder_clock(self.state.reorder_clock);
         }
+        sim.restore_wall_loads(&self.state.wall_loads);
         Ok(())
     }
 }

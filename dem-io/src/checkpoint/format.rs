@@ -10,11 +10,13 @@ use serde::{Deserialize, Serialize};
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 /// The oldest format version this crate still reads (version 3 had no
 /// [`SavedState::preparation`], it reads as `None`; versions 3 and 4 had no
 /// [`SavedState::reorder_clock`], they read as 0: they were written right after a
-/// re-ordering).
+/// re-ordering; versions 3 to 5 had no [`SavedState::wall_loads`] and
+/// [`SavedState::wall_gap`], they read as none and 0: their walls did not move along
+/// z).
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Bytes of the header before the payload.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
@@ -47,6 +49,50 @@ pub struct SavedState {
     /// the restored engine re-orders the grains at the steps the saved one would have
     /// (format version 5 on).
     pub reorder_clock: u64,
+    /// The loads of the walls that move along z ([`dem_core::Simulation::wall_loads`]),
+    /// so that a pressure-driven wall kicks on as the saved one would have (format
+    /// version 6 on).
+    pub wall_loads: Vec<(dem_core::WallSide, f64)>,
+    /// The wall gap the run's scales (wall speed, strain) were set from: the gap at the
+    /// shear's start, which a wall driven along z leaves (format version 6 on; 0: not
+    /// recorded, the state's own gap is meant).
+    pub wall_gap: f64,
+}
+
+/// [`SavedState`] as format version 5 wrote it.
+#[derive(Deserialize)]
+struct SavedStateV5 {
+    grains: Grains,
+    domain: Domain,
+    settings: EngineSettings,
+    step: u64,
+    time: f64,
+    strain: f64,
+    rng_state: Vec<u8>,
+    config_toml: String,
+    stage: String,
+    preparation: Option<dem_core::PreparationState>,
+    reorder_clock: u64,
+}
+
+impl From<SavedStateV5> for SavedState {
+    fn from(v: SavedStateV5) -> Self {
+        Self {
+            grains: v.grains,
+            domain: v.domain,
+            settings: v.settings,
+            step: v.step,
+            time: v.time,
+            strain: v.strain,
+            rng_state: v.rng_state,
+            config_toml: v.config_toml,
+            stage: v.stage,
+            preparation: v.preparation,
+            reorder_clock: v.reorder_clock,
+            wall_loads: Vec::new(),
+            wall_gap: 0.0,
+        }
+    }
 }
 
 /// [`SavedState`] as format version 4 wrote it.
@@ -78,6 +124,8 @@ impl From<SavedStateV4> for SavedState {
             stage: v.stage,
             preparation: v.preparation,
             reorder_clock: 0,
+            wall_loads: Vec::new(),
+            wall_gap: 0.0,
         }
     }
 }
@@ -110,6 +158,8 @@ impl From<SavedStateV3> for SavedState {
             stage: v.stage,
             preparation: None,
             reorder_clock: 0,
+            wall_loads: Vec::new(),
+            wall_gap: 0.0,
         }
     }
 }
@@ -124,6 +174,10 @@ fn take_state(version: u32, payload: &[u8]) -> Result<(SavedState, &[u8]), Check
         let (v4, rest): (SavedStateV4, _) =
             postcard::take_from_bytes(payload).map_err(decode_error)?;
         Ok((v4.into(), rest))
+    } else if version == 5 {
+        let (v5, rest): (SavedStateV5, _) =
+            postcard::take_from_bytes(payload).map_err(decode_error)?;
+        Ok((v5.into(), rest))
     } else {
         postcard::take_from_bytes(payload).map_err(decode_error)
     }
@@ -143,6 +197,8 @@ impl Default for SavedState {
             stage: String::new(),
             preparation: None,
             reorder_clock: 0,
+            wall_loads: Vec::new(),
+            wall_gap: 0.0,
         }
     }
 }

@@ -41,7 +41,7 @@ pub use scales::Scales;
 pub use schema::{
     BoxConfig, Config, DumpFormat, EngineConfig, GrainTypeConfig, MaterialConfig, NeighborKind,
     OutputConfig, PowderConfig, PreparationConfig, SamplingConfig, ShearConfig, StartState,
-    SweepConfig,
+    SweepConfig, TopWallControl, WallsConfig,
 };
 pub use template::{KEY_DOCS, default_toml};
 pub use validate::{MAX_VOLUME_FRACTION, WEIGHT_PERCENT_TOLERANCE};

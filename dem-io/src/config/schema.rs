@@ -29,6 +29,8 @@ pub struct Config {
     pub preparation: PreparationConfig,
     /// The shear run (`[shear]`).
     pub shear: ShearConfig,
+    /// How the top wall moves along z (`[walls]`).
+    pub walls: WallsConfig,
     /// Sampling of observables (`[sampling]`).
     pub sampling: SamplingConfig,
     /// Files written (`[output]`).
@@ -384,6 +386,46 @@ impl Default for ShearConfig {
             relax: false,
             relax_steps: 100_000,
         }
+    }
+}
+
+/// How the top wall moves along its normal during the shear and the relaxation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TopWallControl {
+    /// It holds its height `L` (the paper: constant volume).
+    #[default]
+    Height,
+    /// It moves with the velocity `v_z(t)` of `walls.velocity_table`.
+    Velocity,
+    /// It holds the normal pressure `walls.pressure_kn` (a massive wall).
+    Pressure,
+}
+
+/// The walls (`[walls]`): the bottom wall is fixed; the top wall shears along x and,
+/// along z, holds its height, follows a velocity table or holds a pressure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct WallsConfig {
+    /// How the top wall moves along z. Default: it holds its height (the paper).
+    pub top: TopWallControl,
+    /// Pressure control: target normal pressure on the top wall over `k_n` (> 0).
+    pub pressure_kn: f64,
+    /// Pressure control: the wall's mass in units of `m` (0: the grains' total mass).
+    pub mass: f64,
+    /// Pressure control: damping rate `γ` of the wall's normal velocity (1/time; a
+    /// dashpot `−γ M v_z`; 0: none).
+    pub damping_rate: f64,
+    /// Velocity control: `[t, v_z]` points of a piecewise-linear `v_z(t)` (time from
+    /// the shear's start, in the time unit; `v_z` in d per time unit; constant beyond
+    /// the ends; times strictly increasing).
+    pub velocity_table: Vec<[f64; 2]>,
+}
+
+impl WallsConfig {
+    /// Whether this is the paper's fixed walls with nothing else set.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
     }
 }
 

@@ -192,6 +192,31 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     ),
     ("shear", "relax_steps", "steps of the relaxation run"),
     (
+        "walls",
+        "top",
+        "how the top wall moves along z in the shear and the relaxation: \"height\" (holds z = L, the paper's constant volume), \"velocity\" (v_z(t) of velocity_table) or \"pressure\" (a massive wall under pressure_kn); along x it shears at v_aff",
+    ),
+    (
+        "walls",
+        "pressure_kn",
+        "pressure control: target normal pressure P/k_n on the top wall, > 0 (only with top = \"pressure\")",
+    ),
+    (
+        "walls",
+        "mass",
+        "pressure control: the wall's mass in units of m; 0: the grains' total mass (M dv_z/dt = F_grains - P A - gamma M v_z)",
+    ),
+    (
+        "walls",
+        "damping_rate",
+        "pressure control: damping rate gamma of the wall's normal velocity, 1/time, >= 0 (0: none)",
+    ),
+    (
+        "walls",
+        "velocity_table",
+        "velocity control: [[t, v_z], ...] points of a piecewise-linear v_z(t), t from the shear's start in time units, v_z in d per time unit, times increasing; constant beyond the ends (only with top = \"velocity\")",
+    ),
+    (
         "sampling",
         "interval_steps",
         "sample observables every this many steps (0: use interval_strain)",
@@ -289,6 +314,10 @@ pub(super) const SECTION_DOCS: &[(&str, &str)] = &[
         "Preparation protocol: place, shrink x to L, relax to equilibrium",
     ),
     ("shear", "The shear run"),
+    (
+        "walls",
+        "The walls: the bottom one fixed, the top one shearing along x and, along z, holding its height, a velocity or a pressure",
+    ),
     ("sampling", "Observables"),
     ("output", "Files written"),
     ("sweep", "Optional sweeps"),
@@ -332,7 +361,14 @@ pub fn default_toml() -> String {
 /// written this way and is resumed only if the text is the same.
 pub(super) fn to_toml_in_file_order(config: &Config) -> Result<String, String> {
     let root = match toml::Value::try_from(config) {
-        Ok(toml::Value::Table(root)) => root,
+        Ok(toml::Value::Table(mut root)) => {
+            // the paper's walls are left out, so that the text of a study written
+            // before [walls] existed stays the same (sweeps compare it on resume)
+            if config.walls.is_default() {
+                root.remove("walls");
+            }
+            root
+        }
         Ok(_) => return Err("the configuration is not a table".into()),
         Err(e) => return Err(e.to_string()),
     };

@@ -2,10 +2,10 @@
 //! [`ConfigError::Invalid`] at the key's place in the file, all reported together; and
 //! the time step against the stability bound.
 
-use super::Config;
 use super::error::{ConfigError, StabilityWarning, collect};
 use super::resources::{MAX_GRAINS, MAX_MIXING_CUBES, MAX_STEPS, Resources};
 use super::spans::SpanIndex;
+use super::{Config, TopWallControl};
 use dem_contact::DampingMode;
 use std::fmt;
 
@@ -303,6 +303,72 @@ impl Config {
                 s.relax_steps > 0,
                 s.relax_steps,
                 "must be > 0 when shear.relax = true",
+            );
+        }
+
+        let w = &self.walls;
+        let pressure = w.top == TopWallControl::Pressure;
+        let velocity = w.top == TopWallControl::Velocity;
+        if pressure {
+            c.check("walls.pressure_kn", pos(w.pressure_kn), w.pressure_kn, POS);
+        } else {
+            c.check(
+                "walls.pressure_kn",
+                w.pressure_kn == 0.0,
+                w.pressure_kn,
+                "applies only with walls.top = \"pressure\"",
+            );
+        }
+        for (key, value) in [
+            ("walls.mass", w.mass),
+            ("walls.damping_rate", w.damping_rate),
+        ] {
+            if pressure {
+                c.check(key, nonneg(value), value, NONNEG);
+            } else {
+                c.check(
+                    key,
+                    value == 0.0,
+                    value,
+                    "applies only with walls.top = \"pressure\"",
+                );
+            }
+        }
+        let table = &w.velocity_table;
+        if velocity {
+            c.check(
+                "walls.velocity_table",
+                !table.is_empty(),
+                "[]",
+                "must list at least one [t, v_z] point with walls.top = \"velocity\"",
+            );
+            for (k, point) in table.iter().enumerate() {
+                c.check(
+                    "walls.velocity_table",
+                    point.iter().all(|x| x.is_finite()),
+                    point,
+                    format!("point {} must be two finite numbers [t, v_z]", k + 1),
+                );
+            }
+            for (k, pair) in table.windows(2).enumerate() {
+                c.check(
+                    "walls.velocity_table",
+                    pair[1][0] > pair[0][0],
+                    pair[1],
+                    format!(
+                        "times must increase from point to point: point {} has t = {} after t = {}",
+                        k + 2,
+                        pair[1][0],
+                        pair[0][0]
+                    ),
+                );
+            }
+        } else {
+            c.check(
+                "walls.velocity_table",
+                table.is_empty(),
+                table,
+                "applies only with walls.top = \"velocity\"",
             );
         }
 
