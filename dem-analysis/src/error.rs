@@ -99,6 +99,45 @@ pub enum AnalysisError {
         /// What is allowed.
         allowed: &'static str,
     },
+    /// A coarse-graining kernel reaches farther than the wall gap, so its reflection at
+    /// the walls would not keep all of its weight inside.
+    #[error(
+        "the coarse-graining kernel's support half-width {support} is larger than the wall \
+         gap {height}; it must be at most the gap"
+    )]
+    KernelWiderThanBox {
+        /// The kernel's support half-width (`k w` for Gauss, `c` for Lucy).
+        support: f64,
+        /// The wall gap `L`.
+        height: f64,
+    },
+    /// A coarse-graining kernel is not wider than one grid cell, so a grain may miss the
+    /// grid points around it.
+    #[error(
+        "the coarse-graining kernel's support half-width {support} is not larger than the \
+         grid spacing {spacing}; use a wider kernel or more grid points"
+    )]
+    KernelNarrowerThanGrid {
+        /// The kernel's support half-width.
+        support: f64,
+        /// The grid spacing `L/points`.
+        spacing: f64,
+    },
+    /// A snapshot added to a field accumulator has another wall gap than the first.
+    #[error(
+        "the wall gap [{found_lo}, {found_hi}] differs from the accumulator's \
+         [{expected_lo}, {expected_hi}]; profiles can only be averaged on one grid"
+    )]
+    FieldGridMismatch {
+        /// Bottom of the first snapshot's gap.
+        expected_lo: f64,
+        /// Top of the first snapshot's gap.
+        expected_hi: f64,
+        /// Bottom of this snapshot's gap.
+        found_lo: f64,
+        /// Top of this snapshot's gap.
+        found_hi: f64,
+    },
     /// The least-squares problem has no unique solution (e.g. all abscissae equal).
     #[error(
         "{what}: the least-squares problem is singular (the data do not determine every parameter)"

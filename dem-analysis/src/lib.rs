@@ -14,6 +14,9 @@
 //!   weighting), the local strain rate `γ̇_loc` and the coordination `n_c`, and their
 //!   z-plane averages [`PlaneAverages`];
 //! - [`VelocityProfileAccumulator`] — `v_x/v_aff` against `z/L` over many snapshots;
+//! - [`fields()`] and [`FieldAccumulator`] — coarse-grained z-profiles (bins, Gauss or Lucy
+//!   kernel) of volume fraction, densities, mean velocity, contact and kinetic stress,
+//!   granular temperature, concentration per type, shear rate and shear-band width;
 //! - [`block_average`], [`steady_state_average`], [`mser_onset`] — steady-state values
 //!   with Flyvbjerg–Petersen errors and the MSER onset;
 //! - [`relaxation_fit`] (`P ~ exp(−t/τ_r)`, Levenberg–Marquardt) and [`bagnold_fit`]
@@ -22,7 +25,7 @@
 //!   `serde::Serialize`, field names as the output columns.
 //!
 //! Small "compute" types implement [`Observable`] ([`Stress`], [`WallForces`],
-//! [`KineticTemperature`], [`Pressure`], [`MixingCubes`], [`VelocityProfile`]).
+//! [`KineticTemperature`], [`Pressure`], [`MixingCubes`], [`VelocityProfile`], [`Fields`]).
 //!
 //! ```
 //! use dem_analysis::{Observable, Stress, ThermoRow, ThermoSettings, CubeSettings, plane_averages};
@@ -60,6 +63,7 @@
 mod check;
 pub mod cubes;
 pub mod error;
+pub mod fields;
 pub mod fit;
 pub mod kinetic;
 pub mod profile;
@@ -73,6 +77,10 @@ pub use cubes::{
     PlaneAverages, Weighting, cube_analysis, mixing_index, plane_averages,
 };
 pub use error::{AnalysisError, Result};
+pub use fields::{
+    CgKernel, DEFAULT_FIELD_POINTS, FieldAccumulator, FieldProfile, FieldRow, FieldSettings,
+    Fields, MAX_FIELD_POINTS, MAX_GAUSS_CUTOFF_WIDTHS, ShearBand, fields,
+};
 pub use fit::{
     ErrorScaling, PowerLawFit, PrefactorFit, RelaxationFit, RelaxationModel, RelaxationSettings,
     bagnold_fit, power_law_fit, power_law_prefactor_fit, relaxation_fit,
