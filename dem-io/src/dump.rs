@@ -60,6 +60,14 @@ pub enum DumpError {
         /// The system's message.
         message: String,
     },
+    /// A contact to be written names a grain index outside the grains.
+    #[error("contact {contact}: {message}")]
+    Contact {
+        /// 0-based position in the contact list (pairs first, then walls).
+        contact: usize,
+        /// What was wrong.
+        message: String,
+    },
     /// An error in a named file.
     #[error("{path}: {error}")]
     InFile {
@@ -70,7 +78,7 @@ pub enum DumpError {
     },
 }
 
-fn syntax(line: usize, message: impl Into<String>) -> DumpError {
+pub(crate) fn syntax(line: usize, message: impl Into<String>) -> DumpError {
     DumpError::Syntax {
         line,
         message: message.into(),
@@ -175,7 +183,7 @@ impl DumpWriter<BufWriter<File>> {
     }
 }
 
-fn io_error(path: &Path, e: std::io::Error) -> DumpError {
+pub(crate) fn io_error(path: &Path, e: std::io::Error) -> DumpError {
     DumpError::Io {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -611,11 +619,11 @@ impl<R: BufRead> Iterator for DumpReader<R> {
     }
 }
 
-fn clip(s: &str) -> String {
+pub(crate) fn clip(s: &str) -> String {
     s.chars().take(60).collect()
 }
 
-fn parse_int<T: std::str::FromStr + TryFrom<u64>>(
+pub(crate) fn parse_int<T: std::str::FromStr + TryFrom<u64>>(
     line: usize,
     token: &str,
     what: &str,
@@ -638,7 +646,7 @@ fn parse_int<T: std::str::FromStr + TryFrom<u64>>(
     }
 }
 
-fn parse_float(line: usize, token: &str, what: &str) -> Result<f64, DumpError> {
+pub(crate) fn parse_float(line: usize, token: &str, what: &str) -> Result<f64, DumpError> {
     token.parse::<f64>().map_err(|_| {
         syntax(
             line,

@@ -7,6 +7,8 @@
 //!   [`config::default_toml`], the commented default file (`dem config default`);
 //! - [`lammps_data`]: LAMMPS data files (`atom_style sphere`), import and export;
 //! - [`dump`]: LAMMPS `dump custom` text (OVITO), writer and any-column reader;
+//! - [`contact_dump`]: the contacts of a step (pairs and walls, branch vectors,
+//!   forces) as LAMMPS `dump local` text (OVITO), writer and any-column reader;
 //! - [`vtu`]: VTK XML unstructured grids and `.pvd` series (ParaView);
 //! - [`series`]: time-series CSV, one flushed row per sample;
 //! - [`checkpoint`]: versioned, checksummed, atomically written and rotated checkpoints
@@ -58,6 +60,7 @@
 pub mod atomic;
 pub mod checkpoint;
 pub mod config;
+pub mod contact_dump;
 pub mod convert;
 pub mod dump;
 pub mod lammps_data;
@@ -68,6 +71,10 @@ pub mod vtu;
 
 pub use checkpoint::{Checkpoint, CheckpointError, CheckpointStore, SavedState};
 pub use config::{Config, ConfigError, StabilityPolicy, StabilityWarning, default_toml};
+pub use contact_dump::{
+    ContactDumpReader, ContactDumpWriter, ContactEntry, ContactFrame, SlidingRule,
+    read_contact_dump,
+};
 pub use convert::{ConvertError, ConvertOptions, Format, convert};
 pub use dump::{DumpError, DumpFrame, DumpReader, DumpWriter};
 pub use lammps_data::{DataError, LammpsData};

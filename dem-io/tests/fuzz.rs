@@ -1,10 +1,11 @@
 //! Every parser returns `Ok` or `Err` on any input, never panics: random bytes and
-//! random mutations of valid files (data, dump, TOML, checkpoint, VTU, PVD).
+//! random mutations of valid files (data, dump, contact dump, TOML, checkpoint, VTU, PVD).
 #![allow(clippy::unwrap_used)]
 
 use dem_core::{Grain, Grains, Vec3};
 use dem_io::checkpoint::{self, Checkpoint, SavedState};
 use dem_io::config::{Config, StabilityPolicy, default_toml};
+use dem_io::contact_dump::{ContactDumpWriter, SlidingRule, parse_contact_dump};
 use dem_io::dump::{DumpWriter, parse_dump};
 use dem_io::lammps_data::LammpsData;
 use dem_io::state::{Boundary, State};
@@ -34,9 +35,33 @@ fn state() -> State {
     }
 }
 
+/// Two pairs and a wall contact among the grains of [`state`].
+fn contact_list() -> dem_core::ContactList {
+    let pair = dem_core::PairContact {
+        i: 0,
+        j: 1,
+        branch: Vec3::new(-1.0, 0.0, 0.0),
+        overlap: 0.1,
+        normal_force: Vec3::new(-2.0, 0.0, 0.0),
+        tangential_force: Vec3::new(0.0, 1.0, 0.0),
+    };
+    dem_core::ContactList {
+        pairs: vec![pair, dem_core::PairContact { i: 2, j: 3, ..pair }],
+        walls: vec![dem_core::WallContact {
+            grain: 3,
+            side: dem_core::WallSide::Top,
+            branch: Vec3::new(0.0, 0.0, -0.7),
+            overlap: 0.1,
+            normal_force: Vec3::new(0.0, 0.0, -1.0),
+            tangential_force: Vec3::new(0.1, 0.0, 0.0),
+        }],
+    }
+}
+
 struct Samples {
     data: Vec<u8>,
     dump: Vec<u8>,
+    contacts: Vec<u8>,
     toml: Vec<u8>,
     ckpt: Vec<u8>,
     vtu: Vec<u8>,
@@ -52,6 +77,14 @@ fn samples() -> &'static Samples {
         w.write_frame(1, 0.1, &s.grains, &s.domain).unwrap();
         w.write_frame(2, 0.2, &s.grains, &s.domain).unwrap();
         let dump = w.into_inner();
+        let list = contact_list();
+        let rule = SlidingRule::new(0.5, 0.5);
+        let mut w = ContactDumpWriter::new(Vec::new()).with_time(true);
+        w.write_frame(1, 0.1, &list, &s.grains, &s.domain, &rule)
+            .unwrap();
+        w.write_frame(2, 0.2, &list, &s.grains, &s.domain, &rule)
+            .unwrap();
+        let contacts = w.into_inner();
         let ckpt = checkpoint::encode(&Checkpoint::<[f64; 3], [f64; 3]> {
             state: SavedState::from_state(&s, "fuzz"),
             pair_histories: vec![(1, 2, [0.1, 0.2, 0.3])],
@@ -64,6 +97,7 @@ fn samples() -> &'static Samples {
         Samples {
             data,
             dump,
+            contacts,
             toml: default_toml().into_bytes(),
             ckpt,
             vtu,
@@ -85,6 +119,14 @@ fn feed(bytes: &[u8]) {
             let _ = f.to_state(true);
         }
     }
+    if let Ok(frames) = parse_contact_dump(&text) {
+        for f in frames {
+            let _ = f.column("overlap");
+            let _ = f.entry(f.len().saturating_sub(1));
+            let _ = f.to_contact_list(&state().grains);
+        }
+    }
+    let _ = dem_io::contact_dump::ContactDumpReader::new(bytes).count();
     // the dump reader on raw (possibly invalid UTF-8) bytes
     let _ = dem_io::dump::DumpReader::new(bytes).count();
     let _ = checkpoint::decode::<[f64; 3], [f64; 3]>(bytes);
@@ -182,6 +224,11 @@ proptest! {
     }
 
     #[test]
+    fn mutated_contact_dumps_never_panic(m in proptest::collection::vec(mutation(), 1..6)) {
+        feed(&mutate(&samples().contacts, &m));
+    }
+
+    #[test]
     fn mutated_toml_never_panics(m in proptest::collection::vec(mutation(), 1..6)) {
         feed(&mutate(&samples().toml, &m));
     }
@@ -212,6 +259,12 @@ fn samples_are_valid() {
             .unwrap()
             .len(),
         2
+    );
+    let contacts = parse_contact_dump(std::str::from_utf8(&s.contacts).unwrap()).unwrap();
+    assert_eq!(contacts.len(), 2);
+    assert_eq!(
+        contacts[1].to_contact_list(&state().grains).unwrap(),
+        contact_list()
     );
     assert!(Config::from_toml_str(std::str::from_utf8(&s.toml).unwrap()).is_ok());
     assert!(checkpoint::decode::<[f64; 3], [f64; 3]>(&s.ckpt).is_ok());
