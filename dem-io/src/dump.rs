@@ -21,6 +21,13 @@
 //! `radius` or `diameter`, `mass`, `vx vy vz`, `omegax omegay omegaz`, `fx fy fz`,
 //! `tqx tqy tqz` are optional (zeros when missing, flagged in [`DumpFrame::present`]);
 //! other columns are ignored.
+//!
+//! The reader refuses, naming the line, the grain id and the column: a value that is
+//! not a finite number (NaN, inf) in any column it reads, type 0, and an id seen twice
+//! in a frame ([`DumpError::BadValue`], [`DumpError::DuplicateId`]); a missing required
+//! column is [`DumpError::MissingColumn`]. [`DumpFrame::checked_state`] (and
+//! [`read_last_state`], which adds the file's name) also needs `type`, `radius` or
+//! `diameter` and `mass`, radii and masses > 0, and optionally types in `1..=n`.
 
 use crate::state::{Boundary, State, fmt_f64, safe_capacity};
 use dem_core::{Domain, Grains, Vec3};
@@ -68,6 +75,41 @@ pub enum DumpError {
         /// What was wrong.
         message: String,
     },
+    /// A grain's value is not allowed (not a number, not finite, a type out of range,
+    /// a radius or mass the state cannot run with).
+    #[error("line {line}: grain id {id}, column `{column}`: {message}")]
+    BadValue {
+        /// 1-based line number of the grain's line.
+        line: usize,
+        /// The grain's id.
+        id: u64,
+        /// The column (as named in `ITEM: ATOMS`).
+        column: String,
+        /// What was wrong and what is allowed.
+        message: String,
+    },
+    /// A grain id appears twice in one frame.
+    #[error(
+        "line {line}: grain id {id} appears twice in the frame (first on line {first}); ids must be unique"
+    )]
+    DuplicateId {
+        /// Line of the second occurrence.
+        line: usize,
+        /// The id.
+        id: u64,
+        /// Line of the first occurrence.
+        first: usize,
+    },
+    /// `ITEM: ATOMS` lacks a column the reader or the state needs.
+    #[error("line {line}: ITEM: ATOMS has no `{column}` column: {message}")]
+    MissingColumn {
+        /// Line of the `ITEM: ATOMS` header.
+        line: usize,
+        /// The missing column.
+        column: String,
+        /// Why it is needed, and what is accepted instead.
+        message: String,
+    },
     /// An error in a named file.
     #[error("{path}: {error}")]
     InFile {
@@ -76,6 +118,23 @@ pub enum DumpError {
         /// The error.
         error: Box<DumpError>,
     },
+}
+
+pub(crate) fn missing(line: usize, column: &str, message: impl Into<String>) -> DumpError {
+    DumpError::MissingColumn {
+        line,
+        column: column.into(),
+        message: message.into(),
+    }
+}
+
+fn bad_value(line: usize, id: u64, column: &str, message: impl Into<String>) -> DumpError {
+    DumpError::BadValue {
+        line,
+        id,
+        column: column.into(),
+        message: message.into(),
+    }
 }
 
 pub(crate) fn syntax(line: usize, message: impl Into<String>) -> DumpError {
@@ -124,6 +183,9 @@ pub struct DumpFrame {
     pub grains: Grains,
     /// Which optional columns were present.
     pub present: Present,
+    /// Line number of the `ITEM: ATOMS` header (grain `k` is on the line `k + 1` below),
+    /// for messages.
+    pub atoms_line: usize,
 }
 
 impl DumpFrame {
@@ -142,7 +204,8 @@ impl DumpFrame {
         .domain(self.lo, self.hi)
     }
 
-    /// The frame as a state (time 0 when the dump has none).
+    /// The frame as a state (time 0 when the dump has none), as read: missing columns
+    /// stay zero (types 1). For a state to run or analyse use [`Self::checked_state`].
     pub fn to_state(&self, z_walls: bool) -> State {
         State {
             grains: self.grains.clone(),
@@ -151,6 +214,110 @@ impl DumpFrame {
             time: self.time.unwrap_or(0.0),
         }
     }
+}
+
+impl DumpFrame {
+    /// The line of grain `k`, for messages.
+    fn grain_line(&self, k: usize) -> usize {
+        self.atoms_line + 1 + k
+    }
+
+    /// Refuses a grain type outside `1..=type_count`, naming the grain's line and id.
+    pub fn check_types(&self, type_count: u32) -> Result<(), DumpError> {
+        for (k, (&t, &id)) in self
+            .grains
+            .grain_type
+            .iter()
+            .zip(&self.grains.id)
+            .enumerate()
+        {
+            if !(1..=type_count).contains(&t) {
+                return Err(bad_value(
+                    self.grain_line(k),
+                    id,
+                    "type",
+                    format!("type {t} is outside the allowed types 1..={type_count}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The frame as a state a run or an analysis can use: the dump must have the
+    /// `type`, `radius` (or `diameter`) and `mass` columns (a missing one is named as
+    /// missing), every radius and mass must be > 0, and with `type_count` every type in
+    /// `1..=type_count`. The reader has already refused non-finite values, duplicate ids
+    /// and type 0. Errors name the line, the grain id and the column; a file's name is
+    /// added by [`read_last_state`].
+    pub fn checked_state(
+        &self,
+        z_walls: bool,
+        type_count: Option<u32>,
+    ) -> Result<State, DumpError> {
+        let line = self.atoms_line;
+        if !self.present.grain_type {
+            return Err(missing(
+                line,
+                "type",
+                "the state needs each grain's type (for the mixing index and the laws)",
+            ));
+        }
+        if !self.present.radius {
+            return Err(missing(
+                line,
+                "radius",
+                "the state needs each grain's size: give `radius` or `diameter`",
+            ));
+        }
+        if !self.present.mass {
+            return Err(missing(
+                line,
+                "mass",
+                "the state needs each grain's mass (the dynamics and mass-weighted averages)",
+            ));
+        }
+        if let Some(n) = type_count {
+            self.check_types(n)?;
+        }
+        let radius_column = if self.columns.iter().any(|c| c == "radius") {
+            "radius"
+        } else {
+            "diameter"
+        };
+        let g = &self.grains;
+        for k in 0..g.len() {
+            for (column, value) in [(radius_column, g.radius[k]), ("mass", g.mass[k])] {
+                // the reader refused non-finite values, but a frame may be built in code
+                if !value.is_finite() || value <= 0.0 {
+                    return Err(bad_value(
+                        self.grain_line(k),
+                        g.id[k],
+                        column,
+                        format!(
+                            "{value} is not allowed: a grain's {column} must be finite and > 0"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(self.to_state(z_walls))
+    }
+}
+
+/// The last frame of a dump file as a checked state ([`DumpFrame::checked_state`]);
+/// errors name the file, the line, the grain id and the column.
+pub fn read_last_state(
+    path: impl AsRef<Path>,
+    z_walls: bool,
+    type_count: Option<u32>,
+) -> Result<State, DumpError> {
+    let path = path.as_ref();
+    read_last_frame(path)?
+        .checked_state(z_walls, type_count)
+        .map_err(|e| DumpError::InFile {
+            path: path.display().to_string(),
+            error: Box::new(e),
+        })
 }
 
 /// Writes frames in LAMMPS `dump custom` format, flushing after each frame.
@@ -353,13 +520,23 @@ impl ColumnMap {
             match (find(a), find(b), find(c)) {
                 (Some(x), Some(y), Some(z)) => Ok(Some([x, y, z])),
                 (None, None, None) => Ok(None),
-                _ => Err(syntax(
-                    line,
-                    format!("columns {a} {b} {c} must appear all three or none"),
-                )),
+                (x, y, _) => {
+                    let absent = if x.is_none() {
+                        a
+                    } else if y.is_none() {
+                        b
+                    } else {
+                        c
+                    };
+                    Err(missing(
+                        line,
+                        absent,
+                        format!("columns {a} {b} {c} must appear all three or none"),
+                    ))
+                }
             }
         };
-        let id = find("id").ok_or_else(|| syntax(line, "ITEM: ATOMS has no `id` column"))?;
+        let id = find("id").ok_or_else(|| missing(line, "id", "every grain needs its id"))?;
         let (position, position_kind) = if let Some(p) = triple("x", "y", "z")? {
             (p, PositionKind::Plain)
         } else if let Some(p) = triple("xu", "yu", "zu")? {
@@ -367,8 +544,9 @@ impl ColumnMap {
         } else if let Some(p) = triple("xs", "ys", "zs")? {
             (p, PositionKind::Scaled)
         } else {
-            return Err(syntax(
+            return Err(missing(
                 line,
+                "x",
                 "ITEM: ATOMS needs positions: `x y z`, `xu yu zu` or `xs ys zs`",
             ));
         };
@@ -528,6 +706,7 @@ impl<R: BufRead> DumpReader<R> {
                     columns,
                     grains,
                     present,
+                    atoms_line: line,
                 }));
             } else {
                 return Err(syntax(line, format!("unknown item `ITEM: {}`", clip(name))));
@@ -547,6 +726,9 @@ impl<R: BufRead> DumpReader<R> {
         let cap = safe_capacity(n);
         let mut g = Grains::with_capacity(cap);
         let zero = Vec3::zeros();
+        // the line each id was first seen on, to name both lines of a duplicate
+        let mut seen: std::collections::HashMap<u64, usize> =
+            std::collections::HashMap::with_capacity(cap);
         for _ in 0..n {
             let l = self.expect_line("an atom line")?;
             let line = self.line;
@@ -561,16 +743,63 @@ impl<R: BufRead> DumpReader<R> {
                     ),
                 ));
             }
-            let f = |k: usize| parse_float(line, t[k], &columns[k]);
+            let id: u64 = parse_int(line, t[map.id], "id")?;
+            if let Some(first) = seen.insert(id, line) {
+                return Err(DumpError::DuplicateId { line, id, first });
+            }
+            // every value read must be a finite number: a NaN or an infinity in a state
+            // would spread through every later step without an error
+            let f = |k: usize| -> Result<f64, DumpError> {
+                let x: f64 = t[k].parse().map_err(|_| {
+                    bad_value(
+                        line,
+                        id,
+                        &columns[k],
+                        format!("cannot read `{}` as a number", clip(t[k])),
+                    )
+                })?;
+                if x.is_finite() {
+                    Ok(x)
+                } else {
+                    Err(bad_value(
+                        line,
+                        id,
+                        &columns[k],
+                        format!(
+                            "`{}` is not finite (NaN and infinities are refused)",
+                            clip(t[k])
+                        ),
+                    ))
+                }
+            };
             let v3 = |c: Option<[usize; 3]>| -> Result<Vec3, DumpError> {
                 match c {
                     Some([a, b, c]) => Ok(Vec3::new(f(a)?, f(b)?, f(c)?)),
                     None => Ok(zero),
                 }
             };
-            g.id.push(parse_int(line, t[map.id], "id")?);
+            g.id.push(id);
             g.grain_type.push(match map.grain_type {
-                Some(k) => parse_int(line, t[k], "type")?,
+                Some(k) => {
+                    let ty: u32 = parse_int(line, t[k], "type").map_err(|_| {
+                        bad_value(
+                            line,
+                            id,
+                            "type",
+                            format!("`{}` is not a grain type (an integer >= 1)", clip(t[k])),
+                        )
+                    })?;
+                    // LAMMPS numbers types from 1; 0 would index no powder species
+                    if ty == 0 {
+                        return Err(bad_value(
+                            line,
+                            id,
+                            "type",
+                            "type 0 is not allowed: types start at 1",
+                        ));
+                    }
+                    ty
+                }
                 None => 1,
             });
             g.radius.push(match (map.radius, map.diameter) {

@@ -2,6 +2,8 @@
 //! random mutations of valid files (data, dump, contact dump, TOML, checkpoint, VTU, PVD).
 #![allow(clippy::unwrap_used)]
 
+mod bad_dumps;
+
 use dem_core::{Grain, Grains, Vec3};
 use dem_io::checkpoint::{self, Checkpoint, SavedState};
 use dem_io::config::{Config, StabilityPolicy, default_toml};
@@ -117,6 +119,8 @@ fn feed(bytes: &[u8]) {
     if let Ok(frames) = parse_dump(&text) {
         for f in frames {
             let _ = f.to_state(true);
+            let _ = f.checked_state(true, Some(bad_dumps::TYPE_COUNT));
+            let _ = f.check_types(0);
         }
     }
     if let Ok(frames) = parse_contact_dump(&text) {
@@ -221,6 +225,19 @@ proptest! {
     #[test]
     fn mutated_dumps_never_panic(m in proptest::collection::vec(mutation(), 1..6)) {
         feed(&mutate(&samples().dump, &m));
+    }
+
+    /// The dumps the reader or the state check refuses, mutated: still no panic.
+    #[test]
+    fn mutated_refused_dumps_never_panic(
+        k in 0..bad_dumps::REFUSED_BY_READER.len() + bad_dumps::REFUSED_AS_STATE.len(),
+        m in proptest::collection::vec(mutation(), 1..6),
+    ) {
+        let all = bad_dumps::REFUSED_BY_READER.iter().chain(bad_dumps::REFUSED_AS_STATE);
+        let (_, tail, _) = all.clone().nth(k).unwrap();
+        let base = format!("{}{tail}", bad_dumps::HEAD).into_bytes();
+        feed(&base);
+        feed(&mutate(&base, &m));
     }
 
     #[test]
