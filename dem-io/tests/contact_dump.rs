@@ -143,8 +143,8 @@ fn header_is_lammps_dump_local() {
     assert_eq!(parse_contact_dump(&text).unwrap()[0].time, Some(0.25));
 }
 
-/// A frame as LAMMPS writes `compute pair/local dist dx dy dz force` with
-/// `dump local` (its `%g` numbers, `%-1.16e` bounds, `c_ID[k]` names).
+/// A frame made by hand in the form LAMMPS's `dump local` writes (`%g` numbers,
+/// `%-1.16e` bounds, `c_ID[k]` names), six columns of one compute.
 const LAMMPS_LOCAL: &str = "ITEM: TIMESTEP
 1000
 ITEM: NUMBER OF ENTRIES
@@ -413,4 +413,47 @@ fn file_helpers_name_the_file() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("missing.dump"), "{e}");
+}
+
+/// Files LAMMPS (29 Sep 2021) wrote from `data/contact-local/in.contacts`: four touching
+/// spheres of diameter 1, pairs (1,2) and (2,3) overlapping by 0.01 along x, (2,4) by
+/// 0.02 along z; Hertz `F = k_n sqrt(R* δ) δ` with `k_n = 17e6`, `R* = 1/4`.
+#[test]
+fn reads_files_lammps_wrote() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/contact-local");
+    let hertz = |overlap: f64| 17e6 * (0.25 * overlap).sqrt() * overlap;
+
+    // default `dump local`: `%g` numbers, trailing blanks, LAMMPS's column names
+    let frames = read_contact_dump(dir.join("contacts.dump")).unwrap();
+    assert_eq!(frames.len(), 1);
+    let f = &frames[0];
+    assert_eq!((f.step, f.time, f.len()), (0, None, 3));
+    assert_eq!(f.boundary, ["pp", "pp", "ff"].map(String::from));
+    assert_eq!((f.lo, f.hi), (Vec3::zeros(), Vec3::repeat(10.0)));
+    assert_eq!(f.columns.len(), 7);
+    assert_eq!(f.column("c_pr[1]").unwrap(), vec![1.0, 2.0, 2.0]);
+    assert_eq!(f.column("c_pr[2]").unwrap(), vec![2.0, 3.0, 4.0]);
+    assert_eq!(f.column("c_pl[1]").unwrap(), vec![0.99, 0.99, 0.98]);
+    let force = f.column("c_pl[2]").unwrap();
+    let overlaps = [0.01, 0.01, 0.02];
+    for (got, overlap) in force.iter().zip(overlaps) {
+        // `%g` keeps 6 significant digits
+        approx::assert_relative_eq!(*got, hertz(overlap), max_relative = 1e-5);
+    }
+    // `fx fy fz` is the force on patom1 (1 sits at lower x than 2: pushed along −x)
+    assert_eq!(f.entry(0).unwrap()[4..7], [-8500.0, 0.0, 0.0]);
+    assert_eq!(f.entry(2).unwrap()[4..7], [0.0, 0.0, -24041.6]);
+
+    // with `dump_modify time yes units yes format float %.17g`: UNITS and TIME come first
+    let frames = read_contact_dump(dir.join("contacts_time_units.dump")).unwrap();
+    let f = &frames[0];
+    assert_eq!((f.step, f.time, f.len()), (0, Some(0.0), 3));
+    assert_eq!(f.column("index").unwrap(), vec![1.0, 2.0, 3.0]);
+    let fz = f.column("c_pl[5]").unwrap();
+    assert_eq!(fz[2], -24041.630560341848);
+    // the positions' decimals make δ = 0.02 only to round-off (5.98 − 5.0)
+    approx::assert_relative_eq!(-fz[2], hertz(0.02), max_relative = 1e-12);
+    // not our columns: contacts cannot be made of it, and the error says why
+    let e = f.entries().unwrap_err().to_string();
+    assert!(e.contains("no `id1` column"), "{e}");
 }

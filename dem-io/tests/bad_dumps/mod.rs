@@ -111,17 +111,32 @@ pub const REFUSED_AS_STATE: &[(&str, &str, &[&str])] = &[
     (
         "zero radius",
         "ITEM: ATOMS id type radius mass x y z\n1 1 0 1 1 1 1\n2 1 0.5 1 2 2 2\n",
-        &["line 10:", "grain id 1", "column `radius`", "must be finite and > 0"],
+        &[
+            "line 10:",
+            "grain id 1",
+            "column `radius`",
+            "must be finite and > 0",
+        ],
     ),
     (
         "negative diameter",
         "ITEM: ATOMS id type diameter mass x y z\n1 1 1 1 1 1 1\n2 1 -1 1 2 2 2\n",
-        &["line 11:", "grain id 2", "column `diameter`", "must be finite and > 0"],
+        &[
+            "line 11:",
+            "grain id 2",
+            "column `diameter`",
+            "must be finite and > 0",
+        ],
     ),
     (
         "zero mass",
         "ITEM: ATOMS id type radius mass x y z\n1 1 0.5 1 1 1 1\n2 1 0.5 0 2 2 2\n",
-        &["line 11:", "grain id 2", "column `mass`", "must be finite and > 0"],
+        &[
+            "line 11:",
+            "grain id 2",
+            "column `mass`",
+            "must be finite and > 0",
+        ],
     ),
 ];
 
