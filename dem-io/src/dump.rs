@@ -286,7 +286,13 @@ impl DumpFrame {
         };
         let g = &self.grains;
         for k in 0..g.len() {
-            for (column, value) in [(radius_column, g.radius[k]), ("mass", g.mass[k])] {
+            // a diameter column is named with the value it held, not the radius from it
+            let size = if radius_column == "diameter" {
+                2.0 * g.radius[k]
+            } else {
+                g.radius[k]
+            };
+            for (column, value) in [(radius_column, size), ("mass", g.mass[k])] {
                 // the reader refused non-finite values, but a frame may be built in code
                 if !value.is_finite() || value <= 0.0 {
                     return Err(bad_value(

@@ -124,7 +124,7 @@ pub const REFUSED_AS_STATE: &[(&str, &str, &[&str])] = &[
         &[
             "line 11:",
             "grain id 2",
-            "column `diameter`",
+            "column `diameter`: -1 is not allowed",
             "must be finite and > 0",
         ],
     ),
