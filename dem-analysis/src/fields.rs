@@ -475,52 +475,61 @@ impl FieldProfile {
     /// The shear band of the `v̄_x` profile (see the module docs for the definition);
     /// `None` if no grid point has a shear rate or all rates are zero.
     pub fn shear_band(&self) -> Option<ShearBand> {
+        let z: Vec<f64> = self.rows.iter().map(|r| r.z).collect();
         let rates: Vec<Option<f64>> = self.rows.iter().map(|r| r.shear_rate).collect();
-        let (peak_k, peak_rate) = rates
-            .iter()
-            .enumerate()
-            .filter_map(|(k, r)| r.map(|r| (k, r)))
-            .filter(|(_, r)| r.is_finite())
-            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
-        let half = 0.5 * peak_rate.abs();
-        if half == 0.0 {
-            return None;
-        }
-        let z = |k: usize| self.rows[k].z;
-        let (mut width, mut lower, mut upper) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..rates.len() {
-            if rates[k].is_some_and(|g| g.abs() >= half) {
-                lower = lower.min(z(k));
-                upper = upper.max(z(k));
-            }
-            let (Some(g0), Some(g1)) = (
-                rates[k].map(f64::abs),
-                rates.get(k + 1).copied().flatten().map(f64::abs),
-            ) else {
-                continue;
-            };
-            let (z0, z1) = (z(k), z(k + 1));
-            let inside = match (g0 >= half, g1 >= half) {
-                (true, true) => z1 - z0,
-                (false, false) => 0.0,
-                (a_in, _) => {
-                    let t = (half - g0) / (g1 - g0);
-                    let crossing = z0 + t * (z1 - z0);
-                    lower = lower.min(crossing);
-                    upper = upper.max(crossing);
-                    if a_in { crossing - z0 } else { z1 - crossing }
-                }
-            };
-            width += inside;
-        }
-        Some(ShearBand {
-            width,
-            lower,
-            upper,
-            peak_rate,
-            peak_z: z(peak_k),
-        })
+        shear_band_of(&z, &rates)
     }
+}
+
+/// The shear band of a shear-rate profile `rates` on the grid `z` (increasing), by the
+/// definition of [`FieldProfile::shear_band`]: for a profile averaged over samples, or
+/// read back from `fields.csv`. `None` if no point has a finite rate or all are zero.
+pub fn shear_band_of(z: &[f64], rates: &[Option<f64>]) -> Option<ShearBand> {
+    let n = z.len().min(rates.len());
+    let rates = &rates[..n];
+    let (peak_k, peak_rate) = rates
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| r.map(|r| (k, r)))
+        .filter(|(_, r)| r.is_finite())
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
+    let half = 0.5 * peak_rate.abs();
+    if half == 0.0 {
+        return None;
+    }
+    let (mut width, mut lower, mut upper) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
+    for k in 0..n {
+        if rates[k].is_some_and(|g| g.abs() >= half) {
+            lower = lower.min(z[k]);
+            upper = upper.max(z[k]);
+        }
+        let (Some(g0), Some(g1)) = (
+            rates[k].map(f64::abs),
+            rates.get(k + 1).copied().flatten().map(f64::abs),
+        ) else {
+            continue;
+        };
+        let (z0, z1) = (z[k], z[k + 1]);
+        let inside = match (g0 >= half, g1 >= half) {
+            (true, true) => z1 - z0,
+            (false, false) => 0.0,
+            (a_in, _) => {
+                let t = (half - g0) / (g1 - g0);
+                let crossing = z0 + t * (z1 - z0);
+                lower = lower.min(crossing);
+                upper = upper.max(crossing);
+                if a_in { crossing - z0 } else { z1 - crossing }
+            }
+        };
+        width += inside;
+    }
+    Some(ShearBand {
+        width,
+        lower,
+        upper,
+        peak_rate,
+        peak_z: z[peak_k],
+    })
 }
 
 /// The grid and kernel of one profile: where each grain and contact deposits weight.

@@ -79,7 +79,7 @@ pub use cubes::{
 pub use error::{AnalysisError, Result};
 pub use fields::{
     CgKernel, DEFAULT_FIELD_POINTS, FieldAccumulator, FieldProfile, FieldRow, FieldSettings,
-    Fields, MAX_FIELD_POINTS, MAX_GAUSS_CUTOFF_WIDTHS, ShearBand, fields,
+    Fields, MAX_FIELD_POINTS, MAX_GAUSS_CUTOFF_WIDTHS, ShearBand, fields, shear_band_of,
 };
 pub use fit::{
     ErrorScaling, PowerLawFit, PrefactorFit, RelaxationFit, RelaxationModel, RelaxationSettings,

@@ -188,6 +188,8 @@ fn run_writes_every_output() {
         "mixing.csv",
         "profiles.csv",
         "walls.csv",
+        "fields.csv",
+        "fields-steady.csv",
         "profile.csv",
         "relax.csv",
         "summary.json",
@@ -326,6 +328,9 @@ fn run_writes_every_output() {
         "profile",
         "relaxation",
         "snapshot",
+        "wall_load",
+        "wall_height",
+        "fields",
     ] {
         assert_png(&out_dir.join("plots").join(format!("{png}.png")));
     }
@@ -555,6 +560,8 @@ fn resume_is_bitwise_exact() {
         "thermo.csv",
         "mixing.csv",
         "profiles.csv",
+        "walls.csv",
+        "fields.csv",
         "relax.csv",
         "dumps/dump.000000002000.lammpstrj",
         "dumps/grains.pvd",

@@ -66,6 +66,7 @@ pub mod resources;
 mod rundir;
 pub mod scales;
 pub mod stage;
+pub mod steady_fields;
 mod study;
 pub mod summary;
 pub mod sweep;

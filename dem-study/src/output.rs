@@ -395,6 +395,114 @@ impl Measure for Walls {
     }
 }
 
+/// The coarse-grained fields `fields.csv`: one profile along z per sample of its
+/// schedule, with dem-analysis's [`fields`](dem_analysis::fields) columns (stresses
+/// over `k_n`), each row led by the sample's step and strain.
+pub struct FieldSeries {
+    settings: dem_analysis::FieldSettings,
+    normal_stiffness: f64,
+    schedule: Schedule,
+    preamble: Vec<String>,
+    path: Option<std::path::PathBuf>,
+}
+
+/// Name of the coarse-grained field series in the run folder.
+pub const FIELDS_FILE: &str = "fields.csv";
+
+impl FieldSeries {
+    /// The field series of `config`'s `[sampling]` every `fields_every` samples of
+    /// `samples` (none when it is 0), on the grid of the wall gap `gap`.
+    pub fn configured(config: &Config, samples: Schedule, gap: f64) -> Option<Self> {
+        let every = config.sampling.fields_every;
+        if every == 0 || samples.every == 0 {
+            return None;
+        }
+        let settings = config.sampling.field_settings(gap);
+        let preamble = vec![
+            format!(
+                "dem coarse-grained fields along z: {} grid points (cell centres over the wall gap), kernel {:?}; one profile per {every} samples",
+                settings.points, settings.kernel
+            ),
+            "volume_fraction: solid volume per volume; number_density, mass_density per volume; vx, vy, vz: mass-weighted mean velocity; shear_rate = d vx / dz (1/time); temperature = tr(kinetic stress) / (3 n)".into(),
+            "contact_s<ab>_kn, kinetic_s<ab>_kn: the contact (branch a, force b) and kinetic parts of the stress tensor over k_n; their integrals over z equal the global stress times the gap".into(),
+            "concentration_type<s>: type s's share of the local solid volume".into(),
+        ];
+        Some(Self {
+            settings,
+            normal_stiffness: config.material.kn,
+            schedule: Schedule {
+                every: samples.every.saturating_mul(every),
+                origin: samples.origin,
+                at_end: samples.at_end,
+            },
+            preamble,
+            path: None,
+        })
+    }
+
+    fn header(profile: &dem_analysis::FieldProfile) -> String {
+        let mut columns = vec!["step".to_string(), "strain".to_string()];
+        for c in profile.columns() {
+            let stress = c.starts_with("contact_s") || c.starts_with("kinetic_s");
+            columns.push(if stress { format!("{c}_kn") } else { c });
+        }
+        columns.join(",")
+    }
+}
+
+impl Output for FieldSeries {
+    fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+    fn needs_contacts(&self) -> bool {
+        true
+    }
+    fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
+        self.path = Some(dir.path(FIELDS_FILE));
+        Ok(())
+    }
+    fn write(&mut self, sample: &Sample<'_>) -> crate::Result<()> {
+        use std::io::Write as _;
+        let Some(path) = &self.path else {
+            return Ok(());
+        };
+        let s = sample.snapshot;
+        let profile = dem_analysis::fields(s, &self.settings)
+            .context("cannot measure the coarse-grained fields")?;
+        let fresh = std::fs::metadata(path).map_or(true, |m| m.len() == 0);
+        let mut text = String::new();
+        if fresh {
+            for line in &self.preamble {
+                text.push_str(&format!("# {line}\n"));
+            }
+            text.push_str(&Self::header(&profile));
+            text.push('\n');
+        }
+        let columns = profile.columns();
+        let kn = self.normal_stiffness;
+        for row in &profile.rows {
+            text.push_str(&format!("{},{:?}", s.step, sample.strain));
+            for (value, name) in row.values().into_iter().zip(&columns) {
+                let stress = name.starts_with("contact_s") || name.starts_with("kinetic_s");
+                match value {
+                    Some(v) if stress => text.push_str(&format!(",{:?}", v / kn)),
+                    Some(v) => text.push_str(&format!(",{v:?}")),
+                    None => text.push(','),
+                }
+            }
+            text.push('\n');
+        }
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        file.write_all(text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(())
+    }
+}
+
 /// Frames of the grains in `dumps/`: LAMMPS dumps (`dump.<step>.lammpstrj`, OVITO) or
 /// VTU files listed in `grains.pvd` (ParaView).
 pub struct Frames {

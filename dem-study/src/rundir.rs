@@ -302,11 +302,12 @@ fn remove_temporaries_of_run(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// The series files of a run, truncated to a checkpoint's step on resume.
-pub(crate) const SERIES: [&str; 5] = [
+pub(crate) const SERIES: [&str; 6] = [
     "thermo.csv",
     "mixing.csv",
     "profiles.csv",
     "walls.csv",
+    "fields.csv",
     "relax.csv",
 ];
 

@@ -9,7 +9,9 @@
 use crate::blowup::BlowUp;
 use crate::control::{PROGRESS_EVERY, Progress, Session};
 use crate::engine::{Engine, EngineCheckpoint, follow_reorder_schedule, sync_every, sync_lists};
-use crate::output::{Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo, Walls};
+use crate::output::{
+    FieldSeries, Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo, Walls,
+};
 use crate::rundir::{RunDir, RunInfo};
 use crate::scales::Scales;
 use crate::study::Outcome;
@@ -162,6 +164,9 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             Box::new(Profiles::series(self.config, samples)),
             Box::new(Walls::series(self.config, samples)),
         ];
+        if let Some(fields) = FieldSeries::configured(self.config, samples, self.scales.wall_gap) {
+            outputs.push(Box::new(fields));
+        }
         for f in Frames::configured(self.config) {
             outputs.push(Box::new(f));
         }

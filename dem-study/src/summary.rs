@@ -47,6 +47,9 @@ pub struct RunSummary {
     pub box_length: f64,
     /// Strain window of the steady profile `profile.csv`.
     pub profile_window: Option<[f64; 2]>,
+    /// The shear band of the steady coarse-grained fields (`fields-steady.csv`).
+    #[serde(default)]
+    pub shear_band: Option<dem_analysis::ShearBand>,
     /// What could not be computed, and why.
     pub notes: Vec<String>,
 }
@@ -74,6 +77,7 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     let thermo: Vec<ThermoRow> = read_optional(&dir.join("thermo.csv"))?;
     let mixing: Vec<MixingRow> = read_optional(&dir.join("mixing.csv"))?;
     let samples: Vec<ProfileSample> = read_optional(&dir.join("profiles.csv"))?;
+    let walls: Vec<crate::output::WallSample> = read_optional(&dir.join("walls.csv"))?;
     let relax: Vec<ThermoRow> = read_optional(&dir.join("relax.csv"))?;
     let info: Option<RunInfo> = std::fs::read_to_string(dir.join("run.json"))
         .ok()
@@ -135,6 +139,10 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
             w.write(row)?;
         }
     }
+    let fields = crate::steady_fields::read_steady(&dir.join(crate::output::FIELDS_FILE), from)?;
+    if let Some(f) = &fields {
+        crate::steady_fields::write_steady(dir, f)?;
+    }
     let t_col = Scales::of_config(config).t_col;
     let relaxation: Option<RelaxationFit> = if relax.len() >= 4 {
         let times: Vec<f64> = relax.iter().map(|r| r.time).collect();
@@ -172,6 +180,7 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
         grains: info.as_ref().map(|i| i.grains).unwrap_or(0),
         box_length: info.as_ref().map(|i| i.box_length).unwrap_or(config.cell.length),
         profile_window: (!profile.is_empty()).then_some([from, max_strain]),
+        shear_band: fields.as_ref().and_then(|f| f.band),
         notes,
     };
     write_json(&dir.join("summary.json"), &summary)?;
@@ -185,6 +194,13 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
             profile: &profile,
             relax: &relax,
             relaxation: relaxation.as_ref(),
+            walls: &walls,
+            fields: fields.as_ref(),
+            wall_speed: info.as_ref().map_or(0.0, |i| i.wall_speed),
+            strain_rate: config.shear.strain_rate_tcol / t_col,
+            gap: info.as_ref().map_or(config.cell.length, |i| i.box_length),
+            pressure_target_kn: (config.walls.top == dem_io::config::TopWallControl::Pressure)
+                .then_some(config.walls.pressure_kn),
             t_col,
             weighting: weighting(config).name(),
             steady: summary
@@ -279,6 +295,7 @@ fn write_readme(dir: &Path, info: Option<&RunInfo>, summary: &RunSummary) -> Res
          mixing.csv        per z-plane: <delta_theta>, <gamma_dot_loc>, <n_c> against strain (weighting in its header)\n\
          profiles.csv      velocity profile of every sample; profile.csv: averaged over the steady window\n\
          walls.csv         per wall and sample: height, velocity, force of the grains on it, load per area/k_n\n\
+         fields.csv        coarse-grained profiles along z (volume fraction, stress, temperature, velocity, concentrations); fields-steady.csv: averaged over the steady window, with the shear band\n\
          relax.csv         P(t) after the shear is switched off (when shear.relax = true)\n\
          summary.json      steady values with errors, fits, weighting\n\
          plots/*.png       figures (dem plot DIR re-draws them)\n\

@@ -4,7 +4,7 @@
 //! (dem-core), [`Weighting`] (dem-analysis) and [`EngineSettings`] (dem-core, the
 //! `[engine]` keys it has).
 
-use dem_analysis::Weighting;
+use dem_analysis::{CgKernel, Weighting};
 use dem_contact::DampingMode;
 use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod};
 use serde::de::value::StringDeserializer;
@@ -422,6 +422,21 @@ pub struct WallsConfig {
     pub velocity_table: Vec<[f64; 2]>,
 }
 
+impl SamplingConfig {
+    /// The coarse-grained fields' grid and kernel for a wall gap `gap`.
+    pub fn field_settings(&self, gap: f64) -> dem_analysis::FieldSettings {
+        let cells = (gap / self.field_spacing).round();
+        dem_analysis::FieldSettings {
+            points: if cells.is_finite() && cells >= 1.0 {
+                (cells as usize).min(dem_analysis::MAX_FIELD_POINTS)
+            } else {
+                1
+            },
+            kernel: self.field_kernel,
+        }
+    }
+}
+
 impl WallsConfig {
     /// Whether this is the paper's fixed walls with nothing else set.
     pub fn is_default(&self) -> bool {
@@ -449,6 +464,16 @@ pub struct SamplingConfig {
     pub steady_window_strain: f64,
     /// Blocks for the block-averaging error of steady-state means (≥ 2).
     pub error_blocks: u32,
+    /// Coarse-grained fields (`fields.csv`) every this many samples (0: none).
+    pub fields_every: u64,
+    /// Grid spacing of the coarse-grained fields along z, in d: the gap is cut into
+    /// `round(gap / field_spacing)` equal cells (at least one, at most
+    /// [`dem_analysis::MAX_FIELD_POINTS`]).
+    pub field_spacing: f64,
+    /// The coarse-graining kernel along z: `"bins"`, `{ gauss = { width, cutoff_widths } }`
+    /// or `{ lucy = { cutoff } }` (lengths in d). Default: a Gaussian of width 1 cut at
+    /// 4 widths.
+    pub field_kernel: CgKernel,
 }
 
 impl Default for SamplingConfig {
@@ -462,6 +487,14 @@ impl Default for SamplingConfig {
             temperature_layers: 20,
             steady_window_strain: 10.0,
             error_blocks: 10,
+            fields_every: 10,
+            field_spacing: 0.5,
+            // a Gaussian one smallest-grain diameter wide: bins narrower than the grains
+            // would put each grain's whole volume into one thin cell
+            field_kernel: CgKernel::Gauss {
+                width: 1.0,
+                cutoff_widths: 4.0,
+            },
         }
     }
 }

@@ -256,6 +256,21 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "error_blocks",
         "blocks of the block-averaging error of steady means (>= 2)",
     ),
+    (
+        "sampling",
+        "fields_every",
+        "coarse-grained fields along z (fields.csv: volume fraction, stress tensor, temperature, velocity, concentrations) every this many samples; 0: none",
+    ),
+    (
+        "sampling",
+        "field_spacing",
+        "grid spacing of the coarse-grained fields along z, in d, > 0: the wall gap is cut into round(gap / field_spacing) equal cells",
+    ),
+    (
+        "sampling",
+        "field_kernel",
+        "coarse-graining kernel along z: \"bins\", { gauss = { width = w, cutoff_widths = k } } (a Gaussian of standard deviation w truncated at k w, 1 <= k <= 10) or { lucy = { cutoff = c } } (MercuryCG's Lucy polynomial); lengths in d",
+    ),
     ("output", "dir", "output directory (created if missing)"),
     (
         "output",
@@ -362,10 +377,24 @@ pub fn default_toml() -> String {
 pub(super) fn to_toml_in_file_order(config: &Config) -> Result<String, String> {
     let root = match toml::Value::try_from(config) {
         Ok(toml::Value::Table(mut root)) => {
-            // the paper's walls are left out, so that the text of a study written
-            // before [walls] existed stays the same (sweeps compare it on resume)
+            // keys added later are left out at their defaults, so that the text of a
+            // study written before they existed stays the same (sweeps compare it on
+            // resume)
             if config.walls.is_default() {
                 root.remove("walls");
+            }
+            let defaults = super::SamplingConfig::default();
+            if let Some(toml::Value::Table(sampling)) = root.get_mut("sampling") {
+                let s = &config.sampling;
+                if s.fields_every == defaults.fields_every {
+                    sampling.remove("fields_every");
+                }
+                if s.field_spacing == defaults.field_spacing {
+                    sampling.remove("field_spacing");
+                }
+                if s.field_kernel == defaults.field_kernel {
+                    sampling.remove("field_kernel");
+                }
             }
             root
         }

@@ -445,6 +445,35 @@ impl Config {
             sa.error_blocks,
             "must be >= 2",
         );
+        if sa.fields_every > 0 {
+            // (a gap of more cells than the analysis allows is cut into that many)
+            let cells_ok = pos(sa.field_spacing);
+            c.check("sampling.field_spacing", cells_ok, sa.field_spacing, POS);
+            if let Err(e) = sa.field_kernel.validate() {
+                c.check(
+                    "sampling.field_kernel",
+                    false,
+                    sa.field_kernel,
+                    e.to_string(),
+                );
+            } else if cells_ok
+                && pos(self.cell.length)
+                && self.cell.length / sa.field_spacing <= dem_analysis::MAX_FIELD_POINTS as f64
+            {
+                let settings = sa.field_settings(self.cell.length);
+                if let Err(e) = settings.check_box(self.cell.length) {
+                    c.check(
+                        "sampling.field_kernel",
+                        false,
+                        sa.field_kernel,
+                        format!(
+                            "{e} (box.length = {}, sampling.field_spacing = {})",
+                            self.cell.length, sa.field_spacing
+                        ),
+                    );
+                }
+            }
+        }
 
         let o = &self.output;
         c.check(

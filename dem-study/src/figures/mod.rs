@@ -40,6 +40,18 @@ pub struct RunData<'a> {
     pub relax: &'a [ThermoRow],
     /// The fit of the relaxation, drawn over its points.
     pub relaxation: Option<&'a RelaxationFit>,
+    /// The walls series (load and height against strain; empty: none).
+    pub walls: &'a [crate::output::WallSample],
+    /// The steady coarse-grained fields, with the shear band.
+    pub fields: Option<&'a crate::steady_fields::SteadyFields>,
+    /// The top wall's speed `v_aff` (the velocity profile's unit).
+    pub wall_speed: f64,
+    /// The imposed strain rate `γ̇` (1/time; the shear rate's unit).
+    pub strain_rate: f64,
+    /// The wall gap `L` the strain refers to (the heights' unit).
+    pub gap: f64,
+    /// The pressure a pressure-controlled top wall holds, over `k_n`.
+    pub pressure_target_kn: Option<f64>,
     /// The collision time `t_col`, unit of the local strain rate and relaxation time.
     pub t_col: f64,
     /// Name of the mixing index's weighting, for the title.
@@ -71,8 +83,9 @@ impl Figures {
 }
 
 /// The figures of one run, into `dir`: `stress.png`, `mixing.png`,
-/// `local_strain_rate.png`, `coordination.png`, `profile.png` and, when
-/// [`RunData::relax`] has rows, `relaxation.png`.
+/// `local_strain_rate.png`, `coordination.png`, `profile.png`, `wall_load.png` and
+/// `wall_height.png` (from [`RunData::walls`]), `fields.png` (from
+/// [`RunData::fields`]) and, when [`RunData::relax`] has rows, `relaxation.png`.
 ///
 /// A figure with nothing to draw is left out and listed in [`Figures::skipped`]; any
 /// other failure is the error.
@@ -203,6 +216,12 @@ pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError>
         })
     };
     figures.record(path, result)?;
+    wall_figures(dir, data, &mut figures)?;
+    if let Some(fields) = data.fields {
+        let path = dir.join("fields.png");
+        let result = fields_figure(&path, fields, data);
+        figures.record(path, result)?;
+    }
     if let Some(first) = data.relax.first() {
         let t0 = first.time;
         let t_col = data.t_col;
@@ -237,6 +256,148 @@ pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError>
         figures.record(path, result)?;
     }
     Ok(figures)
+}
+
+/// `wall_load.png` (each wall's normal load per area over `k_n` against strain, with
+/// the target of a pressure-controlled wall) and `wall_height.png` (the top wall's
+/// height over `L`).
+fn wall_figures(dir: &Path, data: &RunData<'_>, figures: &mut Figures) -> Result<(), PlotError> {
+    use crate::output::WallName;
+    if data.walls.is_empty() {
+        return Ok(());
+    }
+    let of = |wall: WallName, f: fn(&crate::output::WallSample) -> f64| -> Vec<(f64, f64)> {
+        data.walls
+            .iter()
+            .filter(|w| w.wall == wall)
+            .map(|w| (w.strain, f(w)))
+            .collect()
+    };
+    let mut series = vec![
+        Series {
+            name: "bottom wall".into(),
+            points: of(WallName::Bottom, |w| w.normal_kn),
+            markers: false,
+        },
+        Series {
+            name: "top wall".into(),
+            points: of(WallName::Top, |w| w.normal_kn),
+            markers: false,
+        },
+    ];
+    if let Some(target) = data.pressure_target_kn {
+        let strains = data.walls.iter().map(|w| w.strain);
+        let (lo, hi) = strains.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+            (a.min(s), b.max(s))
+        });
+        series.push(Series {
+            name: format!("target P/k_n = {target}"),
+            points: vec![(lo, target), (hi, target)],
+            markers: false,
+        });
+    }
+    let path = dir.join("wall_load.png");
+    let result = line_chart(
+        &path,
+        "Normal load on the walls against strain",
+        "shear strain γ",
+        "load per area / k_n",
+        &series,
+    );
+    figures.record(path, result)?;
+    let gap = data.gap;
+    let path = dir.join("wall_height.png");
+    let result = line_chart(
+        &path,
+        "Height of the top wall against strain",
+        "shear strain γ",
+        "z_top / L",
+        &[Series {
+            name: format!("top wall (L = {gap})"),
+            points: of(WallName::Top, |w| w.z)
+                .into_iter()
+                .map(|(s, z)| (s, z / gap))
+                .collect(),
+            markers: false,
+        }],
+    );
+    figures.record(path, result)
+}
+
+/// `fields.png`: the steady volume fraction, `v_x/v_aff` and `(dv_x/dz)/γ̇` against
+/// `z/L`, with the measured shear band's edges.
+fn fields_figure(
+    path: &Path,
+    fields: &crate::steady_fields::SteadyFields,
+    data: &RunData<'_>,
+) -> Result<(), PlotError> {
+    let (Some(z), Some(phi), Some(vx), Some(rate)) = (
+        fields.column("z"),
+        fields.column("volume_fraction"),
+        fields.column("vx"),
+        fields.column("shear_rate"),
+    ) else {
+        return Err(PlotError::NoData {
+            path: path.to_path_buf(),
+            what: "fields-steady.csv lacks z, volume_fraction, vx or shear_rate".into(),
+        });
+    };
+    let gap = data.gap;
+    let curve = |values: &[Option<f64>], scale: f64| -> Vec<(f64, f64)> {
+        z.iter()
+            .zip(values)
+            .filter_map(|(z, v)| Some((z.as_ref()? / gap, v.as_ref()? * scale)))
+            .collect()
+    };
+    let mut series = vec![Series {
+        name: "volume fraction φ".into(),
+        points: curve(&phi, 1.0),
+        markers: true,
+    }];
+    if data.wall_speed != 0.0 {
+        series.push(Series {
+            name: "v_x / v_aff".into(),
+            points: curve(&vx, 1.0 / data.wall_speed),
+            markers: true,
+        });
+    }
+    if data.strain_rate != 0.0 {
+        series.push(Series {
+            name: "(dv_x/dz) / γ̇".into(),
+            points: curve(&rate, 1.0 / data.strain_rate),
+            markers: true,
+        });
+    }
+    let mut title = format!(
+        "Coarse-grained fields over γ ∈ [{:.3}, {:.3}] ({} profiles)",
+        fields.window[0], fields.window[1], fields.samples
+    );
+    if let Some(b) = &fields.band {
+        let top = series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .filter(|v| v.is_finite())
+            .fold(1.0, f64::max);
+        for (name, edge) in [("band edges", b.lower), ("", b.upper)] {
+            series.push(Series {
+                name: if name.is_empty() {
+                    format!("band width {:.3} L", b.width / gap)
+                } else {
+                    name.into()
+                },
+                points: vec![(edge / gap, 0.0), (edge / gap, top)],
+                markers: false,
+            });
+        }
+        title.push_str(&format!("; shear band {:.2} d wide", b.width));
+    }
+    line_chart(
+        path,
+        &title,
+        "z / L",
+        "φ,  v_x / v_aff,  (dv_x/dz) / γ̇",
+        &series,
+    )
 }
 
 /// One point of the rate figure: the steady stresses of one run.
