@@ -10,7 +10,7 @@ use dem_analysis::{CubeSettings, Weighting, plane_averages};
 use dem_core::team::MAX_THREADS;
 use dem_core::{ContactList, Snapshot};
 use dem_io::config::Config;
-use dem_io::dump::read_last_frame;
+use dem_io::dump::{DumpError, DumpFrame, read_last_frame};
 use dem_study::{Outcome, RunDirLock, RunOptions, Scales};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -392,17 +392,61 @@ struct AnalyzeJson {
     planes: Vec<PlaneJson>,
 }
 
+/// What the mixing analysis needs of a dump beyond what the reader checks: the `type`
+/// column (without it every grain reads as type 1 and the mixing index is 0 whatever
+/// the packing), and with mass weighting the `mass` column with masses > 0. Radii are
+/// not used, so unlike [`DumpFrame::checked_state`] a dump without them is analysed.
+fn check_for_analysis(frame: &DumpFrame, weighting: Weighting) -> Result<(), DumpError> {
+    let line = frame.atoms_line;
+    if !frame.present.grain_type {
+        return Err(DumpError::MissingColumn {
+            line,
+            column: "type".into(),
+            message: "the mixing index needs each grain's type".into(),
+        });
+    }
+    if weighting == Weighting::Mass {
+        if !frame.present.mass {
+            return Err(DumpError::MissingColumn {
+                line,
+                column: "mass".into(),
+                message: "mass weighting needs each grain's mass (give --weighting number to count grains instead)".into(),
+            });
+        }
+        let g = &frame.grains;
+        if let Some(k) = (0..g.len()).find(|&k| !(g.mass[k].is_finite() && g.mass[k] > 0.0)) {
+            return Err(DumpError::BadValue {
+                line: line + 1 + k,
+                id: g.id[k],
+                column: "mass".into(),
+                message: format!(
+                    "{} is not allowed: mass weighting needs masses > 0",
+                    g.mass[k]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 fn analyze(dump: &Path, cube: f64, weighting: WeightingArg, json: bool) -> Result<ExitCode> {
     if !(cube.is_finite() && cube > 0.0) {
         bail!("--cube {cube}: the cube side must be a finite number > 0 (in d)");
     }
-    let frame = read_last_frame(dump)
-        .with_context(|| format!("cannot read the dump {}", dump.display()))?;
-    let state = frame.to_state(true);
     let weighting = match weighting {
         WeightingArg::Mass => Weighting::Mass,
         WeightingArg::Number => Weighting::Number,
     };
+    // the reader has refused non-finite values, duplicate ids and type 0
+    let frame = read_last_frame(dump)
+        .with_context(|| format!("cannot read the dump {}", dump.display()))?;
+    check_for_analysis(&frame, weighting)
+        .map_err(|e| DumpError::InFile {
+            path: dump.display().to_string(),
+            error: Box::new(e),
+        })
+        .with_context(|| format!("cannot analyse the dump {}", dump.display()))?;
+    let state = frame.to_state(true);
     let contacts = ContactList::default();
     let snapshot = Snapshot::new(
         state.step,

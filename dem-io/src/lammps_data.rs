@@ -76,12 +76,13 @@ pub enum DataError {
         message: String,
     },
     /// An error in a named file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     InFile {
         /// The path.
         path: String,
-        /// The error.
-        source: Box<DataError>,
+        /// The error. (Not named `source`: thiserror would then report it as the
+        /// cause as well, and `anyhow`'s `{:#}` would print the message twice.)
+        error: Box<DataError>,
     },
 }
 
@@ -206,8 +207,40 @@ fn strip_comment(line: &str) -> &str {
 }
 
 impl LammpsData {
-    /// Parses the text of a data file.
+    /// Parses the text of a data file. Values must be finite, ids unique and ≥ 1,
+    /// types in `1..=atom types`, diameters and densities > 0, each refused by line.
+    /// The box's boundary is not in the file, so atoms outside it are not refused here:
+    /// [`Self::parse_in`] does that.
     pub fn parse(text: &str) -> Result<Self, DataError> {
+        Self::parse_with_lines(text).map(|(data, _)| data)
+    }
+
+    /// [`Self::parse`], and refuses an atom whose centre lies outside `[lo, hi]` on an
+    /// axis that `boundary` makes non-periodic, naming its line (LAMMPS's `read_data`
+    /// loses such an atom; here it would sit beyond a wall). On periodic axes a centre
+    /// outside the box is allowed: it is wrapped.
+    pub fn parse_in(text: &str, boundary: Boundary) -> Result<Self, DataError> {
+        let (data, lines) = Self::parse_with_lines(text)?;
+        for (a, &line) in data.atoms.iter().zip(&lines) {
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                let (lo, hi, p) = (data.lo[k], data.hi[k], a.position[k]);
+                let inside = lo <= p && p <= hi;
+                if !boundary.periodic[k] && !inside {
+                    return Err(syntax(
+                        line,
+                        format!(
+                            "atom id {}: {axis} = {p} is outside the box {axis}lo {axis}hi = [{lo}, {hi}], and {axis} is not periodic",
+                            a.id
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(data)
+    }
+
+    /// Parses, returning the line of each atom as well.
+    fn parse_with_lines(text: &str) -> Result<(Self, Vec<usize>), DataError> {
         let lines: Vec<&str> = text.lines().collect();
         let title = lines
             .first()
@@ -421,13 +454,16 @@ impl LammpsData {
             atoms[i].velocity = v;
             atoms[i].spin = w;
         }
-        Ok(Self {
-            title,
-            atom_types,
-            lo: Vec3::new(x.0, y.0, z.0),
-            hi: Vec3::new(x.1, y.1, z.1),
-            atoms,
-        })
+        Ok((
+            Self {
+                title,
+                atom_types,
+                lo: Vec3::new(x.0, y.0, z.0),
+                hi: Vec3::new(x.1, y.1, z.1),
+                atoms,
+            },
+            atom_lines,
+        ))
     }
 
     /// The file's text. Floats are written in their shortest round-trip form.
@@ -609,7 +645,21 @@ impl LammpsData {
         })?;
         Self::parse(&text).map_err(|e| DataError::InFile {
             path: path.display().to_string(),
-            source: Box::new(e),
+            error: Box::new(e),
+        })
+    }
+
+    /// Reads and parses a file with its boundary ([`Self::parse_in`]: atoms outside a
+    /// non-periodic axis are refused by line); errors name the file.
+    pub fn read_file_in(path: impl AsRef<Path>, boundary: Boundary) -> Result<Self, DataError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| DataError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::parse_in(&text, boundary).map_err(|e| DataError::InFile {
+            path: path.display().to_string(),
+            error: Box::new(e),
         })
     }
 
