@@ -133,7 +133,7 @@ fn a_pressure_wall_holds_its_pressure() {
 
 /// Stopped at step 4000 (a sync step) and resumed, a pressure-controlled run writes the
 /// same series, walls.csv included, as the run that never stopped: the wall's height,
-/// velocity and load are in the checkpoint (format 6).
+/// velocity and load are in the checkpoint (format 7).
 #[test]
 fn a_pressure_run_resumes_bitwise() {
     let dir = scratch("resume");

@@ -116,8 +116,8 @@ fn study_text_is_unchanged() {
 fn checkpoint_bytes_are_unchanged_and_read_back() {
     let ckpt = checkpoint();
     let bytes = checkpoint::encode(&ckpt).unwrap();
-    check_fixture("checkpoint-v6.dem", &bytes);
-    let stored = std::fs::read(fixture("checkpoint-v6.dem")).unwrap();
+    check_fixture("checkpoint-v7.dem", &bytes);
+    let stored = std::fs::read(fixture("checkpoint-v7.dem")).unwrap();
     let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
     assert_eq!(back, ckpt);
     assert_eq!(checkpoint::encode(&back).unwrap(), stored);

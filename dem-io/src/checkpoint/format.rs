@@ -10,13 +10,13 @@ use serde::{Deserialize, Serialize};
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 6;
+pub const FORMAT_VERSION: u32 = 7;
 /// The oldest format version this crate still reads (version 3 had no
 /// [`SavedState::preparation`], it reads as `None`; versions 3 and 4 had no
 /// [`SavedState::reorder_clock`], they read as 0: they were written right after a
-/// re-ordering; versions 3 to 5 had no [`SavedState::wall_loads`] and
-/// [`SavedState::wall_gap`], they read as none and 0: their walls did not move along
-/// z).
+/// re-ordering; versions 3 to 5 had no [`SavedState::wall_loads`], they read as none:
+/// their walls did not move along z; versions 3 to 6 had no [`SavedState::wall_gap`],
+/// it reads as 0, the state's own gap).
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Bytes of the header before the payload.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
@@ -54,9 +54,46 @@ pub struct SavedState {
     /// version 6 on).
     pub wall_loads: Vec<(dem_core::WallSide, f64)>,
     /// The wall gap the run's scales (wall speed, strain) were set from: the gap at the
-    /// shear's start, which a wall driven along z leaves (format version 6 on; 0: not
+    /// shear's start, which a wall driven along z leaves (format version 7 on; 0: not
     /// recorded, the state's own gap is meant).
     pub wall_gap: f64,
+}
+
+/// [`SavedState`] as format version 6 wrote it.
+#[derive(Deserialize)]
+struct SavedStateV6 {
+    grains: Grains,
+    domain: Domain,
+    settings: EngineSettings,
+    step: u64,
+    time: f64,
+    strain: f64,
+    rng_state: Vec<u8>,
+    config_toml: String,
+    stage: String,
+    preparation: Option<dem_core::PreparationState>,
+    reorder_clock: u64,
+    wall_loads: Vec<(dem_core::WallSide, f64)>,
+}
+
+impl From<SavedStateV6> for SavedState {
+    fn from(v: SavedStateV6) -> Self {
+        Self {
+            grains: v.grains,
+            domain: v.domain,
+            settings: v.settings,
+            step: v.step,
+            time: v.time,
+            strain: v.strain,
+            rng_state: v.rng_state,
+            config_toml: v.config_toml,
+            stage: v.stage,
+            preparation: v.preparation,
+            reorder_clock: v.reorder_clock,
+            wall_loads: v.wall_loads,
+            wall_gap: 0.0,
+        }
+    }
 }
 
 /// [`SavedState`] as format version 5 wrote it.
@@ -178,6 +215,10 @@ fn take_state(version: u32, payload: &[u8]) -> Result<(SavedState, &[u8]), Check
         let (v5, rest): (SavedStateV5, _) =
             postcard::take_from_bytes(payload).map_err(decode_error)?;
         Ok((v5.into(), rest))
+    } else if version == 6 {
+        let (v6, rest): (SavedStateV6, _) =
+            postcard::take_from_bytes(payload).map_err(decode_error)?;
+        Ok((v6.into(), rest))
     } else {
         postcard::take_from_bytes(payload).map_err(decode_error)
     }

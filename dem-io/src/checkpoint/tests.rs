@@ -178,10 +178,10 @@ fn a_preparation_state_round_trips_and_versions_3_and_4_still_read() {
     let back = decode::<[f64; 3], [f64; 3]>(&bytes).unwrap();
     assert_eq!(back.state.preparation, with.state.preparation);
     assert_eq!(encode(&back).unwrap(), bytes);
-    // files of versions 3 to 5: the state without the trailing `wall_loads` and
-    // `wall_gap` (version 5: postcard writes an empty list as one zero byte and 0.0 as
-    // eight), `reorder_clock` (version 4) and `preparation` (version 3; 0 and `None`
-    // are one zero byte each), then the histories
+    // files of versions 3 to 6: the state without the trailing `wall_gap` (version 6:
+    // postcard writes 0.0 as eight zero bytes), `wall_loads` (version 5: an empty list
+    // is one zero byte), `reorder_clock` (version 4) and `preparation` (version 3; 0
+    // and `None` are one zero byte each), then the histories
     let old = sample(7);
     let histories = postcard::to_stdvec(&(&old.pair_histories, &old.wall_histories)).unwrap();
     let file_of = |version: u32, trailing: usize| {
@@ -198,10 +198,11 @@ fn a_preparation_state_round_trips_and_versions_3_and_4_still_read() {
         file.extend_from_slice(&state);
         file
     };
+    let v6 = file_of(6, 8);
     let v5 = file_of(5, 9);
     let v4 = file_of(4, 10);
     let v3 = file_of(3, 11);
-    for file in [&v5, &v4, &v3] {
+    for file in [&v6, &v5, &v4, &v3] {
         let back = decode::<[f64; 3], [f64; 3]>(file).unwrap();
         assert_eq!(back.state.preparation, None);
         assert_eq!(back.state.reorder_clock, 0);
