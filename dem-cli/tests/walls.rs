@@ -1,6 +1,7 @@
-//! The `[walls]` table (issue 23): a pressure-controlled top wall holds its pressure,
-//! moves along z, and a run stopped and resumed is bitwise the run that never stopped;
-//! a velocity-driven wall follows its table; bad tables are refused by key.
+//! Issue 23 through the binary: the `[walls]` table (a pressure-controlled top wall
+//! holds its pressure, moves along z, and a run stopped and resumed is bitwise the run
+//! that never stopped; a velocity-driven wall follows its table; bad tables are refused
+//! by key) and the contact dumps.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -201,4 +202,45 @@ fn bad_wall_tables_are_refused_by_key() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(says), "{extra}: {err}");
     }
+}
+
+/// `output.dump_format = ["contacts"]` writes the contacts of every dump step in the
+/// `dump local` form, which dem-io's reader takes back: as many entries as thermo.csv
+/// counts pair and wall contacts at that step, between grains of the state.
+#[test]
+fn contact_dumps_hold_the_sampled_contacts() {
+    let dir = scratch("contacts");
+    let shear = "[shear]\nstrain_rate_tcol = 2.4e-3\nstrain = 0.1\n\n[sampling]\ninterval_steps = 500\ncube = 6.0\nprofile_layers = 6\ntemperature_layers = 6\nsteady_window_strain = 0.05\n";
+    let path = study(&dir, shear, "");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("[output]", "[output]\ndump_format = [\"contacts\"]");
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("run");
+    ok(&["run", s(&path), "--out", s(&out)]);
+    let thermo = std::fs::read_to_string(out.join("thermo.csv")).unwrap();
+    let row = thermo
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .find(|l| l.starts_with("500,"))
+        .expect("a sample at step 500");
+    let cells: Vec<&str> = row.split(',').collect();
+    let (pairs, walls): (usize, usize) = (cells[11].parse().unwrap(), cells[12].parse().unwrap());
+    let frames = dem_io::read_contact_dump(out.join("dumps/contacts.000000000500.dump")).unwrap();
+    assert_eq!(frames.len(), 1);
+    let frame = &frames[0];
+    assert_eq!(frame.step, 500);
+    assert_eq!(
+        frame.len(),
+        pairs + walls,
+        "{pairs} pair and {walls} wall contacts"
+    );
+    let wall_column = frame.column("wall").unwrap();
+    assert_eq!(wall_column.iter().filter(|&&w| w != 0.0).count(), walls);
+    assert!(
+        frame
+            .ids
+            .iter()
+            .all(|[a, b]| *a >= 1 && *a <= 152 && *b <= 152)
+    );
 }

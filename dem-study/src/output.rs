@@ -503,12 +503,15 @@ impl Output for FieldSeries {
     }
 }
 
-/// Frames of the grains in `dumps/`: LAMMPS dumps (`dump.<step>.lammpstrj`, OVITO) or
-/// VTU files listed in `grains.pvd` (ParaView).
+/// Frames of the grains in `dumps/`: LAMMPS dumps (`dump.<step>.lammpstrj`, OVITO),
+/// VTU files listed in `grains.pvd` (ParaView), or the contacts in LAMMPS's `dump
+/// local` form (`contacts.<step>.dump`, OVITO; a contact slides when its tangential
+/// force reaches `μ` times its normal force).
 pub struct Frames {
     format: DumpFormat,
     schedule: Schedule,
     dir: Option<std::path::PathBuf>,
+    sliding: dem_io::SlidingRule,
 }
 
 impl Frames {
@@ -522,12 +525,16 @@ impl Frames {
                 at_end: false,
             },
             dir: None,
+            sliding: dem_io::SlidingRule::new(
+                config.material.friction,
+                config.material.wall_friction,
+            ),
         }
     }
 
     /// The frame outputs `output.dump_format` asks for.
     pub fn configured(config: &Config) -> Vec<Self> {
-        [DumpFormat::Lammps, DumpFormat::Vtu]
+        [DumpFormat::Lammps, DumpFormat::Vtu, DumpFormat::Contacts]
             .into_iter()
             .filter(|f| config.output.dump_format.contains(f))
             .map(|f| Self::new(config, f))
@@ -540,7 +547,7 @@ impl Output for Frames {
         self.schedule
     }
     fn needs_contacts(&self) -> bool {
-        false
+        self.format == DumpFormat::Contacts
     }
     fn setup(&mut self, dir: &RunDir) -> crate::Result<()> {
         self.dir = Some(dir.dumps());
@@ -568,6 +575,14 @@ impl Output for Frames {
                 let mut pvd =
                     PvdWriter::resume(dir.join("grains.pvd")).map_err(anyhow::Error::from)?;
                 pvd.add(s.time, name).map_err(anyhow::Error::from)?;
+            }
+            DumpFormat::Contacts => {
+                let path = dir.join(format!("contacts.{k:012}.dump"));
+                dem_io::ContactDumpWriter::create(&path)
+                    .map_err(anyhow::Error::from)?
+                    .with_time(true)
+                    .write_frame(k, s.time, s.contacts, s.grains, s.domain, &self.sliding)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
             }
         }
         Ok(())

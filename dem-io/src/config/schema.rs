@@ -507,6 +507,9 @@ pub enum DumpFormat {
     Lammps,
     /// VTK XML unstructured grid plus a `.pvd` series (ParaView).
     Vtu,
+    /// Contacts in LAMMPS's `dump local` form (OVITO): ids, branch vector, normal,
+    /// normal and tangential force, overlap, sliding flag, the wall for wall contacts.
+    Contacts,
 }
 
 /// Files written (`[output]`).
@@ -517,7 +520,7 @@ pub struct OutputConfig {
     pub dir: String,
     /// Dump every this many steps (0: no dumps).
     pub dump_interval: u64,
-    /// Dump formats: any of `lammps`, `vtu`.
+    /// Dump formats: any of `lammps`, `vtu`, `contacts`.
     pub dump_format: Vec<DumpFormat>,
     /// Checkpoint every this many steps (0: not by steps).
     pub checkpoint_interval_steps: u64,

@@ -280,7 +280,7 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     (
         "output",
         "dump_format",
-        "dump formats: \"lammps\" (dump custom, OVITO) and/or \"vtu\" (ParaView, with a .pvd series)",
+        "dump formats: any of \"lammps\" (dump custom, OVITO), \"vtu\" (ParaView, with a .pvd series) and \"contacts\" (the contacts as LAMMPS dump local, OVITO: dumps/contacts.<step>.dump)",
     ),
     (
         "output",
