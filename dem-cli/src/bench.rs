@@ -91,8 +91,9 @@ pub fn bench(
     } else {
         Some(plan.compared_counts()?)
     };
-    let (text, _, name) = read_study(config)?;
-    let config = dem_study::parse(&text, &name, allow_unstable)?;
+    let study_file = read_study(config)?;
+    let text = study_file.text;
+    let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
     let study = assemble::study(&config)?;
     let threads = match &compared {
         Some(counts) => {

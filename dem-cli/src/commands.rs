@@ -112,8 +112,9 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             stop_after,
             allow_unstable,
         } => {
-            let (text, base, name) = read_study(study.as_deref())?;
-            let config = dem_study::parse(&text, &name, allow_unstable)?;
+            let study_file = read_study(study.as_deref())?;
+            let (text, base, name) = (study_file.text, study_file.base, study_file.name);
+            let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
             let dir = match out {
                 Some(d) => d,
                 None if config.output.dir != Config::default().output.dir => {
@@ -180,8 +181,9 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             stop_after,
             allow_unstable,
         } => {
-            let (text, _, name) = read_study(config.as_deref())?;
-            let config = dem_study::parse(&text, &name, allow_unstable)?;
+            let study_file = read_study(config.as_deref())?;
+            let text = study_file.text;
+            let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
             set_threads(threads, &config, oversubscribe)?;
             let _lock = lock(&out)?;
             crate::signal::install();
@@ -223,8 +225,9 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             stop_after,
             allow_unstable,
         } => {
-            let (text, _, name) = read_study(config.as_deref())?;
-            let mut config = dem_study::parse(&text, &name, allow_unstable)?;
+            let study_file = read_study(config.as_deref())?;
+            let text = study_file.text;
+            let mut config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = false;
             if let Some(r) = rate {
@@ -238,6 +241,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             config.sweep = Default::default();
             let text = checked_text(&config)?;
             set_threads(threads, &config, oversubscribe)?;
+            // a bad state is refused before the output folder is touched
+            dem_study::check_state_file(&state)?;
             let _lock = lock(&out)?;
             crate::signal::install();
             finish(
@@ -259,8 +264,9 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             oversubscribe,
             allow_unstable,
         } => {
-            let (text, _, name) = read_study(config.as_deref())?;
-            let mut config = dem_study::parse(&text, &name, allow_unstable)?;
+            let study_file = read_study(config.as_deref())?;
+            let text = study_file.text;
+            let mut config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = true;
             if let Some(n) = steps {
@@ -269,6 +275,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             config.sweep = Default::default();
             let text = checked_text(&config)?;
             set_threads(threads, &config, oversubscribe)?;
+            // a bad state is refused before the output folder is touched
+            dem_study::check_state_file(&state)?;
             let _lock = lock(&out)?;
             crate::signal::install();
             finish(

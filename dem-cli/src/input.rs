@@ -4,14 +4,15 @@ use crate::DEFAULT_STUDY;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
 
-/// The study text, the folder relative paths are taken from, and the study's name.
-pub fn read_study(path: Option<&Path>) -> Result<(String, PathBuf, String)> {
+/// The study file at `path`, or the embedded default study.
+pub fn read_study(path: Option<&Path>) -> Result<Study> {
     match path {
-        None => Ok((
-            DEFAULT_STUDY.to_string(),
-            PathBuf::from("."),
-            "default".into(),
-        )),
+        None => Ok(Study {
+            text: DEFAULT_STUDY.to_string(),
+            base: PathBuf::from("."),
+            name: "default".into(),
+            origin: "default".into(),
+        }),
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read the study file {}", p.display()))?;
@@ -24,9 +25,26 @@ pub fn read_study(path: Option<&Path>) -> Result<(String, PathBuf, String)> {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "study".into());
-            Ok((text, base, name))
+            Ok(Study {
+                text,
+                base,
+                name,
+                origin: p.display().to_string(),
+            })
         }
     }
+}
+
+/// A study file read from the command line.
+pub struct Study {
+    /// Its text.
+    pub text: String,
+    /// The folder its relative paths start from.
+    pub base: PathBuf,
+    /// Its name (the file stem; `default` for the embedded study): the default run folder.
+    pub name: String,
+    /// Where its messages say it is: the path as given (`default` for the embedded one).
+    pub origin: String,
 }
 
 /// A size in bytes from the command line: a number with an optional unit, `K`, `M`,

@@ -428,6 +428,15 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
 
 fn apply(text: &str, m: &Mutation) -> String {
     let lines: Vec<&str> = text.lines().collect();
+    // (an earlier mutation may have left no line or no number to work on)
+    let nothing = match m {
+        Mutation::DeleteLine(_) | Mutation::DuplicateLine(_) => lines.is_empty(),
+        Mutation::ReplaceNumber(..) => numbers(text).is_empty(),
+        Mutation::Truncate(_) => false,
+    };
+    if nothing {
+        return text.to_string();
+    }
     match m {
         Mutation::DeleteLine(n) => {
             let k = n % lines.len();
@@ -560,15 +569,17 @@ fn bad_state_files_are_refused_by_shear_and_convert() {
             s(&out_dir),
         ]);
         refused(&format!("shear, {what}"), &out, words);
-        // the run folder's lock, and (as the study writes it before it loads the state)
-        // study.toml, are all a refused state may leave: no results, no checkpoint
-        let written: Vec<PathBuf> = files_under(&out_dir)
-            .into_iter()
-            .filter(|p| {
-                p.file_name()
-                    .is_none_or(|n| n != dem_study::LOCK_FILE && n != "study.toml")
-            })
-            .collect();
+        // a refused state is refused before the run folder is made: nothing at all
+        let written: Vec<PathBuf> = if out_dir.exists() {
+            files_under(&out_dir)
+        } else {
+            Vec::new()
+        };
+        assert!(
+            !out_dir.exists(),
+            "shear, {what}: made {}",
+            out_dir.display()
+        );
         assert!(written.is_empty(), "shear, {what}: wrote {written:?}");
         for target in ["out.data", "out.dump", "out.vtu", "out.dem"] {
             let output = dir.join(target);

@@ -281,6 +281,30 @@ pub fn sync_every(config: &Config) -> u64 {
     }
 }
 
+/// Reads the state file at `path` as [`load_state`] would and checks it, without
+/// keeping it: for a command that must refuse a bad state before it writes anything.
+pub fn check_state_file(path: &Path) -> crate::Result<()> {
+    let check = || -> Result<()> {
+        if Format::from_path(path)? == Format::Checkpoint {
+            let saved = checkpoint::read_state(path)
+                .with_context(|| format!("cannot read the checkpoint {}", path.display()))?;
+            dem_io::convert::check_state(&saved.to_state()).with_context(|| {
+                format!("the checkpoint {} holds an invalid state", path.display())
+            })?;
+        } else if Format::from_path(path)? == Format::Vtu {
+            bail!(
+                "{}: a VTU file holds no box; give a checkpoint (.dem) or a LAMMPS data file (.data)",
+                path.display()
+            );
+        } else {
+            read_state(path, &ConvertOptions::default())
+                .with_context(|| format!("cannot read the state {}", path.display()))?;
+        }
+        Ok(())
+    };
+    Ok(check()?)
+}
+
 /// Stage name of a state imported from a file without contact histories.
 const IMPORTED: &str = "imported";
 
@@ -295,8 +319,13 @@ pub(crate) fn load_state_inner<P: PairLaw, W: WallLaw>(
 ) -> Result<EngineCheckpoint<P, W>> {
     let format = Format::from_path(path)?;
     if format == Format::Checkpoint {
-        return checkpoint::read_file(path)
-            .with_context(|| format!("cannot read the checkpoint {}", path.display()));
+        let ckpt: EngineCheckpoint<P, W> = checkpoint::read_file(path)
+            .with_context(|| format!("cannot read the checkpoint {}", path.display()))?;
+        // a checkpoint whose checksum holds may still carry a state no run could
+        // have written (written by other code): checked as any imported state
+        dem_io::convert::check_state(&ckpt.state.to_state())
+            .with_context(|| format!("the checkpoint {} holds an invalid state", path.display()))?;
+        return Ok(ckpt);
     }
     if format == Format::Vtu {
         bail!(

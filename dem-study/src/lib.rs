@@ -74,8 +74,8 @@ pub mod sweep;
 pub use blowup::{BlowUp, EXIT_BLOW_UP};
 pub use control::{Monitor, PROGRESS_EVERY, Progress, RunOptions};
 pub use engine::{
-    Engine, EngineCheckpoint, Study, follow_reorder_schedule, load_state, sync_every, sync_lists,
-    top_wall_drive,
+    Engine, EngineCheckpoint, Study, check_state_file, follow_reorder_schedule, load_state,
+    sync_every, sync_lists, top_wall_drive,
 };
 pub use error::{Result, StudyError};
 pub use output::{Output, Sample, Schedule};
