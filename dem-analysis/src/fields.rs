@@ -27,6 +27,13 @@
 //! this needs the kernel's support half-width to be at most `L`. Heights outside the gap
 //! (a centre pressed into a wall) are taken at the wall.
 //!
+//! **Point grains.** Each grain's volume, mass and momentum are smeared from its centre
+//! with the kernel (the point coarse-graining of MercuryCG), not spread over its own
+//! extent: a grain much wider than the kernel (the powder's 21.39 d grain against a
+//! kernel 1 d wide) shows as a local peak of the volume fraction, above 1 where its
+//! volume falls into a few d of height. Read such peaks as the grain's position, or
+//! take a kernel wider than the grains.
+//!
 //! **Fields** at height `z`, with `w_i(z)` the (reflected) kernel weight of grain `i`:
 //! number density `n = Σ w_i / A`; mass density `ρ = Σ m_i w_i / A`; volume fraction
 //! `φ = Σ (4/3)π R_i³ w_i / A`; concentration of type `s`, `φ_s / φ` (its share of the

@@ -129,9 +129,20 @@ fn unstable_time_step_is_refused_then_blows_up_with_a_report() {
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no step in\n{report}"));
     assert!(step >= 2, "a step after at least one checkpoint: {report}");
+    // a step 41x the bound lets grains overlap deeply or jump through a wall within one
+    // step: the report names whichever the guard met first, with its hint
+    let overlap = report.contains("what: grains ");
+    let through = report.contains("went through the top wall")
+        || report.contains("went through the bottom wall");
+    assert!(overlap || through, "an overlap or a crossing:\n{report}");
+    let hint = if overlap {
+        "hint: usual causes: a time step too large for the contact stiffness"
+    } else {
+        "hint: a grain goes through a flat wall"
+    };
+    assert!(report.contains(hint), "{hint:?} missing from\n{report}");
     for needle in [
         "BLOW-UP: the shear stage blew up at step",
-        "what: grains ",
         "engine.max_overlap_ratio",
         "grains (ids): ",
         "position [",
@@ -139,7 +150,7 @@ fn unstable_time_step_is_refused_then_blows_up_with_a_report() {
         "engine.time_step = 1e-3",
         "stability bound 2.425356e-5",
         "material.kn = 1.7e7",
-        "hint: usual causes: a time step too large for the contact stiffness",
+        "next: lower engine.time_step (at most 2.425e-5)",
         "no checkpoint of the broken state was written and no older checkpoint was deleted",
     ] {
         assert!(report.contains(needle), "{needle:?} missing from\n{report}");

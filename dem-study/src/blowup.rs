@@ -117,7 +117,7 @@ impl BlowUp {
                 r,
                 "next: lower preparation.time_step (the study check bounds only engine.time_step; {bound:.3e} is that bound) or check material.kn, then run the corrected study again"
             );
-        } else if *cause == BlowUpCause::ThroughWall {
+        } else if *cause == BlowUpCause::ThroughWall && time_step <= bound {
             let _ = writeln!(
                 r,
                 "next: the grain's kinetic energy at the wall exceeded the wall's repulsion over one radius; rerun with a quarter of the time step ({:.1e}) into a new folder: if grains go through a wall there too, the crossing is the model's at this strain rate, and a lower shear.strain_rate_tcol (or a stiffer material.kn) keeps the grains in the box",

@@ -426,6 +426,7 @@ impl FieldSeries {
             "volume_fraction: solid volume per volume; number_density, mass_density per volume; vx, vy, vz: mass-weighted mean velocity; shear_rate = d vx / dz (1/time); temperature = tr(kinetic stress) / (3 n)".into(),
             "contact_s<ab>_kn, kinetic_s<ab>_kn: the contact (branch a, force b) and kinetic parts of the stress tensor over k_n; their integrals over z equal the global stress times the gap".into(),
             "concentration_type<s>: type s's share of the local solid volume".into(),
+            "grains are smeared from their centres with the kernel (point coarse-graining): a grain much wider than the kernel shows as a local peak of volume_fraction, above 1 where its volume falls into a few d".into(),
         ];
         Some(Self {
             settings,
