@@ -251,3 +251,50 @@ fn a_pressure_wall_is_deterministic_and_checked() {
         );
     }
 }
+
+/// The walls' loads balance the grains' momentum: velocity Verlet changes the total
+/// momentum over a step by `(δt/2)(F_n + F_{n+1})` summed over the grains, and the
+/// pair forces cancel in that sum (Newton's third law, to round-off), so over a window
+/// of a sheared packing `ΔP = Σ (δt/2)(W_n + W_{n+1} + D_n + D_{n+1})`, with `W` the
+/// wall contacts' forces on the grains (minus the loads on the walls) and `D = −c Σ v`
+/// the global damping. Checked over 2000 steps to 1e-9 of the momentum the walls
+/// exchange (the round-off of the per-step sums), for a fixed and a pressure wall.
+#[test]
+fn the_wall_loads_balance_the_grains_momentum() {
+    for drive in [WallDrive::Fixed, pressure(2e-3 * 17e6, 100.0, 10.0)] {
+        let (grains, domain) = prepared_small();
+        let mut sim = paper_sim(grains, domain, EngineSettings::default());
+        sim.set_wall_drive(WallSide::Top, drive.clone()).unwrap();
+        sim.set_wall_shear_velocity(WallSide::Top, 100.0, 0.0);
+        sim.run(10).unwrap();
+        let c = sim.settings().global_damping;
+        let dt = sim.settings().time_step;
+        // external force on the grains at the last evaluation: wall contacts plus the
+        // global damping on the velocities that evaluation saw (the half-step ones,
+        // v − (δt/2) F/m after the kick)
+        let external = |sim: &PaperSim| {
+            let g = sim.grains();
+            let walls: Vec3 = sim.contacts().walls.iter().map(|w| w.force()).sum();
+            let damping: Vec3 = (0..g.len())
+                .map(|i| (g.velocity[i] - g.force[i] * (0.5 * dt / g.mass[i])) * (-c))
+                .sum();
+            (walls, damping)
+        };
+        let p0 = sim.grains().linear_momentum();
+        let (mut walls, mut damping) = external(&sim);
+        let (mut impulse, mut exchanged) = (Vec3::zeros(), 0.0);
+        for _ in 0..2000 {
+            sim.step().unwrap();
+            let (w, d) = external(&sim);
+            impulse += (walls + w + damping + d) * (0.5 * dt);
+            exchanged += (walls + w).norm() * 0.5 * dt;
+            (walls, damping) = (w, d);
+        }
+        let change = sim.grains().linear_momentum() - p0;
+        assert!(
+            (change - impulse).norm() < 1e-9 * exchanged,
+            "{drive:?}: momentum change {change:?}, wall and damping impulse {impulse:?}"
+        );
+        assert!(exchanged > 0.0);
+    }
+}
