@@ -396,7 +396,7 @@ impl Measure for Walls {
 }
 
 /// The coarse-grained fields `fields.csv`: one profile along z per sample of its
-/// schedule, with dem-analysis's [`fields`](dem_analysis::fields) columns (stresses
+/// schedule, with dem-analysis's [`fields()`](dem_analysis::fields()) columns (stresses
 /// over `k_n`), each row led by the sample's step and strain.
 pub struct FieldSeries {
     settings: dem_analysis::FieldSettings,
