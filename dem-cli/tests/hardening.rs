@@ -333,3 +333,61 @@ fn the_help_documents_the_exit_codes_and_the_lock() {
         );
     }
 }
+
+/// A checkpoint carries its run's identity: resuming is refused, before anything in the
+/// folder changes, when the folder's study.toml was edited (the changed key named) or
+/// when the newest checkpoint is named for another step than it holds (copied in or
+/// renamed); with the study restored and the stray file gone, the run resumes.
+#[test]
+fn resume_refuses_a_checkpoint_of_another_study_or_step() {
+    let dir = scratch("identity");
+    let out = dir.join("run");
+    // the preparation (~2800 steps) and 1200 steps of shear: a shear checkpoint at 1500
+    ok(&[
+        "run",
+        s(&small_study()),
+        "--out",
+        s(&out),
+        "--stop-after",
+        "4000",
+    ]);
+    let study = out.join("study.toml");
+    let original = std::fs::read_to_string(&study).unwrap();
+    let thermo_before = std::fs::read(out.join("thermo.csv")).unwrap();
+    std::fs::write(
+        &study,
+        original.replace("[shear]", "[material]\nfriction = 0.3\n\n[shear]"),
+    )
+    .unwrap();
+    let refused = run(&["resume", s(&out)]);
+    assert_eq!(refused.status.code(), Some(1), "{}", text(&refused.stderr));
+    let err = text(&refused.stderr);
+    assert!(
+        err.contains("another study") && err.contains("material.friction"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(out.join("thermo.csv")).unwrap(),
+        thermo_before,
+        "nothing in the folder changed"
+    );
+    // only a comment changed: the same study
+    std::fs::write(&study, format!("# a note\n{original}")).unwrap();
+    let checkpoints = out.join("checkpoints");
+    let newest = std::fs::read_dir(&checkpoints)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "dem"))
+        .max()
+        .unwrap();
+    // a copy named for a later step than it holds
+    let stray = checkpoints.join("ckpt-000000009000.dem");
+    std::fs::copy(&newest, &stray).unwrap();
+    let refused = run(&["resume", s(&out)]);
+    let err = text(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{err}");
+    assert!(err.contains("named for step 9000 but holds step"), "{err}");
+    std::fs::remove_file(&stray).unwrap();
+    ok(&["resume", s(&out)]);
+    assert_eq!(run_json(&out)["status"], "finished");
+}

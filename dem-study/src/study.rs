@@ -186,6 +186,7 @@ where
                     &ckpt,
                     Some((&path, session.options.time_step_override)),
                 )?;
+                check_identity(&path, &ckpt.state, text, session.options.time_step_override)?;
                 for name in SERIES {
                     truncate_series(&rd.path(name), Some(ckpt.state.step))?;
                 }
@@ -248,6 +249,86 @@ where
         }
         Ok(outcome)
     }
+}
+
+/// Refuses a checkpoint that is not this run's, before anything in the folder changes:
+/// one whose file name and contents disagree on the step, or one written by another
+/// study than the folder's (the keys that differ named; only `engine.time_step` may
+/// differ, with the time-step override). A study text that differs in comments or
+/// layout alone is the same study.
+fn check_identity(
+    path: &Path,
+    state: &dem_io::SavedState,
+    text: &str,
+    time_step_override: bool,
+) -> Result<()> {
+    let named = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.strip_prefix("ckpt-"))
+        .and_then(|s| s.parse::<u64>().ok());
+    if let Some(step) = named
+        && step != state.step
+    {
+        anyhow::bail!(
+            "the checkpoint {} is named for step {step} but holds step {}: it is not this run's (copied or renamed); remove it to resume from an older one",
+            path.display(),
+            state.step
+        );
+    }
+    if state.config_toml.is_empty() || state.config_toml == text {
+        return Ok(());
+    }
+    let changed = changed_keys(&state.config_toml, text);
+    let allowed = time_step_override && changed.iter().all(|k| k == "engine.time_step");
+    if !changed.is_empty() && !allowed {
+        let shown: Vec<&str> = changed.iter().take(8).map(String::as_str).collect();
+        anyhow::bail!(
+            "the checkpoint {} was written by another study than this run's study.toml: {} differ{} ({}); resume with the study it was written by, or run the changed study into a new folder",
+            path.display(),
+            if changed.len() == 1 {
+                "one key"
+            } else {
+                "keys"
+            },
+            if changed.len() == 1 { "s" } else { "" },
+            shown.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// The keys (`section.key`, or `study text` when either does not parse) whose values
+/// differ between two study texts, in file order of the first.
+fn changed_keys(a: &str, b: &str) -> Vec<String> {
+    fn flat(text: &str) -> Option<Vec<(String, toml::Value)>> {
+        let table: toml::Table = text.parse().ok()?;
+        let mut out = Vec::new();
+        for (section, value) in table {
+            match value {
+                toml::Value::Table(keys) => {
+                    out.extend(keys.into_iter().map(|(k, v)| (format!("{section}.{k}"), v)));
+                }
+                v => out.push((section, v)),
+            }
+        }
+        Some(out)
+    }
+    let (Some(a), Some(b)) = (flat(a), flat(b)) else {
+        return vec!["study text".into()];
+    };
+    let value_in = |list: &[(String, toml::Value)], key: &str| {
+        list.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone())
+    };
+    let mut keys: Vec<String> = a.iter().map(|(k, _)| k.clone()).collect();
+    keys.extend(
+        b.iter()
+            .map(|(k, _)| k.clone())
+            .filter(|k| value_in(&a, k).is_none()),
+    );
+    keys.into_iter()
+        .filter(|k| value_in(&a, k) != value_in(&b, k))
+        .collect()
 }
 
 /// Where a preparation into `dir` keeps its checkpoints (removed once `prepared.dem`
