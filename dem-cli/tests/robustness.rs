@@ -174,6 +174,7 @@ fn unstable_time_step_is_refused_then_blows_up_with_a_report() {
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("run.json")).unwrap()).unwrap();
     assert_eq!(info["status"], "blew-up");
+    assert_eq!(info["stage"], "shear", "the stage that blew up");
     assert!(
         !out_dir.join("summary.json").exists(),
         "no analysis of a broken run"

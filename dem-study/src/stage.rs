@@ -403,6 +403,8 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             return Err(anyhow::Error::new(e).context("the engine failed"));
         };
         self.info.status = "blew-up".into();
+        // (the stage is set at checkpoints, and a run can blow up before its first)
+        self.info.stage = stage.to_string();
         self.info.step = self.sim.step_count();
         self.info.save(&self.rd.root)?;
         Err(blow_up.write_into(&self.rd.root).into())
