@@ -589,38 +589,10 @@ impl<R: BufRead> ContactDumpReader<R> {
         line: usize,
         flags: &str,
     ) -> Result<([String; 3], Vec3, Vec3), DumpError> {
-        let flags: Vec<&str> = flags.split_whitespace().collect();
-        if flags.iter().any(|f| matches!(*f, "xy" | "xz" | "yz")) {
-            return Err(syntax(line, "triclinic boxes are not supported"));
-        }
-        let flags: [String; 3] = match flags.as_slice() {
-            [a, b, c] => [a.to_string(), b.to_string(), c.to_string()],
-            [] => ["pp".into(), "pp".into(), "pp".into()],
-            _ => {
-                return Err(syntax(
-                    line,
-                    "BOX BOUNDS takes three boundary flags, as `pp pp ff`",
-                ));
-            }
-        };
-        let mut lo = Vec3::zeros();
-        let mut hi = Vec3::zeros();
-        for k in 0..3 {
-            let v = self.expect_line("a box bounds line")?;
-            let t: Vec<&str> = v.split_whitespace().collect();
-            if t.len() != 2 {
-                return Err(syntax(
-                    self.line,
-                    format!("a box bounds line has 2 numbers `lo hi`, found {}", t.len()),
-                ));
-            }
-            lo[k] = parse_float(self.line, t[0], "box lower bound")?;
-            hi[k] = parse_float(self.line, t[1], "box upper bound")?;
-            if !(lo[k].is_finite() && hi[k].is_finite() && hi[k] > lo[k]) {
-                return Err(syntax(self.line, "box bounds must be finite with hi > lo"));
-            }
-        }
-        Ok((flags, lo, hi))
+        crate::dump::read_box_bounds(line, flags, |what| {
+            let v = self.expect_line(what)?;
+            Ok((self.line, v))
+        })
     }
 
     fn read_entries(

@@ -649,37 +649,10 @@ impl<R: BufRead> DumpReader<R> {
                 let v = self.expect_line("the number of atoms")?;
                 count = Some(parse_int(self.line, v.trim(), "number of atoms")?);
             } else if let Some(flags) = name.strip_prefix("BOX BOUNDS") {
-                let flags: Vec<&str> = flags.split_whitespace().collect();
-                if flags.iter().any(|f| matches!(*f, "xy" | "xz" | "yz")) {
-                    return Err(syntax(line, "triclinic boxes are not supported"));
-                }
-                let flags: [String; 3] = match flags.as_slice() {
-                    [a, b, c] => [a.to_string(), b.to_string(), c.to_string()],
-                    [] => ["pp".into(), "pp".into(), "pp".into()],
-                    _ => {
-                        return Err(syntax(
-                            line,
-                            "BOX BOUNDS takes three boundary flags, as `pp pp ff`",
-                        ));
-                    }
-                };
-                let mut lo = Vec3::zeros();
-                let mut hi = Vec3::zeros();
-                for k in 0..3 {
-                    let v = self.expect_line("a box bounds line")?;
-                    let t: Vec<&str> = v.split_whitespace().collect();
-                    if t.len() != 2 {
-                        return Err(syntax(
-                            self.line,
-                            format!("a box bounds line has 2 numbers `lo hi`, found {}", t.len()),
-                        ));
-                    }
-                    lo[k] = parse_float(self.line, t[0], "box lower bound")?;
-                    hi[k] = parse_float(self.line, t[1], "box upper bound")?;
-                    if !(lo[k].is_finite() && hi[k].is_finite() && hi[k] > lo[k]) {
-                        return Err(syntax(self.line, "box bounds must be finite with hi > lo"));
-                    }
-                }
+                let (flags, lo, hi) = read_box_bounds(line, flags, |what| {
+                    let v = self.expect_line(what)?;
+                    Ok((self.line, v))
+                })?;
                 bounds = Some((flags, lo, hi));
             } else if let Some(columns) = name.strip_prefix("ATOMS") {
                 let columns: Vec<String> = columns.split_whitespace().map(String::from).collect();
@@ -888,6 +861,48 @@ pub(crate) fn parse_float(line: usize, token: &str, what: &str) -> Result<f64, D
             format!("{what}: cannot read `{}` as a number", clip(token)),
         )
     })
+}
+
+/// The boundary flags and the box of an `ITEM: BOX BOUNDS <flags>` header at `line`,
+/// its three bound lines read by `expect` (which gives each line's number and text):
+/// the per-atom and the contact dump readers' one parser of it.
+pub(crate) fn read_box_bounds(
+    line: usize,
+    flags: &str,
+    mut expect: impl FnMut(&str) -> Result<(usize, String), DumpError>,
+) -> Result<([String; 3], Vec3, Vec3), DumpError> {
+    let flags: Vec<&str> = flags.split_whitespace().collect();
+    if flags.iter().any(|f| matches!(*f, "xy" | "xz" | "yz")) {
+        return Err(syntax(line, "triclinic boxes are not supported"));
+    }
+    let flags: [String; 3] = match flags.as_slice() {
+        [a, b, c] => [a.to_string(), b.to_string(), c.to_string()],
+        [] => ["pp".into(), "pp".into(), "pp".into()],
+        _ => {
+            return Err(syntax(
+                line,
+                "BOX BOUNDS takes three boundary flags, as `pp pp ff`",
+            ));
+        }
+    };
+    let mut lo = Vec3::zeros();
+    let mut hi = Vec3::zeros();
+    for k in 0..3 {
+        let (at, v) = expect("a box bounds line")?;
+        let t: Vec<&str> = v.split_whitespace().collect();
+        if t.len() != 2 {
+            return Err(syntax(
+                at,
+                format!("a box bounds line has 2 numbers `lo hi`, found {}", t.len()),
+            ));
+        }
+        lo[k] = parse_float(at, t[0], "box lower bound")?;
+        hi[k] = parse_float(at, t[1], "box upper bound")?;
+        if !(lo[k].is_finite() && hi[k].is_finite() && hi[k] > lo[k]) {
+            return Err(syntax(at, "box bounds must be finite with hi > lo"));
+        }
+    }
+    Ok((flags, lo, hi))
 }
 
 #[cfg(test)]

@@ -215,29 +215,33 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
         // summed in the order of the grains' ids, so that the sum does not depend on
         // the grains' order in memory (a resumed run re-orders them)
-        let mut terms: Vec<(u8, u64, f64)> = self
-            .wall_candidates
-            .iter()
-            .zip(&self.wall_forces)
-            .map(|(c, wf)| {
-                (
-                    c.wall,
-                    self.grains.id[c.grain as usize],
-                    wf.normal.z + wf.tangential.z,
-                )
-            })
-            .filter(|t| t.2 != 0.0)
-            .collect();
+        // (into a buffer kept between steps: this runs every step of a driven wall)
+        let mut terms = std::mem::take(&mut self.load_terms);
+        terms.clear();
+        terms.extend(
+            self.wall_candidates
+                .iter()
+                .zip(&self.wall_forces)
+                .map(|(c, wf)| {
+                    (
+                        c.wall,
+                        self.grains.id[c.grain as usize],
+                        wf.normal.z + wf.tangential.z,
+                    )
+                })
+                .filter(|t| t.2 != 0.0),
+        );
         terms.sort_unstable_by_key(|t| (t.0, t.1));
         for d in &mut self.driven {
             d.load = 0.0;
             d.load_known = true;
         }
-        for (w, _, f) in terms {
+        for &(w, _, f) in &terms {
             if let Some(d) = self.driven.get_mut(w as usize) {
                 d.load -= f;
             }
         }
+        self.load_terms = terms;
     }
 
     /// The loads of the driven walls at the last evaluation, for a checkpoint: the force

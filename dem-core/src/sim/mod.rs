@@ -157,6 +157,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     first_crossed: usize,
     /// How each wall (by index) moves along z, with its load.
     driven: Vec<drive::DrivenWall>,
+    /// The driven walls' load terms `(wall, grain id, force z)` of the last evaluation.
+    load_terms: Vec<(u8, u64, f64)>,
     /// The threads of the step's phases (as many as the rayon pool the simulation is
     /// stepped in).
     team: Team,
@@ -250,6 +252,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             first_non_finite: usize::MAX,
             first_crossed: usize::MAX,
             driven: Vec::new(),
+            load_terms: Vec::new(),
             team: Team::new(rayon::current_num_threads()),
         })
     }
