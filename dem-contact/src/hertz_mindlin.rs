@@ -5,7 +5,8 @@
 use crate::error::{ContactError, check};
 use crate::tsuji::DampingMode;
 use dem_core::{
-    PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw, StepInfo, Vec3,
+    PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw, StepInfo,
+    StoredEnergy, Vec3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -175,6 +176,20 @@ fn coulomb_cap(
 
 impl PairLaw for HertzMindlin {
     type History = TangentialDisplacement;
+
+    /// Hertz's potential `(2/5) k_n a δ²` (the integral of `k_n sqrt(R*) δ^{3/2}`) and
+    /// the Mindlin spring's `½ k_t a |ξ|²`, `a = sqrt(R* δ)`.
+    fn stored_energy(
+        &self,
+        g: &PairGeometry,
+        history: &TangentialDisplacement,
+    ) -> Option<StoredEnergy> {
+        let a = (g.reduced_radius() * g.overlap).sqrt();
+        Some(StoredEnergy {
+            normal: 0.4 * self.normal_stiffness * a * g.overlap * g.overlap,
+            tangential: 0.5 * self.tangential_stiffness * a * history.0.norm_squared(),
+        })
+    }
 
     #[inline]
     fn force(

@@ -1,7 +1,7 @@
 //! The paper's wall law (LAMMPS `fix wall/gran hertz/history`).
 
 use crate::error::{ContactError, check};
-use dem_core::{StepInfo, Vec3, WallForce, WallGeometry, WallLaw};
+use dem_core::{StepInfo, StoredEnergy, Vec3, WallForce, WallGeometry, WallLaw};
 use serde::{Deserialize, Serialize};
 
 /// The tangential displacement `ξ` of a grain on a wall (its history).
@@ -81,6 +81,16 @@ impl HertzWall {
 
 impl WallLaw for HertzWall {
     type History = WallDisplacement;
+
+    /// Hertz's potential `(2/5) k_n a δ_w²` and the spring's `½ k_t a |ξ|²`, with
+    /// `a = sqrt(R_i δ_w)` (the wall as a grain of infinite radius).
+    fn stored_energy(&self, g: &WallGeometry, history: &WallDisplacement) -> Option<StoredEnergy> {
+        let a = (g.radius * g.overlap).sqrt();
+        Some(StoredEnergy {
+            normal: 0.4 * self.normal_stiffness * a * g.overlap * g.overlap,
+            tangential: 0.5 * self.tangential_stiffness * a * history.0.norm_squared(),
+        })
+    }
 
     #[inline]
     fn force(

@@ -283,6 +283,25 @@ impl PairBatchForces {
     }
 }
 
+/// The elastic energy a contact stores (the potential of its conservative forces), by
+/// part: normal (for Hertz `(2/5) k_n sqrt(R*) δ^{5/2}`) and tangential (the spring's
+/// `½ k_t a |ξ|²`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, serde::Deserialize)]
+pub struct StoredEnergy {
+    /// Energy of the normal spring.
+    pub normal: f64,
+    /// Energy of the tangential spring (and of rolling or twisting springs, where a
+    /// law has them).
+    pub tangential: f64,
+}
+
+impl StoredEnergy {
+    /// Both parts summed.
+    pub fn total(&self) -> f64 {
+        self.normal + self.tangential
+    }
+}
+
 /// A contact law between two grains.
 pub trait PairLaw: Sync {
     /// Per-contact state carried from step to step.
@@ -319,6 +338,17 @@ pub trait PairLaw: Sync {
         for (l, &h) in lanes.iter().enumerate().take(batch.len) {
             out.set(l, &self.force(&batch.geometry(l), &mut histories[h], step));
         }
+    }
+
+    /// The elastic energy a touching pair stores with `history` (the energy
+    /// bookkeeping's potential), or `None` for a law that does not say (the default):
+    /// then the bookkeeping reports works but no stored energy and no dissipation.
+    fn stored_energy(
+        &self,
+        _geometry: &PairGeometry,
+        _history: &Self::History,
+    ) -> Option<StoredEnergy> {
+        None
     }
 }
 
@@ -384,4 +414,14 @@ pub trait WallLaw: Sync {
         history: &mut Self::History,
         step: &StepInfo,
     ) -> WallForce;
+
+    /// The elastic energy a grain on a wall stores with `history`, or `None` for a law
+    /// that does not say (the default), as [`PairLaw::stored_energy`].
+    fn stored_energy(
+        &self,
+        _geometry: &WallGeometry,
+        _history: &Self::History,
+    ) -> Option<StoredEnergy> {
+        None
+    }
 }

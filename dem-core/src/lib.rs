@@ -94,7 +94,7 @@ pub use integrator::{
 };
 pub use law::{
     ContactHistory, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw,
-    StepInfo, WallForce, WallGeometry, WallLaw,
+    StepInfo, StoredEnergy, WallForce, WallGeometry, WallLaw,
 };
 pub use neighbor::{NeighborFinder, PairList, SpatialOrder};
 pub use powder::{GrainType, Powder};
@@ -105,8 +105,9 @@ pub use prepare::{
 };
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
 pub use sim::{
-    EngineCounters, EngineSettings, PhaseTimes, PressureControl, ReorderSchedule, Simulation,
-    VelocityTable, WallDrive, force_block_size,
+    Dissipation, EnergyBook, EnergyLevels, EnergyTally, EngineCounters, EngineSettings, ExactSum,
+    PhaseTimes, PressureControl, ReorderSchedule, Simulation, VelocityTable, WallDrive, WorkTerms,
+    force_block_size,
 };
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

@@ -93,6 +93,7 @@ fn checkpoint() -> Checkpoint<[f64; 3], [f64; 3]> {
             reorder_clock: 7,
             wall_loads: vec![(WallSide::Top, -1.0 / 3.0)],
             wall_gap: 54.241,
+            energy_tally: None,
         },
         pair_histories: vec![(1, 2, [1e-3, -0.0, 1.0 / 3.0]), (3, 9, [0.0, 2.0, 1e-300])],
         wall_histories: (0..5)
@@ -116,11 +117,23 @@ fn study_text_is_unchanged() {
 fn checkpoint_bytes_are_unchanged_and_read_back() {
     let ckpt = checkpoint();
     let bytes = checkpoint::encode(&ckpt).unwrap();
-    check_fixture("checkpoint-v7.dem", &bytes);
-    let stored = std::fs::read(fixture("checkpoint-v7.dem")).unwrap();
+    check_fixture("checkpoint-v8.dem", &bytes);
+    let stored = std::fs::read(fixture("checkpoint-v8.dem")).unwrap();
     let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
     assert_eq!(back, ckpt);
     assert_eq!(checkpoint::encode(&back).unwrap(), stored);
+    assert_eq!(checkpoint::decode_state(&stored).unwrap(), ckpt.state);
+}
+
+/// A checkpoint of format version 7 (no energy tally, written by an earlier build)
+/// still reads: the same state, with no tally.
+#[test]
+fn a_version_7_checkpoint_reads_back() {
+    let ckpt = checkpoint();
+    let stored = std::fs::read(fixture("checkpoint-v7.dem")).unwrap();
+    assert_eq!(u32::from_le_bytes(stored[8..12].try_into().unwrap()), 7);
+    let back: Checkpoint<[f64; 3], [f64; 3]> = checkpoint::decode(&stored).unwrap();
+    assert_eq!(back, ckpt);
     assert_eq!(checkpoint::decode_state(&stored).unwrap(), ckpt.state);
 }
 

@@ -53,6 +53,8 @@ pub struct Sample<'a> {
     pub snapshot: &'a Snapshot<'a>,
     /// The shear strain `γ` of the sample.
     pub strain: f64,
+    /// The energy balance, while the engine tallies it.
+    pub energy: Option<&'a dem_core::EnergyBook>,
 }
 
 /// One output of a stage.
@@ -392,6 +394,101 @@ impl Measure for Walls {
                 })
             })
             .collect())
+    }
+}
+
+/// One row of `energy.csv`: energies now and the works and dissipations since the
+/// shear's start (simulation units, `m d² / time²`; see [`dem_core::EnergyBook`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergyRow {
+    /// Step of the sample.
+    pub step: u64,
+    /// Shear strain `γ`.
+    pub strain: f64,
+    /// Translational kinetic energy `Σ ½ m v²`.
+    pub kinetic_translational: f64,
+    /// Rotational kinetic energy `Σ ½ I ω²`.
+    pub kinetic_rotational: f64,
+    /// Energy of the normal springs (pairs and walls).
+    pub elastic_normal: f64,
+    /// Energy of the tangential springs (pairs and walls).
+    pub elastic_tangential: f64,
+    /// Work the walls' motion did on the grains since the start.
+    pub wall_work: f64,
+    /// Dissipated by the normal forces since the start (normal damping).
+    pub dissipated_normal: f64,
+    /// Dissipated by the tangential forces since the start (damping and friction).
+    pub dissipated_tangential: f64,
+    /// The part of the tangential forces' work done at sliding contacts.
+    pub sliding_work: f64,
+    /// Dissipated by the global damping since the start.
+    pub dissipated_global_damping: f64,
+    /// `ΔK − ΣW`: the kinetic energy's change less the work of every force.
+    pub residual: f64,
+    /// The residual over the energy dissipated so far (0 before anything is).
+    pub residual_fraction: f64,
+}
+
+/// The energy balance `energy.csv` (`sampling.energy_every`).
+pub struct Energy;
+
+/// Name of the energy balance series in the run folder.
+pub const ENERGY_FILE: &str = "energy.csv";
+
+impl Energy {
+    /// The energy series every `energy_every` samples of `samples` (none when it is 0).
+    pub fn configured(config: &Config, samples: Schedule) -> Option<Series<Self>> {
+        let every = config.sampling.energy_every;
+        if every == 0 || samples.every == 0 {
+            return None;
+        }
+        let preamble = vec![
+            "dem energy balance: energies now, works and dissipations since the shear's start, in m d^2 / time^2 (m = d = 1)".into(),
+            "works use the step's forces at the full-step velocities, summed by the trapezoid rule: velocity Verlet's kinetic energy changes by exactly that, up to O(dt^2)".into(),
+            "dissipated_normal = -W_n - dE_n; dissipated_tangential = -W_t - dE_t (damping, friction, springs rescaled at the cap or erased at breaking); sliding_work = -W_t at contacts that slid (part of dissipated_tangential)".into(),
+            "balance: dK + dE_n + dE_t = wall_work - dissipated_normal - dissipated_tangential - dissipated_global_damping + residual".into(),
+        ];
+        let schedule = Schedule {
+            every: samples.every.saturating_mul(every),
+            ..samples
+        };
+        Some(Series::new(Self, ENERGY_FILE, preamble, schedule))
+    }
+}
+
+impl Measure for Energy {
+    type Row = EnergyRow;
+    fn needs_contacts(&self) -> bool {
+        false
+    }
+    fn measure(&self, sample: &Sample<'_>) -> crate::Result<Vec<EnergyRow>> {
+        let Some(book) = sample.energy else {
+            return Ok(Vec::new());
+        };
+        let stored = book.now.stored.unwrap_or_default();
+        let nan = f64::NAN;
+        let d = book.dissipation();
+        let residual = book.residual();
+        let dissipated = d.map_or(nan, |d| d.total());
+        Ok(vec![EnergyRow {
+            step: sample.snapshot.step,
+            strain: sample.strain,
+            kinetic_translational: book.now.kinetic_translational,
+            kinetic_rotational: book.now.kinetic_rotational,
+            elastic_normal: book.now.stored.map_or(nan, |_| stored.normal),
+            elastic_tangential: book.now.stored.map_or(nan, |_| stored.tangential),
+            wall_work: book.work.wall_drive,
+            dissipated_normal: d.map_or(nan, |d| d.normal),
+            dissipated_tangential: d.map_or(nan, |d| d.tangential),
+            sliding_work: d.map_or(nan, |d| d.sliding_work),
+            dissipated_global_damping: -book.work.global_damping,
+            residual,
+            residual_fraction: if dissipated > 0.0 {
+                residual / dissipated
+            } else {
+                0.0
+            },
+        }])
     }
 }
 

@@ -302,12 +302,13 @@ fn remove_temporaries_of_run(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// The series files of a run, truncated to a checkpoint's step on resume.
-pub(crate) const SERIES: [&str; 6] = [
+pub(crate) const SERIES: [&str; 7] = [
     "thermo.csv",
     "mixing.csv",
     "profiles.csv",
     "walls.csv",
     "fields.csv",
+    "energy.csv",
     "relax.csv",
 ];
 

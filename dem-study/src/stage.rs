@@ -10,7 +10,7 @@ use crate::blowup::BlowUp;
 use crate::control::{PROGRESS_EVERY, Progress, Session};
 use crate::engine::{Engine, EngineCheckpoint, follow_reorder_schedule, sync_every, sync_lists};
 use crate::output::{
-    FieldSeries, Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo, Walls,
+    Energy, FieldSeries, Frames, Mixing, Output, Profiles, Sample, Schedule, Thermo, Walls,
 };
 use crate::rundir::{RunDir, RunInfo};
 use crate::scales::Scales;
@@ -167,6 +167,9 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         if let Some(fields) = FieldSeries::configured(self.config, samples, self.scales.wall_gap) {
             outputs.push(Box::new(fields));
         }
+        if let Some(energy) = Energy::configured(self.config, samples) {
+            outputs.push(Box::new(energy));
+        }
         for f in Frames::configured(self.config) {
             outputs.push(Box::new(f));
         }
@@ -203,6 +206,16 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         if self.sim.step_count() < self.shear_steps {
             let v_aff = self.scales.wall_speed;
             self.sim.set_wall_shear_velocity(WallSide::Top, v_aff, 0.0);
+            // the energy tally counts from the shear's start (a resumed run's comes
+            // back with its checkpoint)
+            if self.config.sampling.energy_every > 0
+                && self.sim.step_count() == 0
+                && self.sim.energy_tally().is_none()
+            {
+                self.sim
+                    .start_energy_tally()
+                    .map_err(|e| anyhow::anyhow!("cannot start the energy tally: {e}"))?;
+            }
             let mut outputs = self.shear_outputs();
             let shear_gamma = |s: &Self| format!("gamma = {:.4}", s.strain());
             if self.phase(("shear", true), &mut outputs, self.shear_steps, shear_gamma)? {
@@ -341,10 +354,12 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         }
         let strain = self.strain();
         let with_contacts = due.iter().any(|&i| outputs[i].needs_contacts());
+        let energy = self.sim.energy_book();
         let mut write = |s: &Snapshot<'_>| -> crate::Result<()> {
             let sample = Sample {
                 snapshot: s,
                 strain,
+                energy: energy.as_ref(),
             };
             for &i in &due {
                 outputs[i].write(&sample)?;

@@ -78,6 +78,8 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
     let mixing: Vec<MixingRow> = read_optional(&dir.join("mixing.csv"))?;
     let samples: Vec<ProfileSample> = read_optional(&dir.join("profiles.csv"))?;
     let walls: Vec<crate::output::WallSample> = read_optional(&dir.join("walls.csv"))?;
+    let energy: Vec<crate::output::EnergyRow> =
+        read_optional(&dir.join(crate::output::ENERGY_FILE))?;
     let relax: Vec<ThermoRow> = read_optional(&dir.join("relax.csv"))?;
     let info: Option<RunInfo> = std::fs::read_to_string(dir.join("run.json"))
         .ok()
@@ -195,6 +197,7 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
             relax: &relax,
             relaxation: relaxation.as_ref(),
             walls: &walls,
+            energy: &energy,
             fields: fields.as_ref(),
             wall_speed: info.as_ref().map_or(0.0, |i| i.wall_speed),
             strain_rate: config.shear.strain_rate_tcol / t_col,

@@ -59,7 +59,7 @@ pub use tangential::{
 };
 pub use wall::{GranularWall, lammps_wall_mindlin_stiffness};
 
-use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo, Vec3};
+use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo, StoredEnergy, Vec3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -319,5 +319,21 @@ where
             torque_j: friction_torque * g.lever_j() - r.resistance_torque,
             sliding: r.sliding,
         }
+    }
+
+    /// The normal model's potential and the tangential spring's energy, for laws
+    /// without rolling or twisting springs (whose energies are not counted: `None`).
+    fn stored_energy(&self, g: &PairGeometry, history: &Self::History) -> Option<StoredEnergy> {
+        if R::ACTIVE || W::ACTIVE {
+            return None;
+        }
+        let reduced_radius = g.reduced_radius();
+        let contact_radius = (g.overlap * reduced_radius).sqrt();
+        Some(StoredEnergy {
+            normal: self.normal.elastic_energy(g.overlap, reduced_radius)?,
+            tangential: self
+                .tangential
+                .elastic_energy(&history.tangential, contact_radius)?,
+        })
     }
 }

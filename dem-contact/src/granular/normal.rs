@@ -44,6 +44,13 @@ pub trait NormalModel: Copy + Send + Sync + std::fmt::Debug {
     /// Checks the parameters.
     fn validate(&self) -> Result<(), GranularError>;
 
+    /// The potential of the elastic force at `overlap` (its integral from 0), or
+    /// `None` for a model that does not say (the cohesive ones).
+    fn elastic_energy(&self, overlap: f64, reduced_radius: f64) -> Option<f64> {
+        let _ = (overlap, reduced_radius);
+        None
+    }
+
     /// The model as LAMMPS 29Sep2021's `fix wall/gran granular` applies it: for the
     /// models from the material, the wall's effective modulus is `E/(2(1 − ν))`
     /// (the pair's `E/(2(1 − ν²))` times `1 + ν`), that is Young's modulus times
@@ -89,6 +96,11 @@ impl NormalModel for Hooke {
         }
     }
 
+    /// `½ k_n δ²`.
+    fn elastic_energy(&self, overlap: f64, _reduced_radius: f64) -> Option<f64> {
+        Some(0.5 * self.stiffness * overlap * overlap)
+    }
+
     fn validate(&self) -> Result<(), GranularError> {
         check(
             "hooke",
@@ -117,6 +129,11 @@ impl NormalModel for Hertz {
         hertz_response(self.stiffness, overlap, reduced_radius)
     }
 
+    /// `(2/5) k_n a δ²`, `a = sqrt(R* δ)`.
+    fn elastic_energy(&self, overlap: f64, reduced_radius: f64) -> Option<f64> {
+        Some(hertz_energy(self.stiffness, overlap, reduced_radius))
+    }
+
     fn validate(&self) -> Result<(), GranularError> {
         check(
             "hertz",
@@ -126,6 +143,11 @@ impl NormalModel for Hertz {
             "> 0",
         )
     }
+}
+
+/// The potential of `k a δ`: `(2/5) k sqrt(R*) δ^{5/2}`.
+fn hertz_energy(stiffness: f64, overlap: f64, reduced_radius: f64) -> f64 {
+    0.4 * stiffness * (overlap * reduced_radius).sqrt() * overlap * overlap
 }
 
 #[inline(always)]
@@ -209,6 +231,15 @@ impl NormalModel for HertzMaterial {
     #[inline(always)]
     fn response(&self, overlap: f64, reduced_radius: f64) -> NormalResponse {
         hertz_response(self.material.hertz_stiffness(), overlap, reduced_radius)
+    }
+
+    /// `(2/5) (4/3 E*) a δ²`.
+    fn elastic_energy(&self, overlap: f64, reduced_radius: f64) -> Option<f64> {
+        Some(hertz_energy(
+            self.material.hertz_stiffness(),
+            overlap,
+            reduced_radius,
+        ))
     }
 
     fn validate(&self) -> Result<(), GranularError> {

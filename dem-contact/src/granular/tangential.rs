@@ -106,6 +106,13 @@ pub trait TangentialModel: Copy + Send + Sync + std::fmt::Debug {
 
     /// Checks the parameters.
     fn validate(&self) -> Result<(), GranularError>;
+
+    /// The energy of the spring in `state` at contact radius `contact_radius`, or
+    /// `None` for a model that does not say.
+    fn elastic_energy(&self, state: &Self::State, contact_radius: f64) -> Option<f64> {
+        let _ = (state, contact_radius);
+        None
+    }
 }
 
 /// The parameters every tangential model shares.
@@ -239,6 +246,11 @@ impl TangentialModel for LinearHistory {
     fn validate(&self) -> Result<(), GranularError> {
         self.0.validate(Self::NAME)
     }
+
+    /// `½ k_t |ξ|²`.
+    fn elastic_energy(&self, state: &TangentialDisplacement, _a: f64) -> Option<f64> {
+        Some(0.5 * self.0.stiffness * state.0.norm_squared())
+    }
 }
 
 impl TangentialModel for Mindlin {
@@ -278,6 +290,11 @@ impl TangentialModel for Mindlin {
 
     fn validate(&self) -> Result<(), GranularError> {
         self.0.validate(Self::NAME)
+    }
+
+    /// `½ k_t a |ξ|²`.
+    fn elastic_energy(&self, state: &TangentialDisplacement, contact_radius: f64) -> Option<f64> {
+        Some(0.5 * self.0.stiffness * contact_radius * state.0.norm_squared())
     }
 }
 

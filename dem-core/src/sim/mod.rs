@@ -35,6 +35,7 @@
 
 mod counters;
 mod drive;
+mod energy;
 mod force;
 mod guard;
 mod integrate;
@@ -44,6 +45,7 @@ mod state;
 
 pub use counters::{EngineCounters, PhaseTimes};
 pub use drive::{PressureControl, VelocityTable, WallDrive};
+pub use energy::{Dissipation, EnergyBook, EnergyLevels, EnergyTally, ExactSum, WorkTerms};
 pub use force::layout::{WallCandidate, force_block_size};
 pub use settings::EngineSettings;
 
@@ -111,6 +113,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     boundary_slots: Vec<PairSlot>,
     record_details: bool,
     details: Vec<PairForce>,
+    /// The energy tally, while on.
+    energy: Option<energy::EnergyTally>,
     /// Incident boundary pairs of every grain.
     incidence: Incidence,
     /// The inner list ([`EngineSettings::inner_skin`]).
@@ -228,6 +232,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             boundary_slots: Vec::new(),
             record_details: false,
             details: Vec::new(),
+            energy: None,
             incidence: Incidence::default(),
             inner: InnerList::default(),
             wall_candidates: Vec::new(),
@@ -526,7 +531,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             self.rebuild_now()?;
         }
         self.times.neighbor += t1.elapsed().as_secs_f64();
-        let fuse = more && !self.reorder_due_after_step();
+        // the energy tally reads this step's forces at the full-step velocities, which a
+        // fused gather would already have kicked on
+        let fuse = more && !self.reorder_due_after_step() && self.energy.is_none();
         let next = self.compute_forces(true, true, fuse);
         if driven {
             self.measure_wall_loads();
@@ -540,6 +547,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.kicked = true;
         self.step += 1;
         self.time += self.settings.time_step;
+        self.tally_step();
         self.check_blow_up()?;
         Ok(next)
     }

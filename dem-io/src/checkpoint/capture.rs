@@ -1,5 +1,5 @@
 //! A checkpoint of a running engine and back: what `Simulation` holds (grains, box,
-//! settings, clock, re-ordering clock, contact histories, driven walls' loads) captured, and restored into a
+//! settings, clock, re-ordering clock, contact histories, driven walls' loads, energy tally) captured, and restored into a
 //! new one.
 
 use super::format::{Checkpoint, SavedState};
@@ -39,6 +39,7 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
                 reorder_clock: sim.reorder_clock(),
                 wall_loads: sim.wall_loads(),
                 wall_gap: 0.0,
+                energy_tally: sim.energy_tally().cloned(),
             },
             pair_histories: sim.pair_histories(),
             wall_histories: sim.wall_histories(),
@@ -71,6 +72,7 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
             sim.set_reorder_clock(self.state.reorder_clock);
         }
         sim.restore_wall_loads(&self.state.wall_loads);
+        sim.restore_energy_tally(self.state.energy_tally.clone());
         Ok(())
     }
 }

@@ -10,13 +10,14 @@ use serde::{Deserialize, Serialize};
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"DEMCKPT\0";
 /// The format version this crate writes and reads.
-pub const FORMAT_VERSION: u32 = 7;
+pub const FORMAT_VERSION: u32 = 8;
 /// The oldest format version this crate still reads (version 3 had no
 /// [`SavedState::preparation`], it reads as `None`; versions 3 and 4 had no
 /// [`SavedState::reorder_clock`], they read as 0: they were written right after a
 /// re-ordering; versions 3 to 5 had no [`SavedState::wall_loads`], they read as none:
 /// their walls did not move along z; versions 3 to 6 had no [`SavedState::wall_gap`],
-/// it reads as 0, the state's own gap).
+/// it reads as 0, the state's own gap; versions 3 to 7 had no
+/// [`SavedState::energy_tally`], it reads as none: no tally was kept).
 pub const OLDEST_READABLE_VERSION: u32 = 3;
 /// Bytes of the header before the payload.
 pub const HEADER_LEN: usize = 8 + 4 + 8 + 4;
@@ -57,6 +58,48 @@ pub struct SavedState {
     /// shear's start, which a wall driven along z leaves (format version 7 on; 0: not
     /// recorded, the state's own gap is meant).
     pub wall_gap: f64,
+    /// The engine's energy tally ([`dem_core::Simulation::energy_tally`]), so that a
+    /// resumed run's `energy.csv` continues as if never stopped (format version 8 on).
+    pub energy_tally: Option<dem_core::EnergyTally>,
+}
+
+/// [`SavedState`] as format version 7 wrote it.
+#[derive(Deserialize)]
+struct SavedStateV7 {
+    grains: Grains,
+    domain: Domain,
+    settings: EngineSettings,
+    step: u64,
+    time: f64,
+    strain: f64,
+    rng_state: Vec<u8>,
+    config_toml: String,
+    stage: String,
+    preparation: Option<dem_core::PreparationState>,
+    reorder_clock: u64,
+    wall_loads: Vec<(dem_core::WallSide, f64)>,
+    wall_gap: f64,
+}
+
+impl From<SavedStateV7> for SavedState {
+    fn from(v: SavedStateV7) -> Self {
+        Self {
+            grains: v.grains,
+            domain: v.domain,
+            settings: v.settings,
+            step: v.step,
+            time: v.time,
+            strain: v.strain,
+            rng_state: v.rng_state,
+            config_toml: v.config_toml,
+            stage: v.stage,
+            preparation: v.preparation,
+            reorder_clock: v.reorder_clock,
+            wall_loads: v.wall_loads,
+            wall_gap: v.wall_gap,
+            energy_tally: None,
+        }
+    }
 }
 
 /// [`SavedState`] as format version 6 wrote it.
@@ -92,6 +135,7 @@ impl From<SavedStateV6> for SavedState {
             reorder_clock: v.reorder_clock,
             wall_loads: v.wall_loads,
             wall_gap: 0.0,
+            energy_tally: None,
         }
     }
 }
@@ -128,6 +172,7 @@ impl From<SavedStateV5> for SavedState {
             reorder_clock: v.reorder_clock,
             wall_loads: Vec::new(),
             wall_gap: 0.0,
+            energy_tally: None,
         }
     }
 }
@@ -163,6 +208,7 @@ impl From<SavedStateV4> for SavedState {
             reorder_clock: 0,
             wall_loads: Vec::new(),
             wall_gap: 0.0,
+            energy_tally: None,
         }
     }
 }
@@ -197,6 +243,7 @@ impl From<SavedStateV3> for SavedState {
             reorder_clock: 0,
             wall_loads: Vec::new(),
             wall_gap: 0.0,
+            energy_tally: None,
         }
     }
 }
@@ -219,6 +266,10 @@ fn take_state(version: u32, payload: &[u8]) -> Result<(SavedState, &[u8]), Check
         let (v6, rest): (SavedStateV6, _) =
             postcard::take_from_bytes(payload).map_err(decode_error)?;
         Ok((v6.into(), rest))
+    } else if version == 7 {
+        let (v7, rest): (SavedStateV7, _) =
+            postcard::take_from_bytes(payload).map_err(decode_error)?;
+        Ok((v7.into(), rest))
     } else {
         postcard::take_from_bytes(payload).map_err(decode_error)
     }
@@ -240,6 +291,7 @@ impl Default for SavedState {
             reorder_clock: 0,
             wall_loads: Vec::new(),
             wall_gap: 0.0,
+            energy_tally: None,
         }
     }
 }

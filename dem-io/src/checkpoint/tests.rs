@@ -41,6 +41,7 @@ fn sample(step: u64) -> Ckpt {
             reorder_clock: 0,
             wall_loads: Vec::new(),
             wall_gap: 0.0,
+            energy_tally: None,
         },
         pair_histories: vec![
             (1, 2, [1e-3, -0.0, 1.0 / 3.0]),
@@ -178,8 +179,9 @@ fn a_preparation_state_round_trips_and_versions_3_and_4_still_read() {
     let back = decode::<[f64; 3], [f64; 3]>(&bytes).unwrap();
     assert_eq!(back.state.preparation, with.state.preparation);
     assert_eq!(encode(&back).unwrap(), bytes);
-    // files of versions 3 to 6: the state without the trailing `wall_gap` (version 6:
-    // postcard writes 0.0 as eight zero bytes), `wall_loads` (version 5: an empty list
+    // files of versions 3 to 7: the state without the trailing `energy_tally`
+    // (version 7: `None` is one zero byte), `wall_gap` (version 6: postcard writes 0.0
+    // as eight zero bytes), `wall_loads` (version 5: an empty list
     // is one zero byte), `reorder_clock` (version 4) and `preparation` (version 3; 0
     // and `None` are one zero byte each), then the histories
     let old = sample(7);
@@ -198,11 +200,12 @@ fn a_preparation_state_round_trips_and_versions_3_and_4_still_read() {
         file.extend_from_slice(&state);
         file
     };
-    let v6 = file_of(6, 8);
-    let v5 = file_of(5, 9);
-    let v4 = file_of(4, 10);
-    let v3 = file_of(3, 11);
-    for file in [&v6, &v5, &v4, &v3] {
+    let v7 = file_of(7, 1);
+    let v6 = file_of(6, 9);
+    let v5 = file_of(5, 10);
+    let v4 = file_of(4, 11);
+    let v3 = file_of(3, 12);
+    for file in [&v7, &v6, &v5, &v4, &v3] {
         let back = decode::<[f64; 3], [f64; 3]>(file).unwrap();
         assert_eq!(back.state.preparation, None);
         assert_eq!(back.state.reorder_clock, 0);

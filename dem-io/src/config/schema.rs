@@ -474,6 +474,10 @@ pub struct SamplingConfig {
     /// or `{ lucy = { cutoff } }` (lengths in d). Default: a Gaussian of width 1 cut at
     /// 4 widths.
     pub field_kernel: CgKernel,
+    /// The energy balance (`energy.csv`) every this many samples (0: none). While it
+    /// is on, the engine tallies the work of every force at every step, which costs
+    /// speed (see [`dem_core::Simulation::start_energy_tally`]).
+    pub energy_every: u64,
 }
 
 impl Default for SamplingConfig {
@@ -495,6 +499,7 @@ impl Default for SamplingConfig {
                 width: 1.0,
                 cutoff_widths: 4.0,
             },
+            energy_every: 0,
         }
     }
 }

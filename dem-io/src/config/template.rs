@@ -263,6 +263,11 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     ),
     (
         "sampling",
+        "energy_every",
+        "energy balance (energy.csv: kinetic and stored energies, the walls' work, dissipation by normal and tangential forces and global damping, the balance residual) every this many samples; 0: none. While on, every step tallies the work of every force, which slows the run",
+    ),
+    (
+        "sampling",
         "field_spacing",
         "grid spacing of the coarse-grained fields along z, in d, > 0: the wall gap is cut into round(gap / field_spacing) equal cells",
     ),
@@ -388,6 +393,9 @@ pub(super) fn to_toml_in_file_order(config: &Config) -> Result<String, String> {
                 let s = &config.sampling;
                 if s.fields_every == defaults.fields_every {
                     sampling.remove("fields_every");
+                }
+                if s.energy_every == defaults.energy_every {
+                    sampling.remove("energy_every");
                 }
                 if s.field_spacing == defaults.field_spacing {
                     sampling.remove("field_spacing");

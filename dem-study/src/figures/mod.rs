@@ -42,6 +42,8 @@ pub struct RunData<'a> {
     pub relaxation: Option<&'a RelaxationFit>,
     /// The walls series (load and height against strain; empty: none).
     pub walls: &'a [crate::output::WallSample],
+    /// The energy balance (`energy.csv`; empty: not tallied).
+    pub energy: &'a [crate::output::EnergyRow],
     /// The steady coarse-grained fields, with the shear band.
     pub fields: Option<&'a crate::steady_fields::SteadyFields>,
     /// The top wall's speed `v_aff` (the velocity profile's unit).
@@ -84,8 +86,8 @@ impl Figures {
 
 /// The figures of one run, into `dir`: `stress.png`, `mixing.png`,
 /// `local_strain_rate.png`, `coordination.png`, `profile.png`, `wall_load.png` and
-/// `wall_height.png` (from [`RunData::walls`]), `fields.png` (from
-/// [`RunData::fields`]) and, when [`RunData::relax`] has rows, `relaxation.png`.
+/// `wall_height.png` (from [`RunData::walls`]), `energy.png` (from
+/// [`RunData::energy`]), `fields.png` (from [`RunData::fields`]) and, when [`RunData::relax`] has rows, `relaxation.png`.
 ///
 /// A figure with nothing to draw is left out and listed in [`Figures::skipped`]; any
 /// other failure is the error.
@@ -217,6 +219,7 @@ pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError>
     };
     figures.record(path, result)?;
     wall_figures(dir, data, &mut figures)?;
+    energy_figure(dir, data, &mut figures)?;
     if let Some(fields) = data.fields {
         let path = dir.join("fields.png");
         let result = fields_figure(&path, fields, data);
@@ -256,6 +259,59 @@ pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError>
         figures.record(path, result)?;
     }
     Ok(figures)
+}
+
+/// `energy.png`: the walls' work and the energy dissipated by normal forces, by
+/// tangential forces and by global damping since the shear's start, with the stored
+/// and kinetic energies and the balance residual, against strain.
+fn energy_figure(dir: &Path, data: &RunData<'_>, figures: &mut Figures) -> Result<(), PlotError> {
+    use crate::output::EnergyRow;
+    if data.energy.is_empty() {
+        return Ok(());
+    }
+    let pick = |f: fn(&EnergyRow) -> f64| -> Vec<(f64, f64)> {
+        data.energy
+            .iter()
+            .map(|r| (r.strain, f(r)))
+            .filter(|p| p.1.is_finite())
+            .collect()
+    };
+    let line = |name: &str, f: fn(&EnergyRow) -> f64| Series {
+        name: name.into(),
+        points: pick(f),
+        markers: false,
+    };
+    let mut series = vec![
+        line("work of the walls", |r| r.wall_work),
+        line("dissipated, normal", |r| r.dissipated_normal),
+        line("dissipated, tangential", |r| r.dissipated_tangential),
+        line("  of which sliding contacts' work", |r| r.sliding_work),
+        line("stored (springs)", |r| {
+            r.elastic_normal + r.elastic_tangential
+        }),
+        line("kinetic", |r| {
+            r.kinetic_translational + r.kinetic_rotational
+        }),
+        line("balance residual", |r| r.residual),
+    ];
+    if data
+        .energy
+        .iter()
+        .any(|r| r.dissipated_global_damping != 0.0)
+    {
+        series.push(line("dissipated, global damping", |r| {
+            r.dissipated_global_damping
+        }));
+    }
+    let path = dir.join("energy.png");
+    let result = line_chart(
+        &path,
+        "Energy balance since the shear's start",
+        "shear strain γ",
+        "energy (m d² / time²)",
+        &series,
+    );
+    figures.record(path, result)
 }
 
 /// `wall_load.png` (each wall's normal load per area over `k_n` against strain, with

@@ -1,0 +1,451 @@
+//! Energy bookkeeping: the work each kind of force does on the grains, tallied every
+//! step, beside the kinetic and stored energies read from the state.
+//!
+//! A step's work is `P δt` with the power `P = Σ F·v + τ·ω` of the step's forces at
+//! the step's full velocities (`v_n = v_{n−½} + (δt/2) F_n/m`). Velocity Verlet's kinetic
+//! energy then changes by exactly the trapezoid sum of these works (the first and the
+//! last evaluation with weight ½) plus `δt²/8m (|F_end|² − |F_start|²)`, a term that does
+//! not grow with the run: the balance residual stays at the integrator's O(δt²).
+//!
+//! Powers by kind (`F` on grain `i`, `τ_i`, `τ_j` its pair's torques):
+//! - pair normal: `F_n·(v_i − v_j)`; pair tangential: `F_t·(v_i − v_j) + τ_i·ω_i + τ_j·ω_j`,
+//!   counted as sliding when the Coulomb cap acted in that evaluation, as sticking
+//!   otherwise;
+//! - wall contacts likewise with `v_i − v_w` (the wall's frame); the walls' own work
+//!   (their motion, e.g. the shearing top wall) `F·v_w`;
+//! - global damping: `−γ v_{n−½}·v_n` per grain.
+//!
+//! Sums are kept in fixed point ([`ExactSum`]), so that they are the same whatever the
+//! order of their terms: across thread counts, re-orderings and resumes, bit for bit.
+
+use crate::integrator::{Integrator, StepSize};
+use crate::law::{PairGeometry, PairLaw, StoredEnergy, WallGeometry, WallLaw};
+use crate::neighbor::NeighborFinder;
+use crate::sim::Simulation;
+use crate::vector::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// Units of an [`ExactSum`]: `2^-60` (about 8.7e-19); its range is about ±1.5e20.
+const FIXED_UNITS: f64 = (1u64 << 60) as f64;
+
+/// A sum of `f64` terms kept as an integer count of `2^-60`, so that adding is
+/// associative: the sum does not depend on the order of its terms. Each term is
+/// rounded to the nearest unit (an error below 4.4e-19 per term).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExactSum(i128);
+
+impl ExactSum {
+    /// Adds `x` (saturating at the range's ends; a NaN adds nothing, the blow-up guard
+    /// reports it).
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        self.0 = self.0.saturating_add((x * FIXED_UNITS).round() as i128);
+    }
+
+    /// The sum of two sums.
+    #[inline]
+    pub fn plus(self, other: Self) -> Self {
+        Self(self.0.saturating_add(other.0))
+    }
+
+    /// The difference of two sums.
+    #[inline]
+    pub fn minus(self, other: Self) -> Self {
+        Self(self.0.saturating_sub(other.0))
+    }
+
+    /// The sum as a float.
+    #[inline]
+    pub fn value(self) -> f64 {
+        self.0 as f64 / FIXED_UNITS
+    }
+}
+
+/// One value per kind of force doing work on the grains (a power, a work, or their
+/// fixed-point sums).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct WorkTerms<T> {
+    /// Normal forces of grain pairs.
+    pub pair_normal: T,
+    /// Tangential forces (and their torques) of pairs that stick.
+    pub pair_sticking: T,
+    /// Tangential forces (and their torques) of pairs that slide.
+    pub pair_sliding: T,
+    /// Normal forces of wall contacts, in the wall's frame.
+    pub wall_normal: T,
+    /// Tangential forces of wall contacts that stick, in the wall's frame.
+    pub wall_sticking: T,
+    /// Tangential forces of wall contacts that slide, in the wall's frame.
+    pub wall_sliding: T,
+    /// The walls' motion: `F·v_w` of every wall contact force.
+    pub wall_drive: T,
+    /// Global damping, `−γ v`.
+    pub global_damping: T,
+}
+
+impl WorkTerms<ExactSum> {
+    fn zip(self, other: Self, f: impl Fn(ExactSum, ExactSum) -> ExactSum) -> Self {
+        Self {
+            pair_normal: f(self.pair_normal, other.pair_normal),
+            pair_sticking: f(self.pair_sticking, other.pair_sticking),
+            pair_sliding: f(self.pair_sliding, other.pair_sliding),
+            wall_normal: f(self.wall_normal, other.wall_normal),
+            wall_sticking: f(self.wall_sticking, other.wall_sticking),
+            wall_sliding: f(self.wall_sliding, other.wall_sliding),
+            wall_drive: f(self.wall_drive, other.wall_drive),
+            global_damping: f(self.global_damping, other.global_damping),
+        }
+    }
+
+    /// Each sum as a float, scaled by `factor`.
+    fn values(self, factor: f64) -> WorkTerms<f64> {
+        WorkTerms {
+            pair_normal: self.pair_normal.value() * factor,
+            pair_sticking: self.pair_sticking.value() * factor,
+            pair_sliding: self.pair_sliding.value() * factor,
+            wall_normal: self.wall_normal.value() * factor,
+            wall_sticking: self.wall_sticking.value() * factor,
+            wall_sliding: self.wall_sliding.value() * factor,
+            wall_drive: self.wall_drive.value() * factor,
+            global_damping: self.global_damping.value() * factor,
+        }
+    }
+}
+
+impl WorkTerms<f64> {
+    /// All terms summed.
+    pub fn total(&self) -> f64 {
+        self.pair_normal
+            + self.pair_sticking
+            + self.pair_sliding
+            + self.wall_normal
+            + self.wall_sticking
+            + self.wall_sliding
+            + self.wall_drive
+            + self.global_damping
+    }
+}
+
+/// The energies read from a state: kinetic (translational, rotational) and stored in
+/// the contacts (`None` when a law does not say).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnergyLevels {
+    /// `Σ ½ m v²`.
+    pub kinetic_translational: f64,
+    /// `Σ ½ I ω²`.
+    pub kinetic_rotational: f64,
+    /// Elastic energy of every pair and wall contact.
+    pub stored: Option<StoredEnergy>,
+}
+
+impl EnergyLevels {
+    /// Kinetic plus stored energy (the stored part counted as 0 when unknown).
+    pub fn total(&self) -> f64 {
+        self.kinetic_translational
+            + self.kinetic_rotational
+            + self.stored.map_or(0.0, |s| s.total())
+    }
+}
+
+/// The engine's running energy tally (see the [module](self) docs): kept while on
+/// ([`Simulation::start_energy_tally`]) and saved in checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnergyTally {
+    /// `Σ P δt` over the evaluations since the start, the start's included.
+    sum: WorkTerms<ExactSum>,
+    /// `P δt` of the first evaluation (weight ½ in the trapezoid).
+    first: WorkTerms<ExactSum>,
+    /// `P δt` of the last evaluation (weight ½ in the trapezoid).
+    last: WorkTerms<ExactSum>,
+    /// The energies at the start.
+    initial: EnergyLevels,
+    /// Steps tallied.
+    steps: u64,
+}
+
+impl EnergyTally {
+    /// The work done by each kind of force since the start (trapezoid rule).
+    pub fn work(&self) -> WorkTerms<f64> {
+        let ends = self.first.zip(self.last, ExactSum::plus);
+        // Σ − ½(first + last), formed in fixed point and halved once
+        let twice = self
+            .sum
+            .zip(self.sum, ExactSum::plus)
+            .zip(ends, ExactSum::minus);
+        twice.values(0.5)
+    }
+
+    /// The energies when the tally started.
+    pub fn initial(&self) -> EnergyLevels {
+        self.initial
+    }
+
+    /// Steps tallied since the start.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+}
+
+/// The energy balance at one step: the levels now and at the start, and the works done
+/// since, from which the dissipation by mechanism and the residual follow.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnergyBook {
+    /// The energies now.
+    pub now: EnergyLevels,
+    /// The energies at the tally's start.
+    pub initial: EnergyLevels,
+    /// The work of each kind of force since the start.
+    pub work: WorkTerms<f64>,
+}
+
+/// Energy dissipated since the tally's start, by mechanism (positive when taken out of
+/// the grains).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dissipation {
+    /// By the normal forces (pairs and walls): `−W_n − ΔE_n`, the normal damping for a
+    /// law whose normal spring is conservative.
+    pub normal: f64,
+    /// By the tangential forces: `−W_t − ΔE_t` (tangential damping, Coulomb friction,
+    /// and what a spring rescaled at the cap, erased when its contact breaks, or whose
+    /// stiffness changes with the overlap, does not give back).
+    pub tangential: f64,
+    /// The part of `−W_t` done at contacts that slid in their step (the friction's
+    /// share of [`tangential`](Self::tangential); the energy a sliding contact's spring
+    /// gives up is booked in `ΔE_t` over all contacts, not here, so this can be
+    /// negative when springs unload through a slide).
+    pub sliding_work: f64,
+    /// By the global damping: `−W_damping`.
+    pub global_damping: f64,
+}
+
+impl Dissipation {
+    /// All mechanisms summed ([`sliding_work`](Self::sliding_work) is part of
+    /// [`tangential`](Self::tangential)).
+    pub fn total(&self) -> f64 {
+        self.normal + self.tangential + self.global_damping
+    }
+}
+
+impl EnergyBook {
+    /// The dissipation by mechanism, when the laws say what they store.
+    pub fn dissipation(&self) -> Option<Dissipation> {
+        let (now, start) = (self.now.stored?, self.initial.stored?);
+        let w = &self.work;
+        Some(Dissipation {
+            normal: -(w.pair_normal + w.wall_normal) - (now.normal - start.normal),
+            tangential: -(w.pair_sticking + w.wall_sticking + w.pair_sliding + w.wall_sliding)
+                - (now.tangential - start.tangential),
+            sliding_work: -(w.pair_sliding + w.wall_sliding),
+            global_damping: -w.global_damping,
+        })
+    }
+
+    /// The balance residual: the kinetic energy's change less the work of every force,
+    /// `ΔK − ΣW` (the integrator's error; hooks that change velocities between steps,
+    /// such as FIRE or a thermostat, show here too).
+    pub fn residual(&self) -> f64 {
+        let kinetic = |l: &EnergyLevels| l.kinetic_translational + l.kinetic_rotational;
+        kinetic(&self.now) - kinetic(&self.initial) - self.work.total()
+    }
+}
+
+impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, N, I> {
+    /// Starts (or starts again) the energy tally from the current state: from now on
+    /// every step tallies the work of each kind of force. Per-pair force details are
+    /// recorded while it is on ([`set_record_details`](Self::set_record_details)), and
+    /// a step's gather is no longer fused with the next step's first half, so stepping
+    /// is slower.
+    pub fn start_energy_tally(&mut self) -> Result<(), crate::CoreError> {
+        self.set_record_details(true);
+        if !self.forces_current {
+            self.setup()?;
+        }
+        let initial = self.energy_levels();
+        let power = self.step_work();
+        self.energy = Some(EnergyTally {
+            sum: power,
+            first: power,
+            last: power,
+            initial,
+            steps: 0,
+        });
+        Ok(())
+    }
+
+    /// Stops the energy tally.
+    pub fn stop_energy_tally(&mut self) {
+        self.energy = None;
+    }
+
+    /// The energy tally, when on.
+    pub fn energy_tally(&self) -> Option<&EnergyTally> {
+        self.energy.as_ref()
+    }
+
+    /// Restores a tally saved with the state just restored (a checkpoint), so that it
+    /// continues as if never interrupted.
+    pub fn restore_energy_tally(&mut self, tally: Option<EnergyTally>) {
+        if tally.is_some() {
+            self.set_record_details(true);
+        }
+        self.energy = tally;
+    }
+
+    /// The energy balance now, when the tally is on.
+    pub fn energy_book(&self) -> Option<EnergyBook> {
+        let tally = self.energy.as_ref()?;
+        Some(EnergyBook {
+            now: self.energy_levels(),
+            initial: tally.initial,
+            work: tally.work(),
+        })
+    }
+
+    /// The kinetic energies of the grains and the elastic energy of their contacts
+    /// (from the state, the contact histories of the last evaluation).
+    pub fn energy_levels(&self) -> EnergyLevels {
+        let g = &self.grains;
+        let (mut translational, mut rotational) = (ExactSum::default(), ExactSum::default());
+        for i in 0..g.len() {
+            translational.add(0.5 * g.mass[i] * g.velocity[i].norm_squared());
+            let w = g.spin[i];
+            // I ω² with I = 1/inverse_inertia (a grain of zero inverse inertia does not spin)
+            if g.inverse_inertia[i] > 0.0 {
+                rotational.add(0.5 * w.norm_squared() / g.inverse_inertia[i]);
+            }
+        }
+        EnergyLevels {
+            kinetic_translational: translational.value(),
+            kinetic_rotational: rotational.value(),
+            stored: self.stored_energy(),
+        }
+    }
+
+    /// The elastic energy of every touching pair and wall contact, or `None` when a
+    /// law does not say.
+    pub fn stored_energy(&self) -> Option<StoredEnergy> {
+        let g = &self.grains;
+        let (mut normal, mut tangential) = (ExactSum::default(), ExactSum::default());
+        for (k, pair) in self.pairs.pairs.iter().enumerate() {
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let branch = self.domain.minimum_image(g.position[i] - g.position[j]);
+            let distance = branch.norm();
+            let overlap = g.radius[i] + g.radius[j] - distance;
+            if overlap <= 0.0 {
+                continue;
+            }
+            let geometry = PairGeometry {
+                normal: branch * (1.0 / distance),
+                distance,
+                overlap,
+                radius_i: g.radius[i],
+                radius_j: g.radius[j],
+                mass_i: g.mass[i],
+                mass_j: g.mass[j],
+                relative_velocity: g.velocity[i] - g.velocity[j],
+                spin_i: g.spin[i],
+                spin_j: g.spin[j],
+            };
+            let e = self
+                .pair_law
+                .stored_energy(&geometry, &self.pair_history.values[k])?;
+            normal.add(e.normal);
+            tangential.add(e.tangential);
+        }
+        for (c, h) in self.wall_candidates.iter().zip(&self.wall_history) {
+            let i = c.grain as usize;
+            let wall = &self.domain.walls[c.wall as usize];
+            let distance = wall.signed_distance(g.position[i].z).abs();
+            let overlap = g.radius[i] - distance;
+            if overlap <= 0.0 {
+                continue;
+            }
+            let geometry = WallGeometry {
+                normal: wall.normal(),
+                distance,
+                overlap,
+                radius: g.radius[i],
+                mass: g.mass[i],
+                relative_velocity: g.velocity[i] - wall.velocity,
+                spin: g.spin[i],
+            };
+            let e = self.wall_law.stored_energy(&geometry, h)?;
+            normal.add(e.normal);
+            tangential.add(e.tangential);
+        }
+        Some(StoredEnergy {
+            normal: normal.value(),
+            tangential: tangential.value(),
+        })
+    }
+
+    /// Tallies the step just taken (forces of this evaluation, full-step velocities).
+    pub(crate) fn tally_step(&mut self) {
+        if self.energy.is_none() {
+            return;
+        }
+        let power = self.step_work();
+        if let Some(t) = self.energy.as_mut() {
+            t.sum = t.sum.plus_terms(power);
+            t.last = power;
+            t.steps += 1;
+        }
+    }
+
+    /// `P δt` of the current forces at the current velocities, by kind, in fixed point.
+    fn step_work(&self) -> WorkTerms<ExactSum> {
+        let dt = self.settings.time_step;
+        let g = &self.grains;
+        let mut w = WorkTerms::<ExactSum>::default();
+        for (d, pair) in self.details.iter().zip(&self.pairs.pairs) {
+            let (i, j) = (pair[0] as usize, pair[1] as usize);
+            let v = g.velocity[i] - g.velocity[j];
+            w.pair_normal.add(d.normal.dot(&v) * dt);
+            let t = d.tangential.dot(&v) + d.torque_i.dot(&g.spin[i]) + d.torque_j.dot(&g.spin[j]);
+            if d.sliding {
+                w.pair_sliding.add(t * dt);
+            } else {
+                w.pair_sticking.add(t * dt);
+            }
+        }
+        for (c, f) in self.wall_candidates.iter().zip(&self.wall_forces) {
+            let i = c.grain as usize;
+            let wall_velocity = self.domain.walls[c.wall as usize].velocity;
+            let v = g.velocity[i] - wall_velocity;
+            w.wall_normal.add(f.normal.dot(&v) * dt);
+            let t = f.tangential.dot(&v) + f.torque.dot(&g.spin[i]);
+            if f.sliding {
+                w.wall_sliding.add(t * dt);
+            } else {
+                w.wall_sticking.add(t * dt);
+            }
+            w.wall_drive.add(f.total().dot(&wall_velocity) * dt);
+        }
+        let damping = self.settings.global_damping;
+        if damping != 0.0 {
+            // the damping force −γ v_{n−½} used the half-step velocity, taken back from
+            // the kicked one (exactly before a second half: a step of no length)
+            let step = if self.kicked {
+                StepSize::new(dt)
+            } else {
+                StepSize { dt, half_dt: 0.0 }
+            };
+            for i in 0..g.len() {
+                let half: Vec3 = self
+                    .integrator
+                    .before_second_half(step, g.velocity[i], g.spin[i], g.load(i))
+                    .0;
+                w.global_damping
+                    .add(-damping * half.dot(&g.velocity[i]) * dt);
+            }
+        }
+        w
+    }
+}
+
+impl WorkTerms<ExactSum> {
+    /// Term-by-term sum.
+    fn plus_terms(self, other: Self) -> Self {
+        self.zip(other, ExactSum::plus)
+    }
+}
