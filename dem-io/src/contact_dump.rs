@@ -1,5 +1,5 @@
-//! Contact dumps: the contacts of a step as LAMMPS `dump local` text (OVITO reads it),
-//! a writer from the engine's [`ContactList`] and a reader of any column set.
+//! Contact dumps: the contacts of a step as LAMMPS `dump local` text (OVITO reads it,
+//! see below), a writer from the engine's [`ContactList`] and a reader of any column set.
 //!
 //! Written frame (the header is the one LAMMPS's `dump local` writes):
 //! ```text
@@ -32,6 +32,18 @@
 //! - `overlap`: δ (or δ_w), in d, > 0 for a touching contact;
 //! - `sliding`: 1 when the contact sits on its Coulomb limit, `|F_t| ≥ μ|F_n|` within
 //!   the relative tolerance of [`SlidingRule`] (the contact list carries no flag), else 0.
+//!
+//! The columns' meaning and signs are LAMMPS's where LAMMPS has the quantity:
+//! `compute pair/local fx fy fz` (normal force on `patom1`), `p1 p2 p3` of `pair
+//! granular` (tangential force on `patom1`) and `p10 p11 p12` (`x_i − x_j`) are our
+//! `fn*`, `ft*` and `b*` with `id1 = patom1`; `dem-io/tests/lammps_contacts.rs` checks
+//! this on a state LAMMPS wrote (`bench/lammps/validation/contacts`).
+//!
+//! OVITO (3.17) reads the file with its "LAMMPS dump local" reader, `id1 id2` mapped to
+//! the bond property `Particle Identifiers.1/.2`: alone, as a table of every entry
+//! (walls included); as bonds of the grains (a particle file and a Load trajectory
+//! modifier) only without the wall rows, whose `id2 = 0` names no particle and makes
+//! OVITO refuse the frame (`bench/lammps/validation/contacts/ovito_check.py` shows both).
 //!
 //! Numbers are written as Rust's shortest round-trip text, so the reader gets every
 //! bit back. The reader takes any column names (LAMMPS's `c_1[1] c_1[2] …` too, as
