@@ -467,7 +467,13 @@ impl Measure for Energy {
         };
         let stored = book.now.stored.unwrap_or_default();
         let nan = f64::NAN;
-        let d = book.dissipation();
+        // (+ 0.0: a dissipation of nothing yet is −0 as a negated work, written as 0)
+        let d = book.dissipation().map(|d| dem_core::Dissipation {
+            normal: d.normal + 0.0,
+            tangential: d.tangential + 0.0,
+            sliding_work: d.sliding_work + 0.0,
+            global_damping: d.global_damping + 0.0,
+        });
         let residual = book.residual();
         let dissipated = d.map_or(nan, |d| d.total());
         Ok(vec![EnergyRow {
@@ -481,7 +487,7 @@ impl Measure for Energy {
             dissipated_normal: d.map_or(nan, |d| d.normal),
             dissipated_tangential: d.map_or(nan, |d| d.tangential),
             sliding_work: d.map_or(nan, |d| d.sliding_work),
-            dissipated_global_damping: -book.work.global_damping,
+            dissipated_global_damping: -book.work.global_damping + 0.0,
             residual,
             residual_fraction: if dissipated > 0.0 {
                 residual / dissipated
