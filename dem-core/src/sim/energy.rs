@@ -21,7 +21,9 @@
 use crate::integrator::{Integrator, StepSize};
 use crate::law::{PairGeometry, PairLaw, StoredEnergy, WallGeometry, WallLaw};
 use crate::neighbor::NeighborFinder;
-use crate::sim::Simulation;
+use crate::sim::force::pass::{PAIR_CHUNK, WALL_CHUNK};
+use crate::sim::{GRAIN_CHUNK, Simulation, team_members};
+use crate::team::part_len;
 use crate::vector::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -392,54 +394,90 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
     }
 
-    /// `P δt` of the current forces at the current velocities, by kind, in fixed point.
+    /// `P δt` of the current forces at the current velocities, by kind, in fixed point:
+    /// the pairs, wall candidates and grains in fixed chunks handed to the team (the
+    /// fixed-point sums do not depend on which member took which chunk).
     fn step_work(&self) -> WorkTerms<ExactSum> {
         let dt = self.settings.time_step;
         let g = &self.grains;
-        let mut w = WorkTerms::<ExactSum>::default();
-        for (d, pair) in self.details.iter().zip(&self.pairs.pairs) {
-            let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let v = g.velocity[i] - g.velocity[j];
-            w.pair_normal.add(d.normal.dot(&v) * dt);
-            let t = d.tangential.dot(&v) + d.torque_i.dot(&g.spin[i]) + d.torque_j.dot(&g.spin[j]);
-            if d.sliding {
-                w.pair_sliding.add(t * dt);
-            } else {
-                w.pair_sticking.add(t * dt);
-            }
-        }
-        for (c, f) in self.wall_candidates.iter().zip(&self.wall_forces) {
-            let i = c.grain as usize;
-            let wall_velocity = self.domain.walls[c.wall as usize].velocity;
-            let v = g.velocity[i] - wall_velocity;
-            w.wall_normal.add(f.normal.dot(&v) * dt);
-            let t = f.tangential.dot(&v) + f.torque.dot(&g.spin[i]);
-            if f.sliding {
-                w.wall_sliding.add(t * dt);
-            } else {
-                w.wall_sticking.add(t * dt);
-            }
-            w.wall_drive.add(f.total().dot(&wall_velocity) * dt);
-        }
+        let (velocity, spin) = (&g.velocity[..], &g.spin[..]);
+        let (details, pairs) = (&self.details[..], &self.pairs.pairs[..]);
+        let (candidates, wall_forces) = (&self.wall_candidates[..], &self.wall_forces[..]);
+        let walls = &self.domain.walls;
         let damping = self.settings.global_damping;
-        if damping != 0.0 {
-            // the damping force −γ v_{n−½} used the half-step velocity, taken back from
-            // the kicked one (exactly before a second half: a step of no length)
-            let step = if self.kicked {
-                StepSize::new(dt)
+        // the damping force −γ v_{n−½} used the half-step velocity, taken back from the
+        // kicked one (exactly before a second half: a step of no length)
+        let step = if self.kicked {
+            StepSize::new(dt)
+        } else {
+            StepSize { dt, half_dt: 0.0 }
+        };
+        let integrator = &self.integrator;
+        let pair_chunks = details.len().min(pairs.len()).div_ceil(PAIR_CHUNK);
+        let wall_chunks = candidates.len().min(wall_forces.len()).div_ceil(WALL_CHUNK);
+        let grain_chunks = if damping != 0.0 {
+            g.len().div_ceil(GRAIN_CHUNK)
+        } else {
+            0
+        };
+        let items = pair_chunks + wall_chunks + grain_chunks;
+        let mut first = 0;
+        let split_off = |part: usize, parts: usize| {
+            let lo = first;
+            first += part_len(items, part, parts);
+            lo..first
+        };
+        let chunk = |c: usize, size: usize, len: usize| c * size..((c + 1) * size).min(len);
+        let work_of = |k: usize| {
+            let mut w = WorkTerms::<ExactSum>::default();
+            if k < pair_chunks {
+                let range = chunk(k, PAIR_CHUNK, details.len().min(pairs.len()));
+                for (d, pair) in details[range.clone()].iter().zip(&pairs[range]) {
+                    let (i, j) = (pair[0] as usize, pair[1] as usize);
+                    let v = velocity[i] - velocity[j];
+                    w.pair_normal.add(d.normal.dot(&v) * dt);
+                    let t =
+                        d.tangential.dot(&v) + d.torque_i.dot(&spin[i]) + d.torque_j.dot(&spin[j]);
+                    if d.sliding {
+                        w.pair_sliding.add(t * dt);
+                    } else {
+                        w.pair_sticking.add(t * dt);
+                    }
+                }
+            } else if k < pair_chunks + wall_chunks {
+                let len = candidates.len().min(wall_forces.len());
+                let range = chunk(k - pair_chunks, WALL_CHUNK, len);
+                for (c, f) in candidates[range.clone()].iter().zip(&wall_forces[range]) {
+                    let i = c.grain as usize;
+                    let wall_velocity = walls[c.wall as usize].velocity;
+                    let v = velocity[i] - wall_velocity;
+                    w.wall_normal.add(f.normal.dot(&v) * dt);
+                    let t = f.tangential.dot(&v) + f.torque.dot(&spin[i]);
+                    if f.sliding {
+                        w.wall_sliding.add(t * dt);
+                    } else {
+                        w.wall_sticking.add(t * dt);
+                    }
+                    w.wall_drive.add(f.total().dot(&wall_velocity) * dt);
+                }
             } else {
-                StepSize { dt, half_dt: 0.0 }
-            };
-            for i in 0..g.len() {
-                let half: Vec3 = self
-                    .integrator
-                    .before_second_half(step, g.velocity[i], g.spin[i], g.load(i))
-                    .0;
-                w.global_damping
-                    .add(-damping * half.dot(&g.velocity[i]) * dt);
+                let range = chunk(k - pair_chunks - wall_chunks, GRAIN_CHUNK, g.len());
+                for i in range {
+                    let half: Vec3 = integrator
+                        .before_second_half(step, velocity[i], spin[i], g.load(i))
+                        .0;
+                    w.global_damping.add(-damping * half.dot(&velocity[i]) * dt);
+                }
             }
-        }
-        w
+            w
+        };
+        self.team.fold_parts(
+            team_members(g.len()),
+            split_off,
+            WorkTerms::default(),
+            work_of,
+            WorkTerms::plus_terms,
+        )
     }
 }
 
