@@ -69,7 +69,8 @@ fn energy_rows(dir: &Path) -> Vec<std::collections::HashMap<String, f64>> {
 }
 
 /// The energy balance of a sheared packing: a row every 2 samples from the shear's
-/// start; the walls' work goes into dissipation (normal and tangential both > 0) and
+/// start; the walls' work goes into dissipation (normal and tangential dashpots and
+/// friction each > 0) and
 /// into the packing's energies, with a residual below 1e-4 of the energy dissipated
 /// (the integrator's O(δt²); measured on this study about 1e-6); the figure is drawn.
 /// Stopped at step 4000 (a sync step inside the shear) and resumed, the run writes the
@@ -88,8 +89,13 @@ fn the_energy_balance_closes_and_resumes_bitwise() {
     assert_eq!(first["residual"], 0.0);
     let last = rows.last().unwrap();
     assert!(last["wall_work"] > 0.0, "{last:?}");
-    assert!(last["dissipated_normal"] > 0.0, "{last:?}");
-    assert!(last["dissipated_tangential"] > 0.0, "{last:?}");
+    for mechanism in [
+        "dissipated_normal_damping",
+        "dissipated_tangential_damping",
+        "dissipated_friction",
+    ] {
+        assert!(last[mechanism] > 0.0, "{mechanism}: {last:?}");
+    }
     assert!(last["residual_fraction"].abs() < 1e-4, "{last:?}");
     // the balance as the preamble states it, to the round-off of the columns
     let energy = |r: &std::collections::HashMap<String, f64>| {
@@ -99,8 +105,10 @@ fn the_energy_balance_closes_and_resumes_bitwise() {
             + r["elastic_tangential"]
     };
     let closing = energy(last) - energy(first) - last["wall_work"]
-        + last["dissipated_normal"]
-        + last["dissipated_tangential"]
+        + last["dissipated_normal_damping"]
+        + last["dissipated_tangential_damping"]
+        + last["dissipated_friction"]
+        + last["dissipated_normal_spring"]
         + last["dissipated_global_damping"]
         - last["residual"];
     assert!(

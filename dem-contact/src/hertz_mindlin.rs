@@ -5,8 +5,8 @@
 use crate::error::{ContactError, check};
 use crate::tsuji::DampingMode;
 use dem_core::{
-    PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw, StepInfo,
-    StoredEnergy, Vec3,
+    DampingForces, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw,
+    StepInfo, StoredEnergy, Vec3,
 };
 use serde::{Deserialize, Serialize};
 
@@ -188,6 +188,31 @@ impl PairLaw for HertzMindlin {
         Some(StoredEnergy {
             normal: 0.4 * self.normal_stiffness * a * g.overlap * g.overlap,
             tangential: 0.5 * self.tangential_stiffness * a * history.0.norm_squared(),
+        })
+    }
+
+    /// `F_nd = −η_n (v_ij·n̂) n̂` and `F_td = −η_t v_t`, which the Coulomb cap leaves
+    /// whole (it rescales the spring); none when the cap dropped the force (no spring
+    /// stored), all of `F_t` when there is no spring to rescale (`k_t = 0`).
+    fn damping_forces(&self, g: &PairGeometry, force: &PairForce) -> Option<DampingForces> {
+        let n = g.normal;
+        let (reduced_radius, reduced_mass) =
+            reduced_radius_and_mass(g.radius_i, g.radius_j, g.mass_i, g.mass_j);
+        let normal_stiffness = self.normal_stiffness * (reduced_radius * g.overlap).sqrt();
+        let eta_n = self.damping_alpha * (reduced_mass * normal_stiffness).sqrt();
+        let normal_speed = g.relative_velocity.dot(&n);
+        let rolling = g.spin_i * g.radius_i + g.spin_j * g.radius_j;
+        let slip = g.relative_velocity - n * normal_speed - rolling.cross(&n);
+        let tangential = if force.tangential == Vec3::zeros() {
+            Vec3::zeros()
+        } else if force.sliding && self.tangential_stiffness == 0.0 {
+            force.tangential
+        } else {
+            -(slip * (self.tangential_damping_ratio * eta_n))
+        };
+        Some(DampingForces {
+            normal: n * (-eta_n * normal_speed),
+            tangential,
         })
     }
 

@@ -1,7 +1,7 @@
 //! The paper's wall law (LAMMPS `fix wall/gran hertz/history`).
 
 use crate::error::{ContactError, check};
-use dem_core::{StepInfo, StoredEnergy, Vec3, WallForce, WallGeometry, WallLaw};
+use dem_core::{DampingForces, StepInfo, StoredEnergy, Vec3, WallForce, WallGeometry, WallLaw};
 use serde::{Deserialize, Serialize};
 
 /// The tangential displacement `ξ` of a grain on a wall (its history).
@@ -89,6 +89,27 @@ impl WallLaw for HertzWall {
         Some(StoredEnergy {
             normal: 0.4 * self.normal_stiffness * a * g.overlap * g.overlap,
             tangential: 0.5 * self.tangential_stiffness * a * history.0.norm_squared(),
+        })
+    }
+
+    /// `F_nd = −γ_w m_i (v_rel·n̂) sqrt(R_i δ_w) n̂` and `F_td = −γ_t m_i v_t sqrt(R_i δ_w)`
+    /// (the cap rescales the spring and leaves it whole; none when there is no
+    /// tangential force, all of it when there is no spring to rescale).
+    fn damping_forces(&self, g: &WallGeometry, force: &WallForce) -> Option<DampingForces> {
+        let n = g.normal;
+        let hertz_factor = (g.radius * g.overlap).sqrt();
+        let normal_speed = g.relative_velocity.dot(&n);
+        let slip = g.relative_velocity - n * normal_speed - (g.spin * g.radius).cross(&n);
+        let tangential = if force.tangential == Vec3::zeros() {
+            Vec3::zeros()
+        } else if force.sliding && self.tangential_stiffness == 0.0 {
+            force.tangential
+        } else {
+            -(slip * (g.mass * self.tangential_damping * hertz_factor))
+        };
+        Some(DampingForces {
+            normal: n * (-self.normal_damping * g.mass * normal_speed * hertz_factor),
+            tangential,
         })
     }
 

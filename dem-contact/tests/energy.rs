@@ -5,8 +5,9 @@
 //!   friction too high to slide, elastic walls, no global damping) nothing is
 //!   dissipated but the springs erased when contacts break, and the residual is the
 //!   integrator's: it stays bounded over 10⁴ steps and falls ~4× when `δt` halves.
-//! - With the paper's model, sheared, the residual stays a small fraction of the
-//!   energy dissipated, and the normal and tangential dissipations are > 0.
+//! - With the paper's model, sheared, the residual and the Hertz springs' loss stay a
+//!   small fraction of the energy dissipated, and the dashpots (normal, tangential)
+//!   and friction each dissipate.
 //! - The tally is the same on 1 and 2 threads.
 
 mod common;
@@ -63,7 +64,8 @@ fn stirred_packing(speed: f64) -> (Grains, Domain) {
     (grains, domain)
 }
 
-/// The residual and the normal and tangential dissipations after `steps` steps of
+/// The residual, the normal springs' loss and the friction (springs erased when their
+/// contacts break) after `steps` steps of
 /// `δt` with the conservative model, relative to the energy at the start (kinetic
 /// plus stored), and the largest change of the kinetic energy on the way (relative
 /// too), to show that energy is traded.
@@ -96,10 +98,12 @@ fn conservative_run(dt: f64, steps: u64) -> (f64, f64, f64, f64) {
     let d = book.dissipation().expect("the laws store energy");
     assert_eq!(book.work.wall_drive, 0.0, "the walls stand still");
     assert_eq!(d.global_damping, 0.0);
+    assert_eq!(d.normal_damping, 0.0, "no dashpots");
+    assert_eq!(d.tangential_damping, 0.0, "no dashpots");
     (
         book.residual() / scale,
-        d.normal / scale,
-        d.tangential / scale,
+        d.normal_spring / scale,
+        d.friction / scale,
         traded,
     )
 }
@@ -158,8 +162,8 @@ fn sheared_paper(threads: usize, steps: u64) -> dem_core::EnergyBook {
     })
 }
 
-/// The paper's model under shear: the walls' work goes into dissipation (normal and
-/// tangential both > 0) and the residual stays
+/// The paper's model under shear: the walls' work goes into dissipation (dashpots and
+/// friction each > 0; the elastic Hertz springs' loss, like the residual, small) and the residual stays
 /// below 1e-4 of the energy dissipated (measured 1e-5 over 4000 steps; the residual
 /// is the integrator's O(δt²), largest at the jammed packing's stiffest contacts).
 #[test]
@@ -167,15 +171,27 @@ fn the_paper_model_under_shear_accounts_for_the_walls_work() {
     let book = sheared_paper(1, 4000);
     let d = book.dissipation().expect("the paper's laws store energy");
     println!(
-        "wall work {:.6e}; dissipated normal {:.6e}, tangential {:.6e} (sliding contacts' work {:.6e}); residual {:.3e}",
+        "wall work {:.6e}; dissipated: normal dashpots {:.6e}, tangential dashpots {:.6e}, friction {:.6e}, normal springs {:.3e}; sliding contacts' work {:.6e}; residual {:.3e}",
         book.work.wall_drive,
-        d.normal,
-        d.tangential,
-        d.sliding_work,
+        d.normal_damping,
+        d.tangential_damping,
+        d.friction,
+        d.normal_spring,
+        -book.work.sliding,
         book.residual()
     );
     assert!(book.work.wall_drive > 0.0, "the moving wall does work");
-    assert!(d.normal > 0.0 && d.tangential > 0.0, "{d:?}");
+    assert!(
+        d.normal_damping > 0.0 && d.tangential_damping > 0.0 && d.friction > 0.0,
+        "{d:?}"
+    );
+    // Hertz's spring is elastic: its loss is the integrator's, like the residual
+    assert!(
+        d.normal_spring.abs() < 1e-4 * d.total(),
+        "normal springs {:e} of {:e}",
+        d.normal_spring,
+        d.total()
+    );
     assert!(
         book.residual().abs() < 1e-4 * d.total(),
         "residual {:e} of {:e} dissipated",

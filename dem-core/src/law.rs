@@ -302,6 +302,17 @@ impl StoredEnergy {
     }
 }
 
+/// The damping parts of a contact's forces (on `i`, or on the grain for a wall): the
+/// energy bookkeeping counts their work as damping, the rest of the forces' work as
+/// the springs' and friction's.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DampingForces {
+    /// The normal dashpot's force.
+    pub normal: Vec3,
+    /// The tangential dashpot's force.
+    pub tangential: Vec3,
+}
+
 /// A contact law between two grains.
 pub trait PairLaw: Sync {
     /// Per-contact state carried from step to step.
@@ -348,6 +359,17 @@ pub trait PairLaw: Sync {
         _geometry: &PairGeometry,
         _history: &Self::History,
     ) -> Option<StoredEnergy> {
+        None
+    }
+
+    /// The damping parts of `force`, the force this law gave for `geometry`, or `None`
+    /// for a law that does not say (the default): then the bookkeeping counts no
+    /// damping, and all the tangential forces' losses as friction.
+    fn damping_forces(
+        &self,
+        _geometry: &PairGeometry,
+        _force: &PairForce,
+    ) -> Option<DampingForces> {
         None
     }
 }
@@ -422,6 +444,15 @@ pub trait WallLaw: Sync {
         _geometry: &WallGeometry,
         _history: &Self::History,
     ) -> Option<StoredEnergy> {
+        None
+    }
+
+    /// The damping parts of `force`, as [`PairLaw::damping_forces`].
+    fn damping_forces(
+        &self,
+        _geometry: &WallGeometry,
+        _force: &WallForce,
+    ) -> Option<DampingForces> {
         None
     }
 }

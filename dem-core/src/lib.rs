@@ -93,8 +93,8 @@ pub use integrator::{
     GrainLoad, Integrator, NoHook, StepContext, StepHook, StepSize, VelocityVerlet,
 };
 pub use law::{
-    ContactHistory, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry, PairLaw,
-    StepInfo, StoredEnergy, WallForce, WallGeometry, WallLaw,
+    ContactHistory, DampingForces, PAIR_LANES, PairBatch, PairBatchForces, PairForce, PairGeometry,
+    PairLaw, StepInfo, StoredEnergy, WallForce, WallGeometry, WallLaw,
 };
 pub use neighbor::{NeighborFinder, PairList, SpatialOrder};
 pub use powder::{GrainType, Powder};

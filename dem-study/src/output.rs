@@ -415,14 +415,21 @@ pub struct EnergyRow {
     pub elastic_tangential: f64,
     /// Work the walls' motion did on the grains since the start.
     pub wall_work: f64,
-    /// Dissipated by the normal forces since the start (normal damping).
-    pub dissipated_normal: f64,
-    /// Dissipated by the tangential forces since the start (damping and friction).
-    pub dissipated_tangential: f64,
-    /// The part of the tangential forces' work done at sliding contacts.
-    pub sliding_work: f64,
+    /// Dissipated by the normal dashpots since the start.
+    pub dissipated_normal_damping: f64,
+    /// Dissipated by the tangential dashpots since the start.
+    pub dissipated_tangential_damping: f64,
+    /// Dissipated by friction since the start (what the tangential springs do not give
+    /// back: Coulomb slip, springs erased when contacts break).
+    pub dissipated_friction: f64,
+    /// Lost by the normal springs since the start (the integrator's O(δt²) for an
+    /// elastic spring).
+    pub dissipated_normal_spring: f64,
     /// Dissipated by the global damping since the start.
     pub dissipated_global_damping: f64,
+    /// The tangential forces' work at contacts that slid, taken from the grains (the
+    /// part of the friction and tangential damping done while sliding).
+    pub sliding_work: f64,
     /// `ΔK − ΣW`: the kinetic energy's change less the work of every force.
     pub residual: f64,
     /// The residual over the energy dissipated so far (0 before anything is).
@@ -445,8 +452,8 @@ impl Energy {
         let preamble = vec![
             "dem energy balance: energies now, works and dissipations since the shear's start, in m d^2 / time^2 (m = d = 1)".into(),
             "works use the step's forces at the full-step velocities, summed by the trapezoid rule: velocity Verlet's kinetic energy changes by exactly that, up to O(dt^2)".into(),
-            "dissipated_normal = -W_n - dE_n; dissipated_tangential = -W_t - dE_t (damping, friction, springs rescaled at the cap or erased at breaking); sliding_work = -W_t at contacts that slid (part of dissipated_tangential)".into(),
-            "balance: dK + dE_n + dE_t = wall_work - dissipated_normal - dissipated_tangential - dissipated_global_damping + residual".into(),
+            "dissipated_normal_damping, _tangential_damping = -W of the dashpots; dissipated_friction = -(W_t - W_td) - dE_t (Coulomb slip, springs erased at breaking); dissipated_normal_spring = -(W_n - W_nd) - dE_n (0 up to O(dt^2) for an elastic spring); sliding_work = -W_t at contacts that slid".into(),
+            "balance: dK + dE_n + dE_t = wall_work - (sum of the dissipated_ columns) + residual".into(),
         ];
         let schedule = Schedule {
             every: samples.every.saturating_mul(every),
@@ -468,14 +475,10 @@ impl Measure for Energy {
         let stored = book.now.stored.unwrap_or_default();
         let nan = f64::NAN;
         // (+ 0.0: a dissipation of nothing yet is −0 as a negated work, written as 0)
-        let d = book.dissipation().map(|d| dem_core::Dissipation {
-            normal: d.normal + 0.0,
-            tangential: d.tangential + 0.0,
-            sliding_work: d.sliding_work + 0.0,
-            global_damping: d.global_damping + 0.0,
-        });
+        let d = book.dissipation();
+        let of = |f: fn(&dem_core::Dissipation) -> f64| d.as_ref().map_or(nan, |d| f(d) + 0.0);
         let residual = book.residual();
-        let dissipated = d.map_or(nan, |d| d.total());
+        let dissipated = of(|d| d.total());
         Ok(vec![EnergyRow {
             step: sample.snapshot.step,
             strain: sample.strain,
@@ -484,10 +487,12 @@ impl Measure for Energy {
             elastic_normal: book.now.stored.map_or(nan, |_| stored.normal),
             elastic_tangential: book.now.stored.map_or(nan, |_| stored.tangential),
             wall_work: book.work.wall_drive,
-            dissipated_normal: d.map_or(nan, |d| d.normal),
-            dissipated_tangential: d.map_or(nan, |d| d.tangential),
-            sliding_work: d.map_or(nan, |d| d.sliding_work),
-            dissipated_global_damping: -book.work.global_damping + 0.0,
+            dissipated_normal_damping: of(|d| d.normal_damping),
+            dissipated_tangential_damping: of(|d| d.tangential_damping),
+            dissipated_friction: of(|d| d.friction),
+            dissipated_normal_spring: of(|d| d.normal_spring),
+            dissipated_global_damping: of(|d| d.global_damping),
+            sliding_work: -book.work.sliding + 0.0,
             residual,
             residual_fraction: if dissipated > 0.0 {
                 residual / dissipated

@@ -8,11 +8,12 @@
 //! not grow with the run: the balance residual stays at the integrator's O(δt²).
 //!
 //! Powers by kind (`F` on grain `i`, `τ_i`, `τ_j` its pair's torques):
-//! - pair normal: `F_n·(v_i − v_j)`; pair tangential: `F_t·(v_i − v_j) + τ_i·ω_i + τ_j·ω_j`,
-//!   counted as sliding when the Coulomb cap acted in that evaluation, as sticking
-//!   otherwise;
-//! - wall contacts likewise with `v_i − v_w` (the wall's frame); the walls' own work
-//!   (their motion, e.g. the shearing top wall) `F·v_w`;
+//! - normal: `F_n·(v_i − v_j)`; tangential: `F_t·(v_i − v_j) + τ_i·ω_i + τ_j·ω_j`; wall
+//!   contacts likewise with `v_i − v_w` (the wall's frame);
+//! - of these, the dashpots' parts, with the damping forces the laws report
+//!   ([`PairLaw::damping_forces`], [`WallLaw::damping_forces`]) for the geometry they
+//!   saw (the half-step velocities), and the part at contacts that slid;
+//! - the walls' own work (their motion, e.g. the shearing top wall) `F·v_w`;
 //! - global damping: `−γ v_{n−½}·v_n` per grain.
 //!
 //! Sums are kept in fixed point ([`ExactSum`]), so that they are the same whatever the
@@ -24,7 +25,7 @@ use crate::neighbor::NeighborFinder;
 use crate::sim::force::pass::{PAIR_CHUNK, WALL_CHUNK};
 use crate::sim::{GRAIN_CHUNK, Simulation, team_members};
 use crate::team::part_len;
-use crate::vector::Vec3;
+use crate::vector::{Vec3, ZERO};
 use serde::{Deserialize, Serialize};
 
 /// Units of an [`ExactSum`]: `2^-60` (about 8.7e-19); its range is about ±1.5e20.
@@ -64,21 +65,22 @@ impl ExactSum {
 }
 
 /// One value per kind of force doing work on the grains (a power, a work, or their
-/// fixed-point sums).
+/// fixed-point sums). The damping parts are those the laws report
+/// ([`PairLaw::damping_forces`]); they are also part of the totals.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct WorkTerms<T> {
-    /// Normal forces of grain pairs.
-    pub pair_normal: T,
-    /// Tangential forces (and their torques) of pairs that stick.
-    pub pair_sticking: T,
-    /// Tangential forces (and their torques) of pairs that slide.
-    pub pair_sliding: T,
-    /// Normal forces of wall contacts, in the wall's frame.
-    pub wall_normal: T,
-    /// Tangential forces of wall contacts that stick, in the wall's frame.
-    pub wall_sticking: T,
-    /// Tangential forces of wall contacts that slide, in the wall's frame.
-    pub wall_sliding: T,
+    /// Normal forces of grain pairs and of wall contacts (the latter in the wall's
+    /// frame).
+    pub normal: T,
+    /// Their dashpots' part.
+    pub normal_damping: T,
+    /// Tangential forces and their torques, of grain pairs and wall contacts.
+    pub tangential: T,
+    /// Their dashpots' part.
+    pub tangential_damping: T,
+    /// The part of [`tangential`](Self::tangential) at contacts that slid in their
+    /// step.
+    pub sliding: T,
     /// The walls' motion: `F·v_w` of every wall contact force.
     pub wall_drive: T,
     /// Global damping, `−γ v`.
@@ -88,12 +90,11 @@ pub struct WorkTerms<T> {
 impl WorkTerms<ExactSum> {
     fn zip(self, other: Self, f: impl Fn(ExactSum, ExactSum) -> ExactSum) -> Self {
         Self {
-            pair_normal: f(self.pair_normal, other.pair_normal),
-            pair_sticking: f(self.pair_sticking, other.pair_sticking),
-            pair_sliding: f(self.pair_sliding, other.pair_sliding),
-            wall_normal: f(self.wall_normal, other.wall_normal),
-            wall_sticking: f(self.wall_sticking, other.wall_sticking),
-            wall_sliding: f(self.wall_sliding, other.wall_sliding),
+            normal: f(self.normal, other.normal),
+            normal_damping: f(self.normal_damping, other.normal_damping),
+            tangential: f(self.tangential, other.tangential),
+            tangential_damping: f(self.tangential_damping, other.tangential_damping),
+            sliding: f(self.sliding, other.sliding),
             wall_drive: f(self.wall_drive, other.wall_drive),
             global_damping: f(self.global_damping, other.global_damping),
         }
@@ -102,12 +103,11 @@ impl WorkTerms<ExactSum> {
     /// Each sum as a float, scaled by `factor`.
     fn values(self, factor: f64) -> WorkTerms<f64> {
         WorkTerms {
-            pair_normal: self.pair_normal.value() * factor,
-            pair_sticking: self.pair_sticking.value() * factor,
-            pair_sliding: self.pair_sliding.value() * factor,
-            wall_normal: self.wall_normal.value() * factor,
-            wall_sticking: self.wall_sticking.value() * factor,
-            wall_sliding: self.wall_sliding.value() * factor,
+            normal: self.normal.value() * factor,
+            normal_damping: self.normal_damping.value() * factor,
+            tangential: self.tangential.value() * factor,
+            tangential_damping: self.tangential_damping.value() * factor,
+            sliding: self.sliding.value() * factor,
             wall_drive: self.wall_drive.value() * factor,
             global_damping: self.global_damping.value() * factor,
         }
@@ -115,16 +115,9 @@ impl WorkTerms<ExactSum> {
 }
 
 impl WorkTerms<f64> {
-    /// All terms summed.
+    /// The work of every force (the damping and sliding parts are inside the totals).
     pub fn total(&self) -> f64 {
-        self.pair_normal
-            + self.pair_sticking
-            + self.pair_sliding
-            + self.wall_normal
-            + self.wall_sticking
-            + self.wall_sliding
-            + self.wall_drive
-            + self.global_damping
+        self.normal + self.tangential + self.wall_drive + self.global_damping
     }
 }
 
@@ -204,27 +197,29 @@ pub struct EnergyBook {
 /// the grains).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Dissipation {
-    /// By the normal forces (pairs and walls): `−W_n − ΔE_n`, the normal damping for a
-    /// law whose normal spring is conservative.
-    pub normal: f64,
-    /// By the tangential forces: `−W_t − ΔE_t` (tangential damping, Coulomb friction,
-    /// and what a spring rescaled at the cap, erased when its contact breaks, or whose
-    /// stiffness changes with the overlap, does not give back).
-    pub tangential: f64,
-    /// The part of `−W_t` done at contacts that slid in their step (the friction's
-    /// share of [`tangential`](Self::tangential); the energy a sliding contact's spring
-    /// gives up is booked in `ΔE_t` over all contacts, not here, so this can be
-    /// negative when springs unload through a slide).
-    pub sliding_work: f64,
+    /// By the normal dashpots: `−W_nd`.
+    pub normal_damping: f64,
+    /// By the normal springs: `−(W_n − W_nd) − ΔE_n`, zero up to the integrator's
+    /// O(δt²) for a conservative spring (Hooke, Hertz).
+    pub normal_spring: f64,
+    /// By the tangential dashpots: `−W_td`.
+    pub tangential_damping: f64,
+    /// By friction: `−(W_t − W_td) − ΔE_t`, what the tangential springs do not give
+    /// back (Coulomb slip, where the cap rescales a spring; springs erased when their
+    /// contacts break; a Mindlin spring's stiffness changing with the overlap).
+    pub friction: f64,
     /// By the global damping: `−W_damping`.
     pub global_damping: f64,
 }
 
 impl Dissipation {
-    /// All mechanisms summed ([`sliding_work`](Self::sliding_work) is part of
-    /// [`tangential`](Self::tangential)).
+    /// All mechanisms summed.
     pub fn total(&self) -> f64 {
-        self.normal + self.tangential + self.global_damping
+        self.normal_damping
+            + self.normal_spring
+            + self.tangential_damping
+            + self.friction
+            + self.global_damping
     }
 }
 
@@ -234,10 +229,10 @@ impl EnergyBook {
         let (now, start) = (self.now.stored?, self.initial.stored?);
         let w = &self.work;
         Some(Dissipation {
-            normal: -(w.pair_normal + w.wall_normal) - (now.normal - start.normal),
-            tangential: -(w.pair_sticking + w.wall_sticking + w.pair_sliding + w.wall_sliding)
-                - (now.tangential - start.tangential),
-            sliding_work: -(w.pair_sliding + w.wall_sliding),
+            normal_damping: -w.normal_damping,
+            normal_spring: -(w.normal - w.normal_damping) - (now.normal - start.normal),
+            tangential_damping: -w.tangential_damping,
+            friction: -(w.tangential - w.tangential_damping) - (now.tangential - start.tangential),
             global_damping: -w.global_damping,
         })
     }
@@ -413,6 +408,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             StepSize { dt, half_dt: 0.0 }
         };
         let integrator = &self.integrator;
+        let (position, radius, mass) = (&g.position[..], &g.radius[..], &g.mass[..]);
+        let domain = &self.domain;
+        let (pair_law, wall_law) = (&self.pair_law, &self.wall_law);
+        let half_step =
+            |i: usize| integrator.before_second_half(step, velocity[i], spin[i], g.load(i));
         let pair_chunks = details.len().min(pairs.len()).div_ceil(PAIR_CHUNK);
         let wall_chunks = candidates.len().min(wall_forces.len()).div_ceil(WALL_CHUNK);
         let grain_chunks = if damping != 0.0 {
@@ -433,39 +433,88 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             if k < pair_chunks {
                 let range = chunk(k, PAIR_CHUNK, details.len().min(pairs.len()));
                 for (d, pair) in details[range.clone()].iter().zip(&pairs[range]) {
+                    if d.normal == ZERO && d.tangential == ZERO {
+                        continue;
+                    }
                     let (i, j) = (pair[0] as usize, pair[1] as usize);
                     let v = velocity[i] - velocity[j];
-                    w.pair_normal.add(d.normal.dot(&v) * dt);
                     let t =
                         d.tangential.dot(&v) + d.torque_i.dot(&spin[i]) + d.torque_j.dot(&spin[j]);
+                    w.normal.add(d.normal.dot(&v) * dt);
+                    w.tangential.add(t * dt);
                     if d.sliding {
-                        w.pair_sliding.add(t * dt);
-                    } else {
-                        w.pair_sticking.add(t * dt);
+                        w.sliding.add(t * dt);
+                    }
+                    // the dashpots' forces at the geometry the law saw (the
+                    // half-step velocities)
+                    let ((vi, wi), (vj, wj)) = (half_step(i), half_step(j));
+                    let branch = domain.minimum_image(position[i] - position[j]);
+                    let distance = branch.norm();
+                    let geometry = PairGeometry {
+                        normal: branch * (1.0 / distance),
+                        distance,
+                        overlap: radius[i] + radius[j] - distance,
+                        radius_i: radius[i],
+                        radius_j: radius[j],
+                        mass_i: mass[i],
+                        mass_j: mass[j],
+                        relative_velocity: vi - vj,
+                        spin_i: wi,
+                        spin_j: wj,
+                    };
+                    if let Some(damping) = pair_law.damping_forces(&geometry, d) {
+                        w.normal_damping.add(damping.normal.dot(&v) * dt);
+                        // (a dashpot on the slip: its torques are those of the
+                        // tangential force, in proportion)
+                        let lever = |f: Vec3| {
+                            let direction = f.cross(&geometry.normal);
+                            f.dot(&v)
+                                + (direction * geometry.lever_i()).dot(&spin[i])
+                                + (direction * geometry.lever_j()).dot(&spin[j])
+                        };
+                        w.tangential_damping.add(lever(damping.tangential) * dt);
                     }
                 }
             } else if k < pair_chunks + wall_chunks {
                 let len = candidates.len().min(wall_forces.len());
                 let range = chunk(k - pair_chunks, WALL_CHUNK, len);
                 for (c, f) in candidates[range.clone()].iter().zip(&wall_forces[range]) {
-                    let i = c.grain as usize;
-                    let wall_velocity = walls[c.wall as usize].velocity;
-                    let v = velocity[i] - wall_velocity;
-                    w.wall_normal.add(f.normal.dot(&v) * dt);
-                    let t = f.tangential.dot(&v) + f.torque.dot(&spin[i]);
-                    if f.sliding {
-                        w.wall_sliding.add(t * dt);
-                    } else {
-                        w.wall_sticking.add(t * dt);
+                    if f.normal == ZERO && f.tangential == ZERO {
+                        continue;
                     }
-                    w.wall_drive.add(f.total().dot(&wall_velocity) * dt);
+                    let i = c.grain as usize;
+                    let wall = &walls[c.wall as usize];
+                    let v = velocity[i] - wall.velocity;
+                    let t = f.tangential.dot(&v) + f.torque.dot(&spin[i]);
+                    w.normal.add(f.normal.dot(&v) * dt);
+                    w.tangential.add(t * dt);
+                    if f.sliding {
+                        w.sliding.add(t * dt);
+                    }
+                    w.wall_drive.add(f.total().dot(&wall.velocity) * dt);
+                    let (vi, wi) = half_step(i);
+                    let distance = wall.signed_distance(position[i].z).abs();
+                    let geometry = WallGeometry {
+                        normal: wall.normal(),
+                        distance,
+                        overlap: radius[i] - distance,
+                        radius: radius[i],
+                        mass: mass[i],
+                        relative_velocity: vi - wall.velocity,
+                        spin: wi,
+                    };
+                    if let Some(damping) = wall_law.damping_forces(&geometry, f) {
+                        w.normal_damping.add(damping.normal.dot(&v) * dt);
+                        // the torque of a wall contact is R_i F_t × n̂
+                        let torque = damping.tangential.cross(&geometry.normal) * radius[i];
+                        w.tangential_damping
+                            .add((damping.tangential.dot(&v) + torque.dot(&spin[i])) * dt);
+                    }
                 }
             } else {
                 let range = chunk(k - pair_chunks - wall_chunks, GRAIN_CHUNK, g.len());
                 for i in range {
-                    let half: Vec3 = integrator
-                        .before_second_half(step, velocity[i], spin[i], g.load(i))
-                        .0;
+                    let half: Vec3 = half_step(i).0;
                     w.global_damping.add(-damping * half.dot(&velocity[i]) * dt);
                 }
             }

@@ -261,9 +261,9 @@ pub fn run_figures(dir: &Path, data: &RunData<'_>) -> Result<Figures, PlotError>
     Ok(figures)
 }
 
-/// `energy.png`: the walls' work and the energy dissipated by normal forces, by
-/// tangential forces and by global damping since the shear's start, with the stored
-/// and kinetic energies and the balance residual, against strain.
+/// `energy.png`: the walls' work and the energy dissipated by the normal and
+/// tangential dashpots, by friction and by global damping since the shear's start,
+/// with the stored and kinetic energies and the balance residual, against strain.
 fn energy_figure(dir: &Path, data: &RunData<'_>, figures: &mut Figures) -> Result<(), PlotError> {
     use crate::output::EnergyRow;
     if data.energy.is_empty() {
@@ -283,9 +283,13 @@ fn energy_figure(dir: &Path, data: &RunData<'_>, figures: &mut Figures) -> Resul
     };
     let mut series = vec![
         line("work of the walls", |r| r.wall_work),
-        line("dissipated, normal", |r| r.dissipated_normal),
-        line("dissipated, tangential", |r| r.dissipated_tangential),
-        line("  of which sliding contacts' work", |r| r.sliding_work),
+        line("dissipated, normal dashpots", |r| {
+            r.dissipated_normal_damping
+        }),
+        line("dissipated, tangential dashpots", |r| {
+            r.dissipated_tangential_damping
+        }),
+        line("dissipated, friction", |r| r.dissipated_friction),
         line("stored (springs)", |r| {
             r.elastic_normal + r.elastic_tangential
         }),
