@@ -191,9 +191,12 @@ impl PairLaw for HertzMindlin {
         })
     }
 
-    /// `F_nd = −η_n (v_ij·n̂) n̂` and `F_td = −η_t v_t`, which the Coulomb cap leaves
-    /// whole (it rescales the spring); none when the cap dropped the force (no spring
-    /// stored), all of `F_t` when there is no spring to rescale (`k_t = 0`).
+    /// `F_nd = −η_n (v_ij·n̂) n̂`, and `F_td = −η_t v_t` at a sticking contact. At a
+    /// sliding one the tangential force is the Coulomb cap `μ|F_n|` against the slip,
+    /// and its work is friction's, whole (LAMMPS resets the spring to make up the cap
+    /// with the dashpot's force, which at a fast slip exceeds the cap: counting that
+    /// force as the dashpot's would book spring energy the reset creates as negative
+    /// friction).
     fn damping_forces(&self, g: &PairGeometry, force: &PairForce) -> Option<DampingForces> {
         let n = g.normal;
         let (reduced_radius, reduced_mass) =
@@ -203,10 +206,8 @@ impl PairLaw for HertzMindlin {
         let normal_speed = g.relative_velocity.dot(&n);
         let rolling = g.spin_i * g.radius_i + g.spin_j * g.radius_j;
         let slip = g.relative_velocity - n * normal_speed - rolling.cross(&n);
-        let tangential = if force.tangential == Vec3::zeros() {
+        let tangential = if force.sliding || force.tangential == Vec3::zeros() {
             Vec3::zeros()
-        } else if force.sliding && self.tangential_stiffness == 0.0 {
-            force.tangential
         } else {
             -(slip * (self.tangential_damping_ratio * eta_n))
         };

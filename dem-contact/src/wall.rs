@@ -92,18 +92,16 @@ impl WallLaw for HertzWall {
         })
     }
 
-    /// `F_nd = −γ_w m_i (v_rel·n̂) sqrt(R_i δ_w) n̂` and `F_td = −γ_t m_i v_t sqrt(R_i δ_w)`
-    /// (the cap rescales the spring and leaves it whole; none when there is no
-    /// tangential force, all of it when there is no spring to rescale).
+    /// `F_nd = −γ_w m_i (v_rel·n̂) sqrt(R_i δ_w) n̂`, and `F_td = −γ_t m_i v_t sqrt(R_i δ_w)`
+    /// at a sticking contact (at a sliding one the tangential force is the Coulomb
+    /// cap, friction's whole, as for [`HertzMindlin`](crate::HertzMindlin)).
     fn damping_forces(&self, g: &WallGeometry, force: &WallForce) -> Option<DampingForces> {
         let n = g.normal;
         let hertz_factor = (g.radius * g.overlap).sqrt();
         let normal_speed = g.relative_velocity.dot(&n);
         let slip = g.relative_velocity - n * normal_speed - (g.spin * g.radius).cross(&n);
-        let tangential = if force.tangential == Vec3::zeros() {
+        let tangential = if force.sliding || force.tangential == Vec3::zeros() {
             Vec3::zeros()
-        } else if force.sliding && self.tangential_stiffness == 0.0 {
-            force.tangential
         } else {
             -(slip * (g.mass * self.tangential_damping * hertz_factor))
         };

@@ -202,11 +202,12 @@ pub struct Dissipation {
     /// By the normal springs: `−(W_n − W_nd) − ΔE_n`, zero up to the integrator's
     /// O(δt²) for a conservative spring (Hooke, Hertz).
     pub normal_spring: f64,
-    /// By the tangential dashpots: `−W_td`.
+    /// By the tangential dashpots of sticking contacts: `−W_td` (a law reports no
+    /// dashpot force at a contact that slides: its force is the Coulomb cap).
     pub tangential_damping: f64,
-    /// By friction: `−(W_t − W_td) − ΔE_t`, what the tangential springs do not give
-    /// back (Coulomb slip, where the cap rescales a spring; springs erased when their
-    /// contacts break; a Mindlin spring's stiffness changing with the overlap).
+    /// By friction: `−(W_t − W_td) − ΔE_t`, the work of sliding contacts and what the
+    /// tangential springs do not give back (springs rescaled at the cap, erased when
+    /// their contacts break; a Mindlin spring's stiffness changing with the overlap).
     pub friction: f64,
     /// By the global damping: `−W_damping`.
     pub global_damping: f64,
