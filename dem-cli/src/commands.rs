@@ -242,7 +242,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             let text = checked_text(&config)?;
             set_threads(threads, &config, oversubscribe)?;
             // a bad state is refused before the output folder is touched
-            dem_study::check_state_file(&state)?;
+            dem_study::check_state_file(&state, &config)?;
             let _lock = lock(&out)?;
             crate::signal::install();
             finish(
@@ -276,7 +276,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             let text = checked_text(&config)?;
             set_threads(threads, &config, oversubscribe)?;
             // a bad state is refused before the output folder is touched
-            dem_study::check_state_file(&state)?;
+            dem_study::check_state_file(&state, &config)?;
             let _lock = lock(&out)?;
             crate::signal::install();
             finish(
@@ -454,6 +454,16 @@ fn analyze(dump: &Path, cube: f64, weighting: WeightingArg, json: bool) -> Resul
             error: Box::new(e),
         })
         .with_context(|| format!("cannot analyse the dump {}", dump.display()))?;
+    // without velocities every grain reads as at rest: a local shear rate of 0 would be
+    // a made-up figure, so none is given, and the note says why
+    let velocities = frame.present.velocity;
+    if !velocities {
+        eprintln!(
+            "note: {} has no `vx vy vz` columns (its ATOMS line {}): the local shear rate <gamma_dot_loc> is not computed (\"-\", null in --json); dump the velocities to get it",
+            dump.display(),
+            frame.atoms_line
+        );
+    }
     let state = frame.to_state(true);
     let contacts = ContactList::default();
     let snapshot = Snapshot::new(
@@ -476,7 +486,7 @@ fn analyze(dump: &Path, cube: f64, weighting: WeightingArg, json: bool) -> Resul
                 plane_z: p.plane_z,
                 cubes: p.cubes,
                 delta_theta: p.delta_theta,
-                local_strain_rate: p.local_strain_rate,
+                local_strain_rate: p.local_strain_rate.filter(|_| velocities),
                 coordination: p.coordination,
             })
             .collect(),

@@ -58,8 +58,9 @@ struct Cli {
     #[command(subcommand)]
     command: Command,
     /// The most memory a run may take, as bytes or with a unit (`512M`, `2G`, `1.5GiB`).
-    /// Default: what the machine has available. A study estimated above it is refused
-    /// before anything is allocated, with the estimate
+    /// Default: what the machine has available. Never more than the address space the
+    /// process may still map under its `ulimit -v` (RLIMIT_AS). A study estimated above
+    /// it is refused before anything is allocated, with the estimate
     #[arg(long, global = true, value_parser = input::parse_bytes)]
     max_memory: Option<u64>,
 }

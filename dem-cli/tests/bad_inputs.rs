@@ -592,3 +592,63 @@ fn bad_state_files_are_refused_by_shear_and_convert() {
     let out = run(&["convert", s(&good), s(&dir.join("good.data"))]);
     assert!(out.status.success(), "{}", stderr(&out));
 }
+
+/// States every reader accepts but no run can use (`tests/bad_inputs/README.md`): a box
+/// too short along a periodic axis, a grain faster than the stated bound. `dem shear
+/// --state` and `dem relax` refuse them before the run folder is made, a study's
+/// `preparation.from` before the shear starts; `dem convert` passes them on (they
+/// are valid files, only not runnable by this study).
+#[test]
+fn imported_states_no_run_can_use_are_refused_by_every_way_in() {
+    let dir = scratch("imported");
+    let small = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/small.toml");
+    let cases: &[(&str, &str, &[&str])] = &[
+        (
+            "a box too short along x",
+            "small_box.data",
+            &[
+                "small_box.data",
+                "periodic axis x",
+                "2 (d_max + engine.skin) = 2 (1 + 0.4) = 2.8",
+            ],
+        ),
+        (
+            "a grain at 1e5",
+            "fast_grain.dump",
+            &["fast_grain.dump", "grain 2", "|v| = 1e5", "v_wall + v_R"],
+        ),
+    ];
+    for (k, (what, name, words)) in cases.iter().enumerate() {
+        let file = corpus(name);
+        for command in ["shear", "relax"] {
+            let out_dir = dir.join(format!("{command}{k}"));
+            let out = run(&[
+                command,
+                "--state",
+                s(&file),
+                "--config",
+                s(&small),
+                "--out",
+                s(&out_dir),
+            ]);
+            refused(&format!("{command}, {what}"), &out, words);
+            assert!(!out_dir.exists(), "{command}, {what}: made the folder");
+        }
+        let study = dir.join(format!("from{k}.toml"));
+        std::fs::write(
+            &study,
+            small_text().replace(
+                "[preparation]",
+                &format!("[preparation]\nfrom = {:?}", s(&file)),
+            ),
+        )
+        .unwrap();
+        let out_dir = dir.join(format!("from{k}"));
+        let out = run(&["run", s(&study), "--out", s(&out_dir)]);
+        refused(&format!("preparation.from, {what}"), &out, words);
+        assert!(!out_dir.join("prepared.dem").exists(), "{what}");
+        let converted = dir.join(format!("converted{k}.dem"));
+        let out = run(&["convert", s(&file), s(&converted)]);
+        assert!(out.status.success(), "convert, {what}: {}", stderr(&out));
+    }
+}

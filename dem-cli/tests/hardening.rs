@@ -391,3 +391,188 @@ fn resume_refuses_a_checkpoint_of_another_study_or_step() {
     ok(&["resume", s(&out)]);
     assert_eq!(run_json(&out)["status"], "finished");
 }
+
+/// Every checkpoint of the run in `dir`, oldest first.
+fn checkpoints_of(dir: &Path) -> Vec<PathBuf> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "dem"))
+        .collect();
+    found.sort();
+    found
+}
+
+/// Writes the state of the checkpoint at `from`, changed by `edit`, as the checkpoint
+/// of a later step (named for the step it holds, so that only its grains differ), and
+/// returns its path.
+fn doctored_checkpoint(from: &Path, edit: impl FnOnce(&mut dem_core::Grains)) -> PathBuf {
+    let bytes = std::fs::read(from).unwrap();
+    let mut state = dem_io::checkpoint::decode_state(&bytes).unwrap();
+    edit(&mut state.grains);
+    state.step += 7000;
+    let ckpt: dem_io::Checkpoint<[f64; 3], [f64; 3]> = dem_io::Checkpoint {
+        state,
+        pair_histories: Vec::new(),
+        wall_histories: Vec::new(),
+    };
+    let path = from.with_file_name(dem_io::CheckpointStore::file_name(ckpt.state.step));
+    std::fs::write(&path, dem_io::checkpoint::encode(&ckpt).unwrap()).unwrap();
+    path
+}
+
+/// The files of `dir` by name and contents (the lock file and the checkpoints' folder
+/// left out).
+fn series_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut found: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file() && p.extension().is_some_and(|e| e == "csv"))
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    found.sort();
+    found
+}
+
+/// Issue 24's run identity and series integrity: a checkpoint holding other grains
+/// than the run's (another count, or the same count with other ids) is refused by
+/// name before the folder changes; series deleted or torn before the checkpoint's step
+/// are repaired by resuming from an older checkpoint they still reach, or from the
+/// prepared state, said so, and end bitwise as the run that never stopped.
+#[test]
+fn resume_refuses_other_grains_and_repairs_deleted_or_torn_series() {
+    let dir = scratch("series");
+    let whole = dir.join("whole");
+    let parts = dir.join("parts");
+    ok(&["run", s(&small_study()), "--out", s(&whole)]);
+    ok(&[
+        "run",
+        s(&small_study()),
+        "--out",
+        s(&parts),
+        "--stop-after",
+        "4000",
+    ]);
+    let newest = checkpoints_of(&parts).pop().unwrap();
+    let before = series_files(&parts);
+    assert!(before.iter().any(|(n, _)| n == "thermo.csv"), "{before:?}");
+
+    // another run's checkpoint of two grains, and one with a grain renumbered
+    let two = doctored_checkpoint(&newest, |g| {
+        *g = dem_core::Grains::from_grains(&[g.get(0), g.get(1)]);
+    });
+    let refused = run(&["resume", s(&parts)]);
+    let err = text(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("not this run's") && err.contains("holds 2 grains") && err.contains("152"),
+        "{err}"
+    );
+    assert!(err.contains(s(&two)), "{err}");
+    std::fs::remove_file(&two).unwrap();
+    let renumbered = doctored_checkpoint(&newest, |g| g.id[0] = 999_999);
+    let refused = run(&["resume", s(&parts)]);
+    let err = text(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("other ids") && err.contains("999999"),
+        "{err}"
+    );
+    std::fs::remove_file(&renumbered).unwrap();
+    assert_eq!(series_files(&parts), before, "a refused resume changed the series");
+
+    // thermo.csv torn mid-row before the newest checkpoint's step: an older checkpoint
+    // it still reaches is resumed from
+    let thermo = parts.join("thermo.csv");
+    let full = std::fs::read(&thermo).unwrap();
+    let cut = full.len() * 3 / 5;
+    assert_ne!(full[cut - 1], b'\n');
+    std::fs::write(&thermo, &full[..cut]).unwrap();
+    let resumed = ok(&["resume", s(&parts), "--stop-after", "500"]);
+    let said = text(&resumed.stdout);
+    assert!(
+        said.contains("warning: the series do not reach the checkpoint")
+            && said.contains("thermo.csv holds")
+            && said.contains("resuming from the older checkpoint")
+            && said.contains("repaired"),
+        "{said}"
+    );
+
+    // mixing.csv deleted: no checkpoint is reached any more, the run starts over
+    std::fs::remove_file(parts.join("mixing.csv")).unwrap();
+    let resumed = ok(&["resume", s(&parts)]);
+    let said = text(&resumed.stdout);
+    assert!(
+        said.contains("mixing.csv is missing") && said.contains("starts over from its prepared state"),
+        "{said}"
+    );
+    assert_eq!(run_json(&parts)["status"], "finished");
+    let (a, b) = (series_files(&whole), series_files(&parts));
+    assert_eq!(
+        a.iter().map(|f| &f.0).collect::<Vec<_>>(),
+        b.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name} differs from the run that never stopped");
+    }
+}
+
+/// `ulimit -v` (RLIMIT_AS) bounds what a run may take, whatever `--max-memory` says:
+/// a study estimated far above it is refused before any allocation, naming the
+/// estimate and the limit.
+#[test]
+fn a_study_beyond_the_address_space_limit_is_refused_naming_the_estimate() {
+    let dir = scratch("ulimit");
+    let small = std::fs::read_to_string(small_study()).unwrap();
+    let study = dir.join("huge.toml");
+    // about 9e7 grains (~86 GiB): within the engine's 32-bit grain indices, unlike the
+    // default powder at length 5000 (1e10 grains, refused by the study check itself)
+    std::fs::write(&study, small.replace("length = 12.0", "length = 1000.0")).unwrap();
+    let out = dir.join("run");
+    let script = format!(
+        "ulimit -v 2000000 && exec \"$0\" run \"$1\" --out \"$2\" --max-memory 100T"
+    );
+    let r = Command::new("bash")
+        .args(["-c", &script, env!("CARGO_BIN_EXE_dem"), s(&study), s(&out)])
+        .output()
+        .unwrap();
+    let err = text(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "{err}");
+    assert!(
+        err.contains("the study needs about") && err.contains("GiB") && err.contains("grains"),
+        "{err}"
+    );
+    assert!(err.contains("RLIMIT_AS") && err.contains("ulimit -v"), "{err}");
+    assert!(!out.join("prepared.dem").exists());
+}
+
+/// FIRE stopped by `preparation.max_steps` says so: the report, `prepare.json` and the
+/// error on stderr all state that the criterion was not met, and the run fails.
+#[test]
+fn a_preparation_at_its_step_limit_reports_that_it_did_not_converge() {
+    let dir = scratch("unconverged");
+    let small = std::fs::read_to_string(small_study()).unwrap();
+    let study = dir.join("short.toml");
+    std::fs::write(&study, small.replace("max_steps = 40000", "max_steps = 200")).unwrap();
+    let out = dir.join("run");
+    let r = run(&["run", s(&study), "--out", s(&out)]);
+    let err = text(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("did not reach equilibrium within preparation.max_steps = 200"),
+        "{err}"
+    );
+    assert!(text(&r.stdout).contains("NOT met"), "{}", text(&r.stdout));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("prepare.json")).unwrap()).unwrap();
+    assert_eq!(report["converged"], false, "{report}");
+    assert_eq!(report["relax_steps"], 200, "{report}");
+    assert!(out.join("prepared-unconverged.dem").is_file());
+    assert!(!out.join("prepared.dem").exists());
+}

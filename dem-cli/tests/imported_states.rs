@@ -168,3 +168,58 @@ fn convert_refuses_states_it_cannot_pass_on() {
         }
     }
 }
+
+/// A dump without velocities gives no local shear rate (not a made-up 0), and says
+/// why on stderr; with them the rate is there.
+#[test]
+fn analyze_without_velocity_columns_says_the_shear_rate_is_missing() {
+    let dir = scratch("analyze-no-velocity");
+    let path = dir.join("still.dump");
+    std::fs::write(
+        &path,
+        format!("{HEAD}ITEM: ATOMS id type radius mass x y z\n1 1 0.5 1 1 1 1\n2 2 0.5 1 7 7 7\n"),
+    )
+    .unwrap();
+    let out = run(&["analyze", "--dump", s(&path), "--cube", "6", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let err = stderr(&out);
+    assert!(
+        err.contains("no `vx vy vz` columns") && err.contains("still.dump"),
+        "{err}"
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let planes = json["planes"].as_array().unwrap();
+    assert!(!planes.is_empty());
+    for p in planes {
+        assert!(p["local_strain_rate"].is_null(), "{p}");
+    }
+    let table = run(&["analyze", "--dump", s(&path), "--cube", "6"]);
+    assert!(table.status.success());
+    assert!(!String::from_utf8_lossy(&table.stdout).contains("0.000000e0"));
+}
+
+/// A VTU frame holds no box, and `dem convert` has no option to give one: the
+/// refusal says what to convert instead, not to give a box.
+#[test]
+fn convert_from_vtu_names_what_to_convert_instead() {
+    let dir = scratch("vtu");
+    let data = dir.join("two.data");
+    std::fs::write(
+        &data,
+        "t\n\n2 atoms\n2 atom types\n\n0 12 xlo xhi\n0 12 ylo yhi\n0 12 zlo zhi\n\nAtoms # sphere\n\n\
+         1 1 1 1 1 1 1\n2 2 1 1 7 7 7\n",
+    )
+    .unwrap();
+    let vtu = dir.join("two.vtu");
+    let out = run(&["convert", s(&data), s(&vtu)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let back = dir.join("back.data");
+    let out = run(&["convert", s(&vtu), s(&back)]);
+    refused(
+        "convert from VTU",
+        &out,
+        &["two.vtu", "carries no box", "no option of `dem convert`", "checkpoint (.dem)"],
+    );
+    assert!(!stderr(&out).contains("give the box"), "{}", stderr(&out));
+    assert!(!back.exists());
+}

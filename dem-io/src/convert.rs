@@ -295,7 +295,7 @@ pub fn read_state(path: impl AsRef<Path>, options: &ConvertOptions) -> Result<St
         Format::Vtu => {
             let domain = options.domain.clone().ok_or_else(|| {
                 ConvertError::Missing(format!(
-                    "{}: a VTU file carries no box; give the box to convert from it",
+                    "{}: a VTU file carries no box, and the state cannot be rebuilt without one (no option of `dem convert` supplies it; in code: ConvertOptions::domain); convert the checkpoint (.dem), LAMMPS data file or dump written beside the VTU frame instead",
                     path.display()
                 ))
             })?;

@@ -174,7 +174,7 @@ where
 
     /// An engine for a state loaded by [`load_state`]: a checkpoint continues exactly;
     /// a state without histories gets fresh forces (first evaluation without history
-    /// advance).
+    /// advance). A state this study cannot run ([`check_imported`]) is refused.
     pub fn engine_for(
         &self,
         config: &Config,
@@ -188,6 +188,7 @@ where
         config: &Config,
         ckpt: &EngineCheckpoint<P, W>,
     ) -> Result<Engine<P, W, N, I>> {
+        check_imported(config, &ckpt.state.grains, &ckpt.state.domain)?;
         if ckpt.state.stage == IMPORTED {
             let mut sim =
                 self.engine_inner(config, ckpt.state.grains.clone(), ckpt.state.domain.clone())?;
@@ -281,16 +282,19 @@ pub fn sync_every(config: &Config) -> u64 {
     }
 }
 
-/// Reads the state file at `path` as [`load_state`] would and checks it, without
-/// keeping it: for a command that must refuse a bad state before it writes anything.
-pub fn check_state_file(path: &Path) -> crate::Result<()> {
+/// Reads the state file at `path` as [`load_state`] would and checks it, for `config`
+/// too ([`check_imported`]), without keeping it: for a command that must refuse a bad
+/// state before it writes anything.
+pub fn check_state_file(path: &Path, config: &Config) -> crate::Result<()> {
     let check = || -> Result<()> {
-        if Format::from_path(path)? == Format::Checkpoint {
+        let state = if Format::from_path(path)? == Format::Checkpoint {
             let saved = checkpoint::read_state(path)
                 .with_context(|| format!("cannot read the checkpoint {}", path.display()))?;
-            dem_io::convert::check_state(&saved.to_state()).with_context(|| {
+            let state = saved.to_state();
+            dem_io::convert::check_state(&state).with_context(|| {
                 format!("the checkpoint {} holds an invalid state", path.display())
             })?;
+            state
         } else if Format::from_path(path)? == Format::Vtu {
             bail!(
                 "{}: a VTU file holds no box; give a checkpoint (.dem) or a LAMMPS data file (.data)",
@@ -298,11 +302,77 @@ pub fn check_state_file(path: &Path) -> crate::Result<()> {
             );
         } else {
             read_state(path, &ConvertOptions::default())
-                .with_context(|| format!("cannot read the state {}", path.display()))?;
-        }
+                .with_context(|| format!("cannot read the state {}", path.display()))?
+        };
+        check_imported(config, &state.grains, &state.domain)
+            .with_context(|| format!("the state {} cannot be run", path.display()))?;
         Ok(())
     };
     Ok(check()?)
+}
+
+/// The speed `v_R` at which a head-on collision of two grains of radius `r` and mass
+/// `m` would press them together by a whole radius: the undamped Hertz contact
+/// (`F = k_n sqrt(R*) δ^{3/2}`, `R* = r/2`, `m* = m/2`) stores
+/// `(2/5) k_n sqrt(R*) δ^{5/2}` at overlap `δ`, so `½ m* v_R² = (2/5) k_n sqrt(R*) r^{5/2}`.
+/// About 1550 d/τ for the paper's type 1.
+pub fn overlap_speed(kn: f64, r: f64, m: f64) -> f64 {
+    let (reduced_radius, reduced_mass) = (0.5 * r, 0.5 * m);
+    (0.8 * kn * reduced_radius.sqrt() * r.powf(2.5) / reduced_mass).sqrt()
+}
+
+/// Checks a state from outside the run (a data file, a dump, a checkpoint given as
+/// `preparation.from`, `dem shear --state`, `dem relax`, `dem bench --state`) against
+/// what `config` can run, beyond what every reader checks
+/// ([`dem_io::convert::check_state`]):
+/// - each periodic axis longer than `2 (d_max + engine.skin)` (the state's largest
+///   diameter), so that a pair's minimum image is unique (the rule `box.length` obeys);
+/// - no grain faster than `v_wall + v_R`: the fastest wall (the state's, or the study's
+///   `v_aff = γ̇ L` for the state's wall gap) plus [`overlap_speed`] of the state's
+///   smallest grain. A grain faster than that relative to every wall would, in one
+///   collision, press into a grain like itself by more than its radius: no packing
+///   or shear flow holds such speeds, only a state in other units or a broken one.
+pub fn check_imported(config: &Config, grains: &Grains, domain: &Domain) -> Result<()> {
+    let d_max = 2.0 * grains.radius.iter().copied().fold(0.0, f64::max);
+    let skin = config.engine.settings.skin;
+    let lengths = domain.lengths();
+    for k in 0..3 {
+        let need = 2.0 * (d_max + skin);
+        if domain.periodic[k] && !(lengths[k] > need) {
+            let axis = ["x", "y", "z"][k];
+            bail!(
+                "its box is {} long along the periodic axis {axis}, not more than 2 (d_max + engine.skin) = 2 ({d_max} + {skin}) = {need}: a pair's minimum image would not be unique; give a larger box (or a smaller engine.skin)",
+                lengths[k]
+            );
+        }
+    }
+    let Some(smallest) = (0..grains.len()).min_by(|&a, &b| grains.radius[a].total_cmp(&grains.radius[b]))
+    else {
+        return Ok(());
+    };
+    let v_r = overlap_speed(
+        config.material.kn,
+        grains.radius[smallest],
+        grains.mass[smallest],
+    );
+    let study_wall = crate::Scales::of_domain(config, domain).wall_speed;
+    let state_wall = domain
+        .walls
+        .iter()
+        .map(|w| w.velocity.norm())
+        .fold(0.0, f64::max);
+    let v_wall = study_wall.max(state_wall);
+    let bound = v_wall + v_r;
+    if let Some(i) = (0..grains.len()).find(|&i| !(grains.velocity[i].norm() <= bound)) {
+        bail!(
+            "grain {} moves at |v| = {:e}, above the bound v_wall + v_R = {v_wall:e} + {v_r:e} = {bound:e} (the fastest wall, plus the speed at which a head-on collision of the smallest grains, r = {}, would press them together by a whole radius under material.kn = {:e}); is the state in other units, or broken?",
+            grains.id[i],
+            grains.velocity[i].norm(),
+            grains.radius[smallest],
+            config.material.kn
+        );
+    }
+    Ok(())
 }
 
 /// Stage name of a state imported from a file without contact histories.

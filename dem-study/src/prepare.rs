@@ -178,6 +178,15 @@ where
                         loaded.path.parent().unwrap_or(Path::new(".")).display()
                     );
                 }
+                // the powder's count rule gives the grains this study places
+                let expected: u64 = config.grain_counts().iter().sum();
+                if ckpt.state.grains.len() as u64 != expected {
+                    bail!(
+                        "{} holds {} grains, but this study places {expected}: it is not this preparation's; remove it to prepare this one from the start",
+                        loaded.path.display(),
+                        ckpt.state.grains.len()
+                    );
+                }
                 let Some(state) = ckpt.state.preparation else {
                     bail!(
                         "{} holds no preparation state (stage {}); remove it to prepare from the start",

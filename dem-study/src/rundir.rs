@@ -11,8 +11,12 @@
 //! Before any computation the output folder is checked ([`preflight_output_dir`]) and
 //! locked ([`RunDirLock`]: one writing process per folder). Checkpoints, `run.json` and
 //! rewritten series are replaced atomically; the temporary files of a write cut by a
-//! kill are removed when the folder is next locked. On resume the series rows after the
-//! checkpoint (or cut by a kill) are dropped ([`truncate_series`]).
+//! kill are removed when the folder is next locked. Each checkpoint has beside it the
+//! lengths of the series files when it was written ([`record_series`]); on resume the
+//! series are checked against them ([`series_at_checkpoint`]: a series deleted, cut or
+//! missing rows up to the checkpoint is found) and cut back to them
+//! ([`restore_series`]), dropping the rows after the checkpoint and a row cut by a
+//! kill.
 
 use anyhow::{Context, Result, bail};
 use dem_io::vtu::{self, PvdWriter};
@@ -411,6 +415,183 @@ pub(crate) fn truncate_series(path: &Path, step: Option<u64>) -> Result<()> {
     }
     dem_io::atomic::write_atomically(path, out.as_bytes())
         .with_context(|| format!("cannot rewrite {}", path.display()))
+}
+
+/// What the series files held when a checkpoint was written: `ckpt-….series` beside
+/// the checkpoint, written before it. On resume it tells whether the series still reach
+/// the checkpoint, whole ([`series_at_checkpoint`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub(crate) struct SeriesManifest {
+    /// The step of the checkpoint.
+    pub step: u64,
+    /// The series files that existed then.
+    pub files: Vec<SeriesLength>,
+}
+
+/// One series file at a checkpoint.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub(crate) struct SeriesLength {
+    /// File name in the run folder (one of [`SERIES`]).
+    pub name: String,
+    /// Its length in bytes.
+    pub bytes: u64,
+    /// Its last line (without the newline), to recognise the same rows.
+    pub last_line: String,
+}
+
+/// The manifest file of the checkpoint at `checkpoint`.
+pub(crate) fn manifest_path(checkpoint: &Path) -> PathBuf {
+    checkpoint.with_extension("series")
+}
+
+/// The last line of the first `bytes` bytes of `path` (at most 64 KiB back), without
+/// its newline; `None` when unreadable or not text.
+fn last_line_before(path: &Path, bytes: u64) -> Option<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut file = std::fs::File::open(path).ok()?;
+    let from = bytes.saturating_sub(64 * 1024);
+    file.seek(SeekFrom::Start(from)).ok()?;
+    let mut buf = vec![0u8; (bytes - from) as usize];
+    file.read_exact(&mut buf).ok()?;
+    let text = String::from_utf8(buf).ok()?;
+    let body = text.strip_suffix('\n').unwrap_or(&text);
+    Some(body.rsplit('\n').next().unwrap_or("").to_string())
+}
+
+/// Records the series files of `rd` as they are now, for the checkpoint of `step`
+/// about to be written (every row is flushed as it is written, so the files on disk
+/// are the rows up to this step), and removes the manifests of checkpoints that are
+/// gone (rotated away).
+pub(crate) fn record_series(rd: &RunDir, step: u64) -> Result<()> {
+    let mut files = Vec::new();
+    for name in SERIES {
+        let path = rd.path(name);
+        let Ok(meta) = std::fs::metadata(&path) else {
+            continue;
+        };
+        let bytes = meta.len();
+        files.push(SeriesLength {
+            name: name.to_string(),
+            bytes,
+            last_line: last_line_before(&path, bytes).unwrap_or_default(),
+        });
+    }
+    let checkpoints = rd.checkpoints();
+    std::fs::create_dir_all(&checkpoints)
+        .with_context(|| format!("cannot create {}", checkpoints.display()))?;
+    let checkpoint = checkpoints.join(dem_io::CheckpointStore::file_name(step));
+    let path = manifest_path(&checkpoint);
+    let text = serde_json::to_string_pretty(&SeriesManifest { step, files })? + "\n";
+    dem_io::atomic::write_atomically(&path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    prune_manifests(rd, Some(&path))
+}
+
+/// Removes the manifests whose checkpoint is gone (`keep`: one just written for a
+/// checkpoint about to be).
+pub(crate) fn prune_manifests(rd: &RunDir, keep: Option<&Path>) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(rd.checkpoints()) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let is_manifest = path.extension().is_some_and(|e| e == "series")
+            && path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("ckpt-"));
+        if is_manifest
+            && Some(path.as_path()) != keep
+            && !path.with_extension(dem_io::checkpoint::EXTENSION).exists()
+        {
+            std::fs::remove_file(&path)
+                .with_context(|| format!("cannot remove {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Whether the series files still reach the checkpoint at `checkpoint`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum SeriesAtCheckpoint {
+    /// Every series the checkpoint's manifest names is there, whole up to its length.
+    Whole(SeriesManifest),
+    /// The checkpoint has no manifest (written by an older build): the rows are
+    /// checked by their step only ([`truncate_series`]).
+    Unrecorded,
+    /// What is missing or cut, one sentence per file.
+    Broken(Vec<String>),
+}
+
+/// Checks the series of `rd` against the manifest of the checkpoint at `checkpoint`,
+/// changing nothing: each file it names must exist, hold at least its recorded bytes
+/// and end them with its recorded last line (a file deleted, cut mid-row, or missing
+/// rows before the checkpoint's step fails).
+pub(crate) fn series_at_checkpoint(rd: &RunDir, checkpoint: &Path) -> Result<SeriesAtCheckpoint> {
+    let path = manifest_path(checkpoint);
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(SeriesAtCheckpoint::Unrecorded);
+    };
+    let Ok(manifest) = serde_json::from_str::<SeriesManifest>(&text) else {
+        return Ok(SeriesAtCheckpoint::Broken(vec![format!(
+            "its series record {} does not parse",
+            path.display()
+        )]));
+    };
+    let mut broken = Vec::new();
+    for f in &manifest.files {
+        let file = rd.path(&f.name);
+        let Ok(meta) = std::fs::metadata(&file) else {
+            broken.push(format!("{} is missing", f.name));
+            continue;
+        };
+        if meta.len() < f.bytes {
+            broken.push(format!(
+                "{} holds {} bytes, fewer than the {} it held at the checkpoint (cut, or rows missing)",
+                f.name,
+                meta.len(),
+                f.bytes
+            ));
+        } else if last_line_before(&file, f.bytes).as_deref() != Some(f.last_line.as_str()) {
+            broken.push(format!(
+                "{} no longer holds the rows it held at the checkpoint (its first {} bytes changed)",
+                f.name, f.bytes
+            ));
+        }
+    }
+    Ok(if broken.is_empty() {
+        SeriesAtCheckpoint::Whole(manifest)
+    } else {
+        SeriesAtCheckpoint::Broken(broken)
+    })
+}
+
+/// Cuts the series of `rd` back to a checkpoint's manifest: each file it names to its
+/// recorded length (dropping the rows after the checkpoint, and any row a kill cut
+/// short), the others removed (started after the checkpoint; the writers start them
+/// afresh, preamble and header included).
+pub(crate) fn restore_series(rd: &RunDir, manifest: &SeriesManifest) -> Result<()> {
+    for name in SERIES {
+        let path = rd.path(name);
+        match manifest.files.iter().find(|f| f.name == name) {
+            Some(f) => {
+                let len = std::fs::metadata(&path)
+                    .with_context(|| format!("cannot read {}", path.display()))?
+                    .len();
+                if len != f.bytes {
+                    let file = std::fs::OpenOptions::new()
+                        .write(true)
+                        .open(&path)
+                        .with_context(|| format!("cannot open {}", path.display()))?;
+                    file.set_len(f.bytes)
+                        .and_then(|()| file.sync_all())
+                        .with_context(|| format!("cannot truncate {}", path.display()))?;
+                }
+            }
+            None => truncate_series(&path, None)?,
+        }
+    }
+    Ok(())
 }
 
 /// Drops the frames after `time` from the VTU series list at `path` (removed when

@@ -12,7 +12,10 @@
 use crate::control::{RunOptions, Session};
 use crate::engine::{EngineCheckpoint, Study};
 use crate::prepare::{self, checkpoint_dir, has_checkpoints};
-use crate::rundir::{RunDir, RunInfo, SERIES, preflight_output_dir, prune_pvd, truncate_series};
+use crate::rundir::{
+    RunDir, RunInfo, SERIES, SeriesAtCheckpoint, preflight_output_dir, prune_manifests, prune_pvd,
+    restore_series, series_at_checkpoint, truncate_series,
+};
 use crate::stage::Stage;
 use crate::{summary, sweep};
 use anyhow::{Context, Result, bail};
@@ -49,7 +52,11 @@ fn parse_inner(text: &str, origin: &str, allow_unstable: bool, warn: bool) -> Re
         dem_io::StabilityPolicy::Enforce
     };
     let parsed = Config::parse_with(text, origin, policy).map_err(|e| {
-        let hint = if matches!(e, dem_io::config::ConfigError::Unstable(_)) {
+        let unstable = e
+            .all()
+            .iter()
+            .any(|e| matches!(e, dem_io::config::ConfigError::Unstable(_)));
+        let hint = if unstable {
             " (to run it anyway, as a test of the blow-up guard, pass --allow-unstable)"
         } else {
             ""
@@ -157,6 +164,74 @@ where
         }
     }
 
+    /// The newest checkpoint to resume from, with its engine, once it is known to be
+    /// this run's ([`check_identity`], [`check_grains`]: refused otherwise) and the
+    /// series are cut back to it. A checkpoint the series no longer reach (a file
+    /// deleted, cut or missing rows up to its step) is passed over, saying so, for the
+    /// newest older one they reach; `None` when none is left: the shear then starts
+    /// over from the prepared state. Either way the rows after the point resumed from
+    /// are computed again, bitwise as the run that never stopped computed them.
+    fn resumable_checkpoint(
+        &self,
+        config: &Config,
+        text: &str,
+        rd: &RunDir,
+        store: &CheckpointStore,
+        session: &Session<'_>,
+    ) -> Result<Option<(crate::engine::Engine<P, W, N, I>, EngineCheckpoint<P, W>)>> {
+        let over = session.options.time_step_override;
+        prune_manifests(rd, None)?;
+        let Some((mut path, mut ckpt)) = Self::newest_checkpoint(store)? else {
+            return Ok(None);
+        };
+        loop {
+            // the time step is checked before anything in the folder changes
+            let sim = self.engine_from_checkpoint(config, &ckpt, Some((&path, over)))?;
+            check_identity(&path, &ckpt.state, text, over)?;
+            check_grains(&path, &ckpt.state.grains, &rd.root)?;
+            let why = match series_at_checkpoint(rd, &path)? {
+                SeriesAtCheckpoint::Whole(manifest) => {
+                    restore_series(rd, &manifest)?;
+                    return Ok(Some((sim, ckpt)));
+                }
+                SeriesAtCheckpoint::Unrecorded => {
+                    for name in SERIES {
+                        truncate_series(&rd.path(name), Some(ckpt.state.step))?;
+                    }
+                    return Ok(Some((sim, ckpt)));
+                }
+                SeriesAtCheckpoint::Broken(why) => why,
+            };
+            let step = ckpt.state.step;
+            let older = store
+                .list()?
+                .into_iter()
+                .filter(|(s, _)| *s < step)
+                .find_map(|(_, p)| {
+                    dem_io::checkpoint::read_file::<_, _>(&p)
+                        .ok()
+                        .map(|c: EngineCheckpoint<P, W>| (p, c))
+                });
+            let then = match &older {
+                Some((p, c)) => format!(
+                    "resuming from the older checkpoint {} (step {}) instead",
+                    p.display(),
+                    c.state.step
+                ),
+                None => "no older checkpoint is left: the run starts over from its prepared state".to_string(),
+            };
+            println!(
+                "warning: the series do not reach the checkpoint {} (step {step}): {}; {then}, and the rows after it are computed again (repaired: the same rows as a run that never stopped)",
+                path.display(),
+                why.join("; ")
+            );
+            match older {
+                Some((p, c)) => (path, ckpt) = (p, c),
+                None => return Ok(None),
+            }
+        }
+    }
+
     fn run_single(
         &self,
         config: &Config,
@@ -178,18 +253,10 @@ where
         }
         let store =
             CheckpointStore::new(rd.checkpoints(), config.output.keep_checkpoints as usize)?;
-        let (sim, strain_at_stop, wall_gap) = match Self::newest_checkpoint(&store)? {
-            Some((path, ckpt)) => {
-                // the time step is checked before anything in the folder changes
-                let sim = self.engine_from_checkpoint(
-                    config,
-                    &ckpt,
-                    Some((&path, session.options.time_step_override)),
-                )?;
-                check_identity(&path, &ckpt.state, text, session.options.time_step_override)?;
-                for name in SERIES {
-                    truncate_series(&rd.path(name), Some(ckpt.state.step))?;
-                }
+        let (sim, strain_at_stop, wall_gap) = match self.resumable_checkpoint(
+            config, text, &rd, &store, session,
+        )? {
+            Some((sim, ckpt)) => {
                 prune_pvd(&rd.dumps().join("grains.pvd"), ckpt.state.time)?;
                 let gap = ckpt.state.wall_gap;
                 (sim, ckpt.state.strain, (gap > 0.0).then_some(gap))
@@ -220,7 +287,9 @@ where
                         let from = base.join(&config.preparation.from);
                         println!("preparation: starting from {}", from.display());
                         let ckpt = crate::engine::load_state_inner::<P, W>(&from)?;
-                        let sim = self.engine_for_inner(config, &ckpt)?;
+                        let sim = self
+                            .engine_for_inner(config, &ckpt)
+                            .with_context(|| format!("cannot start from {}", from.display()))?;
                         prepare::save(dir, text, &sim, None)?;
                     }
                 }
@@ -294,6 +363,67 @@ fn check_identity(
             if changed.len() == 1 { "s" } else { "" },
             shown.join(", ")
         );
+    }
+    Ok(())
+}
+
+/// Refuses a checkpoint whose grains are not the run's, before anything in the folder
+/// changes: their count and set of ids must be those of the folder's prepared state
+/// (`prepared.dem`, which every shear and relaxation starts from), or, without a
+/// readable one, the count `run.json` recorded. The message names the difference.
+fn check_grains(path: &Path, grains: &dem_core::Grains, dir: &Path) -> Result<()> {
+    let prepared = dir.join("prepared.dem");
+    let reference = dem_io::checkpoint::read_state(&prepared).ok();
+    let refuse = |what: String| {
+        anyhow::anyhow!(
+            "the checkpoint {} is not this run's: {what}; remove it (or restore the folder's own) to resume from an older checkpoint",
+            path.display()
+        )
+    };
+    let Some(reference) = reference else {
+        return match RunInfo::load(dir) {
+            Some(info) if info.grains > 0 && info.grains != grains.len() => Err(refuse(format!(
+                "it holds {} grains, the run ({}) recorded {}",
+                grains.len(),
+                dir.join("run.json").display(),
+                info.grains
+            ))),
+            _ => Ok(()),
+        };
+    };
+    let theirs = &reference.grains.id;
+    if theirs.len() != grains.len() {
+        return Err(refuse(format!(
+            "it holds {} grains, the run's prepared state {} holds {}",
+            grains.len(),
+            prepared.display(),
+            theirs.len()
+        )));
+    }
+    let mut ours = grains.id.clone();
+    let mut theirs = theirs.clone();
+    ours.sort_unstable();
+    theirs.sort_unstable();
+    if ours != theirs {
+        let only_ours: Vec<u64> = ours
+            .iter()
+            .filter(|id| theirs.binary_search(id).is_err())
+            .take(5)
+            .copied()
+            .collect();
+        let only_theirs: Vec<u64> = theirs
+            .iter()
+            .filter(|id| ours.binary_search(id).is_err())
+            .take(5)
+            .copied()
+            .collect();
+        return Err(refuse(format!(
+            "it holds {} grains as the run's prepared state {} does, but other ids (in the checkpoint only: {only_ours:?}{}; in the prepared state only: {only_theirs:?}{})",
+            grains.len(),
+            prepared.display(),
+            if only_ours.len() == 5 { " …" } else { "" },
+            if only_theirs.len() == 5 { " …" } else { "" },
+        )));
     }
     Ok(())
 }

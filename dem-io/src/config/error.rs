@@ -39,34 +39,87 @@ fn suggestion_text(s: &Option<String>) -> String {
 /// A time step above the stability bound (SPEC: reported, not silently run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StabilityWarning {
-    /// The configured `δt`.
+    /// The key of the time step: `engine.time_step`, or `preparation.time_step` (whose
+    /// largest step, FIRE's, is `time_step` × `preparation.fire_max_time_step_factor`).
+    pub key: &'static str,
+    /// The largest step taken: `engine.time_step`, or the preparation's largest step.
     pub time_step: f64,
-    /// The bound `fraction · min(t_col, t_Hertz)`.
+    /// The bound `fraction · min(t_col / tangential_factor, t_Hertz)`.
     pub bound: f64,
     /// `t_col = sqrt(m_min / (d_min k_n))`.
     pub t_col: f64,
-    /// Hertz contact time of the smallest pair at `speed`.
+    /// Hertz contact time of the smallest pair at `speed` (infinite for the
+    /// preparation, whose grains are nearly at rest).
     pub t_hertz: f64,
     /// The typical speed used for `t_Hertz` (the wall speed `v_aff`).
     pub speed: f64,
-    /// `engine.max_step_fraction`.
+    /// `engine.max_step_fraction`, or the preparation's fixed fraction.
     pub fraction: f64,
-    /// Where `engine.time_step` was set, if in a file.
+    /// How much the tangential spring shortens `t_col`
+    /// ([`Config::tangential_stiffening`](super::Config::tangential_stiffening)).
+    pub tangential_factor: f64,
+    /// `material.kt` and `material.kn`, named when the tangential spring binds.
+    pub stiffness: (f64, f64),
+    /// Where the time step was set, if in a file.
     pub location: Option<Location>,
 }
 
 impl fmt::Display for StabilityWarning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (kt, kn) = self.stiffness;
+        let contact = if self.tangential_factor > 1.0 {
+            format!(
+                "t_col / {:.4} = {:.6e}, shortened by the tangential spring: sqrt(7 k_t / (3 k_n)) = {:.4} for material.kt = {kt:e}, material.kn = {kn:e}",
+                self.tangential_factor,
+                self.t_col / self.tangential_factor,
+                self.tangential_factor
+            )
+        } else {
+            format!("t_col = {:.6e}", self.t_col)
+        };
+        let hertz = if self.t_hertz.is_finite() {
+            format!(
+                ", t_Hertz = {:.6e} of the smallest pair at v = {:.6e}",
+                self.t_hertz, self.speed
+            )
+        } else {
+            String::new()
+        };
+        let step = if self.key == "preparation.time_step" {
+            format!(
+                "`preparation.time_step` gives a largest step of {:?} (FIRE's: times preparation.fire_max_time_step_factor)",
+                self.time_step
+            )
+        } else {
+            format!("`{}` = {:?}", self.key, self.time_step)
+        };
+        if !(self.bound > 0.0 && self.bound.is_finite()) {
+            // a bound of 0 (an underflow) or NaN allows no step: say why instead of
+            // comparing with it
+            return write!(
+                f,
+                "{}{step}: the stability bound is {:e} = {} × min({contact}{hertz}), which allows no time step; check material.kn, the masses and shear.strain_rate_tcol",
+                at(&self.location),
+                self.bound,
+                self.fraction
+            );
+        }
+        let remedy = if self.tangential_factor > 1.0 {
+            format!(
+                "lower the time step below the bound, or material.kt to at most 3 k_n / 7 = {:e} (where t_col binds again)",
+                3.0 * kn / 7.0
+            )
+        } else if self.key == "preparation.time_step" {
+            "lower preparation.time_step or preparation.fire_max_time_step_factor".to_string()
+        } else {
+            "lower the time step, or raise `engine.max_step_fraction`".to_string()
+        };
         write!(
             f,
-            "{}`engine.time_step` = {:?} exceeds the stability bound {:.6e} = {} × min(t_col = {:.6e}, t_Hertz = {:.6e} of the smallest pair at v = {:.6e}); lower the time step, or raise `engine.max_step_fraction`, or allow it explicitly",
+            "{}{step} exceeds the stability bound {:.6e} = {} × min({contact}{hertz}); {remedy}, or allow it explicitly",
             at(&self.location),
-            self.time_step,
             self.bound,
             self.fraction,
-            self.t_col,
-            self.t_hertz,
-            self.speed
         )
     }
 }
@@ -137,7 +190,7 @@ impl ConfigError {
             ConfigError::UnknownKey { key, .. }
             | ConfigError::Type { key, .. }
             | ConfigError::Invalid { key, .. } => Some(key),
-            ConfigError::Unstable(_) => Some("engine.time_step"),
+            ConfigError::Unstable(w) => Some(w.key),
             _ => None,
         }
     }

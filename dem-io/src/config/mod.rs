@@ -44,7 +44,7 @@ pub use schema::{
     SweepConfig, TopWallControl, WallsConfig,
 };
 pub use template::{KEY_DOCS, default_toml};
-pub use validate::{MAX_VOLUME_FRACTION, WEIGHT_PERCENT_TOLERANCE};
+pub use validate::{MAX_VOLUME_FRACTION, PREPARATION_STEP_FRACTION, WEIGHT_PERCENT_TOLERANCE};
 
 use dem_core::{EngineSettings, Powder};
 use error::collect;
@@ -104,13 +104,13 @@ impl Config {
         let config: Config = toml::from_str(text).map_err(|e| spans.serde_error(&e))?;
         let mut errors = config.check(&spans);
         let mut warnings = Vec::new();
-        if errors.is_empty()
-            && let Err(mut w) = config.check_stability()
-        {
-            w.location = spans.locate("engine.time_step");
-            match policy {
-                StabilityPolicy::Enforce => errors.push(ConfigError::Unstable(w)),
-                StabilityPolicy::Warn => warnings.push(w),
+        if errors.is_empty() {
+            for mut w in config.stability_warnings() {
+                w.location = spans.locate(w.key);
+                match policy {
+                    StabilityPolicy::Enforce => errors.push(ConfigError::Unstable(w)),
+                    StabilityPolicy::Warn => warnings.push(w),
+                }
             }
         }
         collect(errors)?;
@@ -164,6 +164,33 @@ impl Config {
             .map(|t| t.diameter)
             .fold(f64::INFINITY, f64::min);
         (m / (d * self.material.kn)).sqrt()
+    }
+
+    /// How much faster than the normal spring the tangential spring of a contact
+    /// oscillates, when it does: `max(1, sqrt(7 k_t / (3 k_n)))`.
+    ///
+    /// A Hertz–Mindlin contact of contact radius `a` has the normal stiffness
+    /// `dF_n/dδ = (3/2) k_n a` acting on the reduced mass `m*`, and the tangential
+    /// stiffness `k_t a` acting on the contact point of two solid spheres, whose
+    /// effective mass is `(2/7) m*` (sliding and rolling together). Their frequencies
+    /// stand in the ratio `sqrt(7 k_t / (3 k_n))` at every overlap: 0.944 for the
+    /// paper's `k_t = 6.5e6`, `k_n = 17e6` (so `t_col` binds and this is 1), 370 for
+    /// `k_t = 1e12`, whose tangential oscillation an explicit step of `t_col / 10`
+    /// cannot follow (the preparation's FIRE then never converges).
+    pub fn tangential_stiffening(&self) -> f64 {
+        let ratio = (7.0 * self.material.kt / (3.0 * self.material.kn)).sqrt();
+        if ratio > 1.0 { ratio } else { 1.0 }
+    }
+
+    /// The oscillation time scale of a contact the time step must resolve: `t_col`
+    /// divided by [`Config::tangential_stiffening`] (exactly `t_col` where that is 1).
+    pub fn contact_time(&self) -> f64 {
+        let factor = self.tangential_stiffening();
+        if factor > 1.0 {
+            self.t_col() / factor
+        } else {
+            self.t_col()
+        }
     }
 
     /// Hertz contact duration of the smallest pair (two grains of the smallest type by

@@ -24,7 +24,12 @@ pub struct Scales {
     pub time_step: f64,
     /// Hertz contact duration of the smallest pair at the speed `v_aff`.
     pub hertz_time: f64,
-    /// Stability bound of the time step: `engine.max_step_fraction · min(t_col, t_Hertz)`.
+    /// The oscillation time scale of a contact: `t_col`, shortened by the tangential
+    /// spring where it is stiffer than the normal one
+    /// ([`Config::tangential_stiffening`]); `t_col` itself for the paper's values.
+    pub contact_time: f64,
+    /// Stability bound of the time step:
+    /// `engine.max_step_fraction · min(contact_time, t_Hertz)`.
     pub time_step_bound: f64,
 }
 
@@ -39,6 +44,7 @@ impl Scales {
         } else {
             f64::INFINITY
         };
+        let contact_time = config.contact_time();
         Self {
             t_col,
             strain_rate_tcol: config.shear.strain_rate_tcol,
@@ -47,7 +53,8 @@ impl Scales {
             wall_speed,
             time_step: config.engine.settings.time_step,
             hertz_time,
-            time_step_bound: config.engine.max_step_fraction * t_col.min(hertz_time),
+            contact_time,
+            time_step_bound: config.engine.max_step_fraction * contact_time.min(hertz_time),
         }
     }
 
@@ -116,6 +123,21 @@ mod tests {
             s.time_step_bound,
             config.engine.max_step_fraction * s.t_col.min(s.hertz_time)
         );
+        // the paper's k_t (6.5e6 < 3 k_n / 7): t_col binds, bit for bit
+        assert_eq!(config.tangential_stiffening(), 1.0);
+        assert_eq!(s.contact_time.to_bits(), s.t_col.to_bits());
+    }
+
+    #[test]
+    fn a_tangential_spring_stiffer_than_the_normal_one_shortens_the_bound() {
+        let mut config = Config::default();
+        config.material.kt = 1e12;
+        let s = Scales::of_config(&config);
+        // sqrt(7 k_t / (3 k_n)) = sqrt(7e12 / 51e6) ≈ 370.5
+        let factor = (7.0 * 1e12 / (3.0 * 17e6_f64)).sqrt();
+        assert_relative_eq!(config.tangential_stiffening(), factor, max_relative = 1e-15);
+        assert_relative_eq!(s.contact_time, s.t_col / factor, max_relative = 1e-15);
+        assert!(s.time_step_bound < 1e-7, "{}", s.time_step_bound);
     }
 
     #[test]

@@ -7,6 +7,19 @@ use super::error::{ConfigError, Location, collect};
 use std::ops::Range;
 use toml::de::{DeTable, DeValue};
 
+/// The name of the last `[section]` header that starts before byte `offset` of `text`
+/// (`None` before the first one), for a message that must name a dotted key.
+fn section_before(text: &str, offset: usize) -> Option<String> {
+    let before = text.get(..offset)?;
+    // the header line holding `offset` itself (a section given twice) does not count
+    let complete = &before[..before.rfind('\n').map_or(0, |k| k + 1)];
+    complete.lines().rev().find_map(|line| {
+        let line = line.trim();
+        let inner = line.strip_prefix('[')?.split(']').next()?;
+        Some(inner.trim_matches(['[', ']']).trim().to_string())
+    })
+}
+
 /// Dotted paths of the keys of a file with the spans of key and value.
 pub(super) struct SpanIndex {
     origin: String,
@@ -39,9 +52,28 @@ impl SpanIndex {
             text: text.to_string(),
             entries: Vec::new(),
         };
-        let table = DeTable::parse(text).map_err(|e| ConfigError::Syntax {
-            location: index.location(e.span().map(|s| s.start).unwrap_or(0)),
-            message: e.message().trim().to_string(),
+        let table = DeTable::parse(text).map_err(|e| {
+            let mut message = e.message().trim().to_string();
+            if let Some(span) = e.span()
+                && message.contains("duplicate key")
+                && !message.contains('`')
+            {
+                // the parser's message names no key: the span is the key itself
+                let key = text.get(span.clone()).unwrap_or("").trim();
+                let dotted = match section_before(text, span.start) {
+                    Some(section) if !key.starts_with('[') && section != key => {
+                        format!("{section}.{key}")
+                    }
+                    _ => key.trim_matches(['[', ']']).to_string(),
+                };
+                if !dotted.is_empty() {
+                    message = format!("{message} `{dotted}`");
+                }
+            }
+            ConfigError::Syntax {
+                location: index.location(e.span().map(|s| s.start).unwrap_or(0)),
+                message,
+            }
         })?;
         let schema = schema();
         let mut errors = Vec::new();

@@ -19,6 +19,17 @@ pub const MAX_VOLUME_FRACTION: f64 = 0.74;
 /// the weight fractions.
 pub const WEIGHT_PERCENT_TOLERANCE: f64 = 0.5;
 
+/// The preparation's largest time step, as a fraction of the contact time
+/// ([`Config::contact_time`]: `t_col`, or less with a stiff tangential spring).
+///
+/// The preparation only has to stay stable, not to be accurate (FIRE and the damping
+/// remove the energy anyway), so its bound is looser than the shear's
+/// `engine.max_step_fraction` (0.1): velocity Verlet is stable for `ω δt < 2`, and at
+/// `δt = t_col / 2` that holds for the normal Hertz spring of the smallest pair up to
+/// overlaps far beyond any packing's. The default preparation (FIRE's largest step
+/// 5e-5 × 2 = 1e-4 = 0.41 `t_col`) lies within it.
+pub const PREPARATION_STEP_FRACTION: f64 = 0.5;
+
 impl Config {
     /// Validates a configuration built in code (no file locations; stability not
     /// checked: see [`Config::check_stability`]).
@@ -27,24 +38,64 @@ impl Config {
     }
 
     /// Checks `δt` against the bound of the box's [`Scales`](super::Scales)
-    /// (`engine.max_step_fraction · min(t_col, t_Hertz(v_aff))`).
+    /// (`engine.max_step_fraction · min(contact_time, t_Hertz(v_aff))`), then the
+    /// preparation's largest step against its own bound ([`Config::stability_warnings`]);
+    /// the first failure.
     pub fn check_stability(&self) -> Result<(), StabilityWarning> {
-        let s = super::Scales::of_config(self);
-        let (bound, t_col, t_hertz, speed) =
-            (s.time_step_bound, s.t_col, s.hertz_time, s.wall_speed);
-        if self.engine.settings.time_step <= bound {
-            Ok(())
-        } else {
-            Err(StabilityWarning {
-                time_step: self.engine.settings.time_step,
-                bound,
-                t_col,
-                t_hertz,
-                speed,
-                fraction: self.engine.max_step_fraction,
-                location: None,
-            })
+        match self.stability_warnings().into_iter().next() {
+            Some(w) => Err(w),
+            None => Ok(()),
         }
+    }
+
+    /// Every time step above its stability bound:
+    /// - `engine.time_step` against `engine.max_step_fraction · min(contact_time,
+    ///   t_Hertz(v_aff))` ([`Scales`](super::Scales));
+    /// - the preparation's largest step (`preparation.time_step`, times
+    ///   `preparation.fire_max_time_step_factor` with FIRE, which grows its step up to
+    ///   that) against [`PREPARATION_STEP_FRACTION`] `· contact_time`.
+    pub fn stability_warnings(&self) -> Vec<StabilityWarning> {
+        let s = super::Scales::of_config(self);
+        let m = &self.material;
+        let mut found = Vec::new();
+        let warning = |key, time_step, bound, t_hertz, fraction| StabilityWarning {
+            key,
+            time_step,
+            bound,
+            t_col: s.t_col,
+            t_hertz,
+            speed: s.wall_speed,
+            fraction,
+            tangential_factor: self.tangential_stiffening(),
+            stiffness: (m.kt, m.kn),
+            location: None,
+        };
+        // `!(a <= b)`: a NaN bound fails too
+        if !(self.engine.settings.time_step <= s.time_step_bound) {
+            found.push(warning(
+                "engine.time_step",
+                self.engine.settings.time_step,
+                s.time_step_bound,
+                s.hertz_time,
+                self.engine.max_step_fraction,
+            ));
+        }
+        let p = &self.preparation;
+        let largest = match p.method {
+            dem_core::RelaxationMethod::Fire => p.time_step * p.fire_max_time_step_factor.max(1.0),
+            dem_core::RelaxationMethod::Damped => p.time_step,
+        };
+        let bound = PREPARATION_STEP_FRACTION * s.contact_time;
+        if p.from.is_empty() && !(largest <= bound) {
+            found.push(warning(
+                "preparation.time_step",
+                largest,
+                bound,
+                f64::INFINITY,
+                PREPARATION_STEP_FRACTION,
+            ));
+        }
+        found
     }
 
     pub(super) fn check(&self, spans: &SpanIndex) -> Vec<ConfigError> {
