@@ -291,6 +291,52 @@ const BAD_STUDIES: &[(&str, &str, &str, &str, usize)] = &[
         18,
     ),
     (
+        // issue 24: 2e298 steps, once saturated at 2^64 - 1
+        "a time step that saturates the step count",
+        "threads = 2",
+        "threads = 2\ntime_step = 1e-300",
+        "shear.strain",
+        30,
+    ),
+    (
+        "a strain that saturates the step count",
+        "strain = 0.1979",
+        "strain = 1e300",
+        "shear.strain",
+        29,
+    ),
+    (
+        "a rate that saturates the step count",
+        "strain_rate_tcol = 2.4e-3",
+        "strain_rate_tcol = 1e-50",
+        "shear.strain",
+        29,
+    ),
+    (
+        // v_aff = 5e304: its t_Hertz overflowed to inf, and the study passed in 1 step
+        "a rate whose wall speed no time step resolves",
+        "strain_rate_tcol = 2.4e-3",
+        "strain_rate_tcol = 1e300",
+        "shear.strain_rate_tcol",
+        28,
+    ),
+    (
+        // k_t = 1e12 oscillates 370 times faster than t_col: FIRE headed for its
+        // five million steps
+        "a tangential spring far stiffer than the normal one",
+        "[engine]",
+        "[material]\nkt = 1e12\n\n[engine]",
+        "material.kt",
+        0,
+    ),
+    (
+        "a preparation time step above its stability bound",
+        "check_every = 200",
+        "check_every = 200\ntime_step = 2e-4",
+        "preparation.time_step",
+        25,
+    ),
+    (
         "an unclosed section header",
         "[box]",
         "[box",
@@ -298,11 +344,11 @@ const BAD_STUDIES: &[(&str, &str, &str, &str, usize)] = &[
         14,
     ),
     (
-        // the TOML parser names the line, not the key (see `DUPLICATES` for the words)
+        // the TOML parser names the line; the message adds the dotted key
         "a duplicate key",
         "threads = 2",
         "threads = 2\nthreads = 3",
-        "duplicate key",
+        "duplicate key `engine.threads`",
         19,
     ),
     (
@@ -650,5 +696,59 @@ fn imported_states_no_run_can_use_are_refused_by_every_way_in() {
         let converted = dir.join(format!("converted{k}.dem"));
         let out = run(&["convert", s(&file), s(&converted)]);
         assert!(out.status.success(), "convert, {what}: {}", stderr(&out));
+    }
+}
+
+/// Issue 24's messages: each refusal gives its figure (steps, bounds, factors) in a
+/// short form, never a number printed to hundreds of digits or a bound of 0 compared
+/// with as if it meant something.
+#[test]
+fn refusals_give_their_figures_in_short_form() {
+    let dir = scratch("figures");
+    let small = small_text();
+    let one_type = "[powder]\ntypes = [{ diameter = 1.0, mass = 1e-300, weight_percent = 100.0 }]\n\n[material]\nkn = 1e308\n\n[preparation]\ntype_order = [1]\n";
+    let cases: Vec<(&str, String, &[&str])> = vec![
+        (
+            "a time step of 1e-300",
+            small.replace("threads = 2", "threads = 2\ntime_step = 1e-300"),
+            &["needs 2.000e298 steps", "engine.time_step = 1e-300", "at most 1e13"],
+        ),
+        (
+            "max_steps = 1e300",
+            small.replace("max_steps = 40000", "max_steps = 1e300"),
+            &["preparation.max_steps", "floating point `1e300`"],
+        ),
+        (
+            "k_t = 1e12",
+            small.replace("[engine]", "[material]\nkt = 1e12\n\n[engine]"),
+            &[
+                "`engine.time_step` = 1e-5 exceeds the stability bound 6.546537e-8",
+                "sqrt(7 k_t / (3 k_n)) = 370.4793",
+                "material.kt to at most 3 k_n / 7",
+                "`preparation.time_step` = 5e-5, times preparation.fire_max_time_step_factor = 2.0",
+            ],
+        ),
+        (
+            "a preparation step of 2e-4",
+            small.replace("check_every = 200", "check_every = 200\ntime_step = 2e-4"),
+            &[
+                ":25:",
+                "= 0.0004, exceeds the stability bound 1.212678e-4 = 0.5 × min(t_col = 2.425356e-4)",
+            ],
+        ),
+        (
+            "t_col underflowing to 0",
+            one_type.to_string(),
+            &["material.kn", "gives t_col = sqrt(m / (d k_n)) = 0e0"],
+        ),
+    ];
+    for (k, (what, text, words)) in cases.iter().enumerate() {
+        let file = dir.join(format!("figure{k}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let out = run(&["config", "check", s(&file)]);
+        refused(what, &out, words);
+        let err = stderr(&out);
+        assert!(!err.contains("00000000000"), "{what}: a long number in\n{err}");
+        assert!(!err.contains("bound 0"), "{what}: a bound of 0 in\n{err}");
     }
 }

@@ -42,8 +42,11 @@ pub struct StabilityWarning {
     /// The key of the time step: `engine.time_step`, or `preparation.time_step` (whose
     /// largest step, FIRE's, is `time_step` × `preparation.fire_max_time_step_factor`).
     pub key: &'static str,
-    /// The largest step taken: `engine.time_step`, or the preparation's largest step.
+    /// The configured time step.
     pub time_step: f64,
+    /// The factor from it to the largest step taken: 1, or FIRE's
+    /// `preparation.fire_max_time_step_factor` for `preparation.time_step`.
+    pub factor: f64,
     /// The bound `fraction · min(t_col / tangential_factor, t_Hertz)`.
     pub bound: f64,
     /// `t_col = sqrt(m_min / (d_min k_n))`.
@@ -85,10 +88,13 @@ impl fmt::Display for StabilityWarning {
         } else {
             String::new()
         };
-        let step = if self.key == "preparation.time_step" {
+        let step = if self.factor != 1.0 {
             format!(
-                "`preparation.time_step` gives a largest step of {:?} (FIRE's: times preparation.fire_max_time_step_factor)",
-                self.time_step
+                "`{}` = {:?}, times preparation.fire_max_time_step_factor = {:?} (FIRE grows its step up to that) = {:?},",
+                self.key,
+                self.time_step,
+                self.factor,
+                self.time_step * self.factor
             )
         } else {
             format!("`{}` = {:?}", self.key, self.time_step)

@@ -185,6 +185,23 @@ impl SpanIndex {
             (None, Some(s)) => (String::new(), Some(self.location(s.start))),
             (None, None) => (String::new(), None),
         };
+        // the parser writes a float it cannot take as its full decimal expansion (1e300:
+        // three hundred digits); the file's own text for it is shorter and recognisable
+        let message = match (message.find("floating point `"), span.as_ref()) {
+            (Some(at), Some(s)) => {
+                let start = at + "floating point `".len();
+                match (message[start..].find('`'), self.text.get(s.clone())) {
+                    (Some(len), Some(written)) if len > 24 => format!(
+                        "{}{}{}",
+                        &message[..start],
+                        written.trim(),
+                        &message[start + len..]
+                    ),
+                    _ => message,
+                }
+            }
+            _ => message,
+        };
         let message = match variant_suggestion(&message) {
             Some(s) => format!("{message}; did you mean `{s}`?"),
             None => message,

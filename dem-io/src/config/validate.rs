@@ -58,9 +58,10 @@ impl Config {
         let s = super::Scales::of_config(self);
         let m = &self.material;
         let mut found = Vec::new();
-        let warning = |key, time_step, bound, t_hertz, fraction| StabilityWarning {
+        let warning = |key, time_step, factor, bound, t_hertz, fraction| StabilityWarning {
             key,
             time_step,
+            factor,
             bound,
             t_col: s.t_col,
             t_hertz,
@@ -75,21 +76,24 @@ impl Config {
             found.push(warning(
                 "engine.time_step",
                 self.engine.settings.time_step,
+                1.0,
                 s.time_step_bound,
                 s.hertz_time,
                 self.engine.max_step_fraction,
             ));
         }
         let p = &self.preparation;
-        let largest = match p.method {
-            dem_core::RelaxationMethod::Fire => p.time_step * p.fire_max_time_step_factor.max(1.0),
-            dem_core::RelaxationMethod::Damped => p.time_step,
+        let factor = match p.method {
+            dem_core::RelaxationMethod::Fire => p.fire_max_time_step_factor.max(1.0),
+            dem_core::RelaxationMethod::Damped => 1.0,
         };
+        let largest = p.time_step * factor;
         let bound = PREPARATION_STEP_FRACTION * s.contact_time;
         if p.from.is_empty() && !(largest <= bound) {
             found.push(warning(
                 "preparation.time_step",
-                largest,
+                p.time_step,
+                factor,
                 bound,
                 f64::INFINITY,
                 PREPARATION_STEP_FRACTION,
@@ -328,7 +332,32 @@ impl Config {
             POS,
         );
         c.check("shear.strain", pos(s.strain), s.strain, POS);
-        let scales_ok = table_ok && !p.types.is_empty() && pos(self.material.kn);
+        let mut scales_ok = table_ok && !p.types.is_empty() && pos(self.material.kn);
+        if scales_ok {
+            // a t_col that under- or overflows (extreme masses and k_n) leaves no time
+            // scale for any bound; said here, where it comes from, not as a bound of 0
+            let t_col = self.t_col();
+            scales_ok = c.check(
+                "material.kn",
+                t_col.is_normal(),
+                self.material.kn,
+                format!(
+                    "gives t_col = sqrt(m / (d k_n)) = {t_col:e} for the smallest grain: no time step can resolve it (check the masses, diameters and material.kn)"
+                ),
+            );
+        }
+        if scales_ok && pos(s.strain_rate_tcol) {
+            let sc = super::Scales::of_config(self);
+            c.check(
+                "shear.strain_rate_tcol",
+                sc.wall_speed.is_finite() && sc.hertz_time.is_finite() && sc.hertz_time > 0.0,
+                s.strain_rate_tcol,
+                format!(
+                    "gives the top wall the speed v_aff = {:e}, whose Hertz contact time t_Hertz = {:e} is no usable time scale: no time step resolves it",
+                    sc.wall_speed, sc.hertz_time
+                ),
+            );
+        }
         if scales_ok && pos(s.strain) && pos(s.strain_rate_tcol) && pos(e.time_step) {
             let rate = super::Scales::of_config(self).strain_rate;
             let steps = s.strain / (rate * e.time_step);
@@ -337,7 +366,7 @@ impl Config {
                 steps <= MAX_STEPS,
                 s.strain,
                 format!(
-                    "needs {steps:.3e} steps of engine.time_step = {} at shear.strain_rate_tcol = {}; a stage may plan at most {MAX_STEPS:e}",
+                    "needs {steps:.3e} steps of engine.time_step = {:?} at shear.strain_rate_tcol = {:?}; a stage may plan at most {MAX_STEPS:e}",
                     e.time_step, s.strain_rate_tcol
                 ),
             );
