@@ -490,8 +490,12 @@ fn resume_refuses_other_grains_and_repairs_deleted_or_torn_series() {
     // it still reaches is resumed from
     let thermo = parts.join("thermo.csv");
     let full = std::fs::read(&thermo).unwrap();
-    let cut = full.len() * 3 / 5;
-    assert_ne!(full[cut - 1], b'\n');
+    // mid-row in the row of step 800: the checkpoint of step 500 is still reached
+    let row = full
+        .windows(5)
+        .position(|w| w == b"\n800,")
+        .expect("a thermo row at step 800");
+    let cut = row + 4;
     std::fs::write(&thermo, &full[..cut]).unwrap();
     let resumed = ok(&["resume", s(&parts), "--stop-after", "500"]);
     let said = text(&resumed.stdout);

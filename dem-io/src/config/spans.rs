@@ -180,7 +180,7 @@ impl SpanIndex {
         let message = e.message().trim().to_string();
         let span = e.span();
         let entry = span.as_ref().and_then(|s| self.key_at(s.start));
-        let (key, location) = match (entry, span) {
+        let (key, location) = match (entry, span.clone()) {
             (Some((p, k, _)), _) => (p.clone(), Some(self.location(k.start))),
             (None, Some(s)) => (String::new(), Some(self.location(s.start))),
             (None, None) => (String::new(), None),
