@@ -711,7 +711,11 @@ fn refusals_give_their_figures_in_short_form() {
         (
             "a time step of 1e-300",
             small.replace("threads = 2", "threads = 2\ntime_step = 1e-300"),
-            &["needs 2.000e298 steps", "engine.time_step = 1e-300", "at most 1e13"],
+            &[
+                "needs 2.000e298 steps",
+                "engine.time_step = 1e-300",
+                "at most 1e13",
+            ],
         ),
         (
             "max_steps = 1e300",
@@ -748,7 +752,10 @@ fn refusals_give_their_figures_in_short_form() {
         let out = run(&["config", "check", s(&file)]);
         refused(what, &out, words);
         let err = stderr(&out);
-        assert!(!err.contains("00000000000"), "{what}: a long number in\n{err}");
+        assert!(
+            !err.contains("00000000000"),
+            "{what}: a long number in\n{err}"
+        );
         assert!(!err.contains("bound 0"), "{what}: a bound of 0 in\n{err}");
     }
 }

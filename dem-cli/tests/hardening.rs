@@ -479,12 +479,13 @@ fn resume_refuses_other_grains_and_repairs_deleted_or_torn_series() {
     let refused = run(&["resume", s(&parts)]);
     let err = text(&refused.stderr);
     assert_eq!(refused.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("other ids") && err.contains("999999"),
-        "{err}"
-    );
+    assert!(err.contains("other ids") && err.contains("999999"), "{err}");
     std::fs::remove_file(&renumbered).unwrap();
-    assert_eq!(series_files(&parts), before, "a refused resume changed the series");
+    assert_eq!(
+        series_files(&parts),
+        before,
+        "a refused resume changed the series"
+    );
 
     // thermo.csv torn mid-row before the newest checkpoint's step: an older checkpoint
     // it still reaches is resumed from
@@ -512,7 +513,8 @@ fn resume_refuses_other_grains_and_repairs_deleted_or_torn_series() {
     let resumed = ok(&["resume", s(&parts)]);
     let said = text(&resumed.stdout);
     assert!(
-        said.contains("mixing.csv is missing") && said.contains("starts over from its prepared state"),
+        said.contains("mixing.csv is missing")
+            && said.contains("starts over from its prepared state"),
         "{said}"
     );
     assert_eq!(run_json(&parts)["status"], "finished");
@@ -538,21 +540,26 @@ fn a_study_beyond_the_address_space_limit_is_refused_naming_the_estimate() {
     // default powder at length 5000 (1e10 grains, refused by the study check itself)
     std::fs::write(&study, small.replace("length = 12.0", "length = 1000.0")).unwrap();
     let out = dir.join("run");
-    let script = format!(
-        "ulimit -v 2000000 && exec \"$0\" run \"$1\" --out \"$2\" --max-memory 100T"
-    );
+    let script =
+        format!("ulimit -v 2000000 && exec \"$0\" run \"$1\" --out \"$2\" --max-memory 100T");
     let r = Command::new("bash")
         .args(["-c", &script, env!("CARGO_BIN_EXE_dem"), s(&study), s(&out)])
         .output()
         .unwrap();
     let err = text(&r.stderr);
     assert_eq!(r.status.code(), Some(1), "{err}");
-    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("memory allocation"),
+        "{err}"
+    );
     assert!(
         err.contains("the study needs about") && err.contains("GiB") && err.contains("grains"),
         "{err}"
     );
-    assert!(err.contains("RLIMIT_AS") && err.contains("ulimit -v"), "{err}");
+    assert!(
+        err.contains("RLIMIT_AS") && err.contains("ulimit -v"),
+        "{err}"
+    );
     assert!(!out.join("prepared.dem").exists());
 }
 
@@ -563,7 +570,11 @@ fn a_preparation_at_its_step_limit_reports_that_it_did_not_converge() {
     let dir = scratch("unconverged");
     let small = std::fs::read_to_string(small_study()).unwrap();
     let study = dir.join("short.toml");
-    std::fs::write(&study, small.replace("max_steps = 40000", "max_steps = 200")).unwrap();
+    std::fs::write(
+        &study,
+        small.replace("max_steps = 40000", "max_steps = 200"),
+    )
+    .unwrap();
     let out = dir.join("run");
     let r = run(&["run", s(&study), "--out", s(&out)]);
     let err = text(&r.stderr);

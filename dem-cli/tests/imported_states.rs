@@ -218,7 +218,12 @@ fn convert_from_vtu_names_what_to_convert_instead() {
     refused(
         "convert from VTU",
         &out,
-        &["two.vtu", "carries no box", "no option of `dem convert`", "checkpoint (.dem)"],
+        &[
+            "two.vtu",
+            "carries no box",
+            "no option of `dem convert`",
+            "checkpoint (.dem)",
+        ],
     );
     assert!(!stderr(&out).contains("give the box"), "{}", stderr(&out));
     assert!(!back.exists());

@@ -240,7 +240,16 @@ fn blow_up_in_the_preparation_is_reported() {
     )
     .unwrap();
     let out_dir = dir.join("out");
+    // above the preparation's stability bound: refused by the study check, run as a
+    // test of the blow-up guard only when allowed
     let out = run(&["run", s(&file), "--out", s(&out_dir)]);
+    let (stdout, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("`preparation.time_step` = 0.002") && stderr.contains("--allow-unstable"),
+        "{stderr}"
+    );
+    let out = run(&["run", s(&file), "--out", s(&out_dir), "--allow-unstable"]);
     let (stdout, stderr) = text(&out);
     assert_eq!(out.status.code(), Some(3), "{stdout}\n{stderr}");
     let report = std::fs::read_to_string(out_dir.join("blowup.txt")).expect("blowup.txt");

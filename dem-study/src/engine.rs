@@ -346,7 +346,8 @@ pub fn check_imported(config: &Config, grains: &Grains, domain: &Domain) -> Resu
             );
         }
     }
-    let Some(smallest) = (0..grains.len()).min_by(|&a, &b| grains.radius[a].total_cmp(&grains.radius[b]))
+    let Some(smallest) =
+        (0..grains.len()).min_by(|&a, &b| grains.radius[a].total_cmp(&grains.radius[b]))
     else {
         return Ok(());
     };

@@ -75,8 +75,7 @@ pub use blowup::{BlowUp, EXIT_BLOW_UP};
 pub use control::{Monitor, PROGRESS_EVERY, Progress, RunOptions};
 pub use engine::{
     Engine, EngineCheckpoint, Study, check_imported, check_state_file, follow_reorder_schedule,
-    load_state, overlap_speed,
-    sync_every, sync_lists, top_wall_drive,
+    load_state, overlap_speed, sync_every, sync_lists, top_wall_drive,
 };
 pub use error::{Result, StudyError};
 pub use output::{Output, Sample, Schedule};

@@ -13,7 +13,9 @@ use dem_io::config::{Config, Resources};
 pub fn memory_limit(max_memory: Option<u64>) -> Option<(f64, String)> {
     let asked = match max_memory {
         Some(bytes) => Some((bytes as f64, "allowed by --max-memory".to_string())),
-        None => mem_available().map(|b| (b, "available on this machine (MemAvailable)".to_string())),
+        None => {
+            mem_available().map(|b| (b, "available on this machine (MemAvailable)".to_string()))
+        }
     };
     let address_space = address_space_left().map(|(left, limit)| {
         (
@@ -53,7 +55,9 @@ fn address_space_limit() -> Option<f64> {
 
 /// The soft limit of the `Max address space` line of a `/proc/PID/limits` text.
 fn parse_address_space_limit(text: &str) -> Option<f64> {
-    let rest = text.lines().find_map(|l| l.strip_prefix("Max address space"))?;
+    let rest = text
+        .lines()
+        .find_map(|l| l.strip_prefix("Max address space"))?;
     let soft = rest.split_whitespace().next()?;
     soft.parse::<f64>().ok()
 }
@@ -112,7 +116,8 @@ mod tests {
                        Max cpu time              unlimited            unlimited            seconds\n\
                        Max address space         2048000000           unlimited            bytes\n";
         assert_eq!(parse_address_space_limit(limited), Some(2_048_000_000.0));
-        let unlimited = "Max address space         unlimited            unlimited            bytes\n";
+        let unlimited =
+            "Max address space         unlimited            unlimited            bytes\n";
         assert_eq!(parse_address_space_limit(unlimited), None);
         assert_eq!(parse_address_space_limit(""), None);
     }

@@ -218,7 +218,8 @@ where
                     p.display(),
                     c.state.step
                 ),
-                None => "no older checkpoint is left: the run starts over from its prepared state".to_string(),
+                None => "no older checkpoint is left: the run starts over from its prepared state"
+                    .to_string(),
             };
             println!(
                 "warning: the series do not reach the checkpoint {} (step {step}): {}; {then}, and the rows after it are computed again (repaired: the same rows as a run that never stopped)",
@@ -253,9 +254,9 @@ where
         }
         let store =
             CheckpointStore::new(rd.checkpoints(), config.output.keep_checkpoints as usize)?;
-        let (sim, strain_at_stop, wall_gap) = match self.resumable_checkpoint(
-            config, text, &rd, &store, session,
-        )? {
+        let (sim, strain_at_stop, wall_gap) = match self
+            .resumable_checkpoint(config, text, &rd, &store, session)?
+        {
             Some((sim, ckpt)) => {
                 prune_pvd(&rd.dumps().join("grains.pvd"), ckpt.state.time)?;
                 let gap = ckpt.state.wall_gap;
