@@ -540,10 +540,10 @@ fn a_study_beyond_the_address_space_limit_is_refused_naming_the_estimate() {
     // default powder at length 5000 (1e10 grains, refused by the study check itself)
     std::fs::write(&study, small.replace("length = 12.0", "length = 1000.0")).unwrap();
     let out = dir.join("run");
-    let script =
-        format!("ulimit -v 2000000 && exec \"$0\" run \"$1\" --out \"$2\" --max-memory 100T");
+    // --max-memory far above: the address-space limit is what refuses it
+    let script = "ulimit -v 2000000 && exec \"$0\" run \"$1\" --out \"$2\" --max-memory 100T";
     let r = Command::new("bash")
-        .args(["-c", &script, env!("CARGO_BIN_EXE_dem"), s(&study), s(&out)])
+        .args(["-c", script, env!("CARGO_BIN_EXE_dem"), s(&study), s(&out)])
         .output()
         .unwrap();
     let err = text(&r.stderr);

@@ -338,7 +338,8 @@ pub fn check_imported(config: &Config, grains: &Grains, domain: &Domain) -> Resu
     let lengths = domain.lengths();
     for k in 0..3 {
         let need = 2.0 * (d_max + skin);
-        if domain.periodic[k] && !(lengths[k] > need) {
+        if domain.periodic[k] && lengths[k].partial_cmp(&need) != Some(std::cmp::Ordering::Greater)
+        {
             let axis = ["x", "y", "z"][k];
             bail!(
                 "its box is {} long along the periodic axis {axis}, not more than 2 (d_max + engine.skin) = 2 ({d_max} + {skin}) = {need}: a pair's minimum image would not be unique; give a larger box (or a smaller engine.skin)",
@@ -364,7 +365,8 @@ pub fn check_imported(config: &Config, grains: &Grains, domain: &Domain) -> Resu
         .fold(0.0, f64::max);
     let v_wall = study_wall.max(state_wall);
     let bound = v_wall + v_r;
-    if let Some(i) = (0..grains.len()).find(|&i| !(grains.velocity[i].norm() <= bound)) {
+    let within = |speed: f64| speed <= bound;
+    if let Some(i) = (0..grains.len()).find(|&i| !within(grains.velocity[i].norm())) {
         bail!(
             "grain {} moves at |v| = {:e}, above the bound v_wall + v_R = {v_wall:e} + {v_r:e} = {bound:e} (the fastest wall, plus the speed at which a head-on collision of the smallest grains, r = {}, would press them together by a whole radius under material.kn = {:e}); is the state in other units, or broken?",
             grains.id[i],

@@ -445,7 +445,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         );
         ckpt.state.wall_gap = self.scales.wall_gap;
         // the series' lengths first: a checkpoint never exists without them
-        crate::rundir::record_series(&self.rd, self.sim.step_count())?;
+        crate::rundir::record_series(self.rd, self.sim.step_count())?;
         let path = self
             .store
             .save(&ckpt)

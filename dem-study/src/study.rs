@@ -25,6 +25,9 @@ use dem_io::checkpoint::CheckpointError;
 use dem_io::config::Config;
 use std::path::Path;
 
+/// A checkpoint to resume from, with the engine built from it.
+type Resumed<P, W, N, I> = (crate::engine::Engine<P, W, N, I>, EngineCheckpoint<P, W>);
+
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outcome {
@@ -178,7 +181,7 @@ where
         rd: &RunDir,
         store: &CheckpointStore,
         session: &Session<'_>,
-    ) -> Result<Option<(crate::engine::Engine<P, W, N, I>, EngineCheckpoint<P, W>)>> {
+    ) -> Result<Option<Resumed<P, W, N, I>>> {
         let over = session.options.time_step_override;
         prune_manifests(rd, None)?;
         let Some((mut path, mut ckpt)) = Self::newest_checkpoint(store)? else {

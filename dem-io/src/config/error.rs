@@ -36,12 +36,31 @@ fn suggestion_text(s: &Option<String>) -> String {
     }
 }
 
+/// Which time step a [`StabilityWarning`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepKey {
+    /// `engine.time_step`, of the shear and relaxation.
+    Engine,
+    /// `preparation.time_step`.
+    Preparation,
+}
+
+impl StepKey {
+    /// The dotted key.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StepKey::Engine => "engine.time_step",
+            StepKey::Preparation => "preparation.time_step",
+        }
+    }
+}
+
 /// A time step above the stability bound (SPEC: reported, not silently run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StabilityWarning {
     /// The key of the time step: `engine.time_step`, or `preparation.time_step` (whose
     /// largest step, FIRE's, is `time_step` × `preparation.fire_max_time_step_factor`).
-    pub key: &'static str,
+    pub key: StepKey,
     /// The configured time step.
     pub time_step: f64,
     /// The factor from it to the largest step taken: 1, or FIRE's
@@ -58,24 +77,34 @@ pub struct StabilityWarning {
     pub speed: f64,
     /// `engine.max_step_fraction`, or the preparation's fixed fraction.
     pub fraction: f64,
-    /// How much the tangential spring shortens `t_col`
-    /// ([`Config::tangential_stiffening`](super::Config::tangential_stiffening)).
-    pub tangential_factor: f64,
-    /// `material.kt` and `material.kn`, named when the tangential spring binds.
+    /// `material.kt` and `material.kn`: when the tangential spring binds, it shortens
+    /// `t_col` by [`Config::tangential_stiffening`](super::Config::tangential_stiffening)
+    /// (named in the message).
     pub stiffness: (f64, f64),
     /// Where the time step was set, if in a file.
     pub location: Option<Location>,
 }
 
+impl StabilityWarning {
+    /// How much the tangential spring shortens `t_col`: `max(1, sqrt(7 k_t / (3 k_n)))`
+    /// (the formula of [`Config::tangential_stiffening`](super::Config::tangential_stiffening)).
+    pub fn tangential_factor(&self) -> f64 {
+        let (kt, kn) = self.stiffness;
+        let ratio = (7.0 * kt / (3.0 * kn)).sqrt();
+        if ratio > 1.0 { ratio } else { 1.0 }
+    }
+}
+
 impl fmt::Display for StabilityWarning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (kt, kn) = self.stiffness;
-        let contact = if self.tangential_factor > 1.0 {
+        let factor = self.tangential_factor();
+        let contact = if factor > 1.0 {
             format!(
                 "t_col / {:.4} = {:.6e}, shortened by the tangential spring: sqrt(7 k_t / (3 k_n)) = {:.4} for material.kt = {kt:e}, material.kn = {kn:e}",
-                self.tangential_factor,
-                self.t_col / self.tangential_factor,
-                self.tangential_factor
+                factor,
+                self.t_col / factor,
+                factor
             )
         } else {
             format!("t_col = {:.6e}", self.t_col)
@@ -91,13 +120,13 @@ impl fmt::Display for StabilityWarning {
         let step = if self.factor != 1.0 {
             format!(
                 "`{}` = {:?}, times preparation.fire_max_time_step_factor = {:?} (FIRE grows its step up to that) = {:?},",
-                self.key,
+                self.key.as_str(),
                 self.time_step,
                 self.factor,
                 self.time_step * self.factor
             )
         } else {
-            format!("`{}` = {:?}", self.key, self.time_step)
+            format!("`{}` = {:?}", self.key.as_str(), self.time_step)
         };
         if !(self.bound > 0.0 && self.bound.is_finite()) {
             // a bound of 0 (an underflow) or NaN allows no step: say why instead of
@@ -110,12 +139,12 @@ impl fmt::Display for StabilityWarning {
                 self.fraction
             );
         }
-        let remedy = if self.tangential_factor > 1.0 {
+        let remedy = if factor > 1.0 {
             format!(
                 "lower the time step below the bound, or material.kt to at most 3 k_n / 7 = {:e} (where t_col binds again)",
                 3.0 * kn / 7.0
             )
-        } else if self.key == "preparation.time_step" {
+        } else if self.key == StepKey::Preparation {
             "lower preparation.time_step or preparation.fire_max_time_step_factor".to_string()
         } else {
             "lower the time step, or raise `engine.max_step_fraction`".to_string()
@@ -196,7 +225,7 @@ impl ConfigError {
             ConfigError::UnknownKey { key, .. }
             | ConfigError::Type { key, .. }
             | ConfigError::Invalid { key, .. } => Some(key),
-            ConfigError::Unstable(w) => Some(w.key),
+            ConfigError::Unstable(w) => Some(w.key.as_str()),
             _ => None,
         }
     }

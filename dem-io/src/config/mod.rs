@@ -35,7 +35,7 @@ pub use dem_analysis::Weighting;
 pub use dem_contact::DampingMode;
 pub use dem_contact::hertz_mindlin::HERTZ_DURATION_FACTOR;
 pub use dem_core::RelaxationMethod;
-pub use error::{ConfigError, Location, StabilityWarning};
+pub use error::{ConfigError, Location, StabilityWarning, StepKey};
 pub use resources::Resources;
 pub use scales::Scales;
 pub use schema::{
@@ -106,7 +106,7 @@ impl Config {
         let mut warnings = Vec::new();
         if errors.is_empty() {
             for mut w in config.stability_warnings() {
-                w.location = spans.locate(w.key);
+                w.location = spans.locate(w.key.as_str());
                 match policy {
                     StabilityPolicy::Enforce => errors.push(ConfigError::Unstable(w)),
                     StabilityPolicy::Warn => warnings.push(w),

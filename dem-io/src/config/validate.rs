@@ -2,7 +2,7 @@
 //! [`ConfigError::Invalid`] at the key's place in the file, all reported together; and
 //! the time step against the stability bound.
 
-use super::error::{ConfigError, StabilityWarning, collect};
+use super::error::{ConfigError, StabilityWarning, StepKey, collect};
 use super::resources::{MAX_GRAINS, MAX_MIXING_CUBES, MAX_STEPS, Resources};
 use super::spans::SpanIndex;
 use super::{Config, TopWallControl};
@@ -67,14 +67,14 @@ impl Config {
             t_hertz,
             speed: s.wall_speed,
             fraction,
-            tangential_factor: self.tangential_stiffening(),
             stiffness: (m.kt, m.kn),
             location: None,
         };
-        // `!(a <= b)`: a NaN bound fails too
-        if !(self.engine.settings.time_step <= s.time_step_bound) {
+        // a NaN bound fails too
+        let within = |step: f64, bound: f64| step <= bound;
+        if !within(self.engine.settings.time_step, s.time_step_bound) {
             found.push(warning(
-                "engine.time_step",
+                StepKey::Engine,
                 self.engine.settings.time_step,
                 1.0,
                 s.time_step_bound,
@@ -89,9 +89,9 @@ impl Config {
         };
         let largest = p.time_step * factor;
         let bound = PREPARATION_STEP_FRACTION * s.contact_time;
-        if p.from.is_empty() && !(largest <= bound) {
+        if p.from.is_empty() && !within(largest, bound) {
             found.push(warning(
-                "preparation.time_step",
+                StepKey::Preparation,
                 p.time_step,
                 factor,
                 bound,
