@@ -183,7 +183,6 @@ where
         session: &Session<'_>,
     ) -> Result<Option<Resumed<P, W, N, I>>> {
         let over = session.options.time_step_override;
-        prune_manifests(rd, None)?;
         let Some((mut path, mut ckpt)) = Self::newest_checkpoint(store)? else {
             return Ok(None);
         };
@@ -194,10 +193,13 @@ where
             check_grains(&path, &ckpt.state.grains, &rd.root)?;
             let why = match series_at_checkpoint(rd, &path)? {
                 SeriesAtCheckpoint::Whole(manifest) => {
+                    // the folder changes only once the checkpoint is known to be its own
+                    prune_manifests(rd, None)?;
                     restore_series(rd, &manifest)?;
                     return Ok(Some((sim, ckpt)));
                 }
                 SeriesAtCheckpoint::Unrecorded => {
+                    prune_manifests(rd, None)?;
                     for name in SERIES {
                         truncate_series(&rd.path(name), Some(ckpt.state.step))?;
                     }
