@@ -36,37 +36,125 @@ fn suggestion_text(s: &Option<String>) -> String {
     }
 }
 
+/// Which time step a [`StabilityWarning`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepKey {
+    /// `engine.time_step`, of the shear and relaxation.
+    Engine,
+    /// `preparation.time_step`.
+    Preparation,
+}
+
+impl StepKey {
+    /// The dotted key.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StepKey::Engine => "engine.time_step",
+            StepKey::Preparation => "preparation.time_step",
+        }
+    }
+}
+
 /// A time step above the stability bound (SPEC: reported, not silently run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StabilityWarning {
-    /// The configured `δt`.
+    /// The key of the time step: `engine.time_step`, or `preparation.time_step` (whose
+    /// largest step, FIRE's, is `time_step` × `preparation.fire_max_time_step_factor`).
+    pub key: StepKey,
+    /// The configured time step.
     pub time_step: f64,
-    /// The bound `fraction · min(t_col, t_Hertz)`.
+    /// The factor from it to the largest step taken: 1, or FIRE's
+    /// `preparation.fire_max_time_step_factor` for `preparation.time_step`.
+    pub factor: f64,
+    /// The bound `fraction · min(t_col / tangential_factor, t_Hertz)`.
     pub bound: f64,
     /// `t_col = sqrt(m_min / (d_min k_n))`.
     pub t_col: f64,
-    /// Hertz contact time of the smallest pair at `speed`.
+    /// Hertz contact time of the smallest pair at `speed` (infinite for the
+    /// preparation, whose grains are nearly at rest).
     pub t_hertz: f64,
     /// The typical speed used for `t_Hertz` (the wall speed `v_aff`).
     pub speed: f64,
-    /// `engine.max_step_fraction`.
+    /// `engine.max_step_fraction`, or the preparation's fixed fraction.
     pub fraction: f64,
-    /// Where `engine.time_step` was set, if in a file.
+    /// `material.kt` and `material.kn`: when the tangential spring binds, it shortens
+    /// `t_col` by [`Config::tangential_stiffening`](super::Config::tangential_stiffening)
+    /// (named in the message).
+    pub stiffness: (f64, f64),
+    /// Where the time step was set, if in a file.
     pub location: Option<Location>,
+}
+
+impl StabilityWarning {
+    /// How much the tangential spring shortens `t_col`: `max(1, sqrt(7 k_t / (3 k_n)))`
+    /// (the formula of [`Config::tangential_stiffening`](super::Config::tangential_stiffening)).
+    pub fn tangential_factor(&self) -> f64 {
+        let (kt, kn) = self.stiffness;
+        let ratio = (7.0 * kt / (3.0 * kn)).sqrt();
+        if ratio > 1.0 { ratio } else { 1.0 }
+    }
 }
 
 impl fmt::Display for StabilityWarning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (kt, kn) = self.stiffness;
+        let factor = self.tangential_factor();
+        let contact = if factor > 1.0 {
+            format!(
+                "t_col / {:.4} = {:.6e}, shortened by the tangential spring: sqrt(7 k_t / (3 k_n)) = {:.4} for material.kt = {kt:e}, material.kn = {kn:e}",
+                factor,
+                self.t_col / factor,
+                factor
+            )
+        } else {
+            format!("t_col = {:.6e}", self.t_col)
+        };
+        let hertz = if self.t_hertz.is_finite() {
+            format!(
+                ", t_Hertz = {:.6e} of the smallest pair at v = {:.6e}",
+                self.t_hertz, self.speed
+            )
+        } else {
+            String::new()
+        };
+        let step = if self.factor != 1.0 {
+            format!(
+                "`{}` = {:?}, times preparation.fire_max_time_step_factor = {:?} (FIRE grows its step up to that) = {:?},",
+                self.key.as_str(),
+                self.time_step,
+                self.factor,
+                self.time_step * self.factor
+            )
+        } else {
+            format!("`{}` = {:?}", self.key.as_str(), self.time_step)
+        };
+        if !(self.bound > 0.0 && self.bound.is_finite()) {
+            // a bound of 0 (an underflow) or NaN allows no step: say why instead of
+            // comparing with it
+            return write!(
+                f,
+                "{}{step}: the stability bound is {:e} = {} × min({contact}{hertz}), which allows no time step; check material.kn, the masses and shear.strain_rate_tcol",
+                at(&self.location),
+                self.bound,
+                self.fraction
+            );
+        }
+        let remedy = if factor > 1.0 {
+            format!(
+                "lower the time step below the bound, or material.kt to at most 3 k_n / 7 = {:e} (where t_col binds again)",
+                3.0 * kn / 7.0
+            )
+        } else if self.key == StepKey::Preparation {
+            "lower preparation.time_step or preparation.fire_max_time_step_factor".to_string()
+        } else {
+            "lower the time step, or raise `engine.max_step_fraction`".to_string()
+        };
         write!(
             f,
-            "{}`engine.time_step` = {:?} exceeds the stability bound {:.6e} = {} × min(t_col = {:.6e}, t_Hertz = {:.6e} of the smallest pair at v = {:.6e}); lower the time step, or raise `engine.max_step_fraction`, or allow it explicitly",
+            "{}{step} exceeds the stability bound {:.6e} = {} × min({contact}{hertz}); {remedy}, or allow it explicitly",
             at(&self.location),
-            self.time_step,
             self.bound,
             self.fraction,
-            self.t_col,
-            self.t_hertz,
-            self.speed
         )
     }
 }
@@ -137,7 +225,7 @@ impl ConfigError {
             ConfigError::UnknownKey { key, .. }
             | ConfigError::Type { key, .. }
             | ConfigError::Invalid { key, .. } => Some(key),
-            ConfigError::Unstable(_) => Some("engine.time_step"),
+            ConfigError::Unstable(w) => Some(w.key.as_str()),
             _ => None,
         }
     }

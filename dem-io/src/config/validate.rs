@@ -2,7 +2,7 @@
 //! [`ConfigError::Invalid`] at the key's place in the file, all reported together; and
 //! the time step against the stability bound.
 
-use super::error::{ConfigError, StabilityWarning, collect};
+use super::error::{ConfigError, StabilityWarning, StepKey, collect};
 use super::resources::{MAX_GRAINS, MAX_MIXING_CUBES, MAX_STEPS, Resources};
 use super::spans::SpanIndex;
 use super::{Config, TopWallControl};
@@ -19,6 +19,17 @@ pub const MAX_VOLUME_FRACTION: f64 = 0.74;
 /// the weight fractions.
 pub const WEIGHT_PERCENT_TOLERANCE: f64 = 0.5;
 
+/// The preparation's largest time step, as a fraction of the contact time
+/// ([`Config::contact_time`]: `t_col`, or less with a stiff tangential spring).
+///
+/// The preparation only has to stay stable, not to be accurate (FIRE and the damping
+/// remove the energy anyway), so its bound is looser than the shear's
+/// `engine.max_step_fraction` (0.1): velocity Verlet is stable for `ω δt < 2`, and at
+/// `δt = t_col / 2` that holds for the normal Hertz spring of the smallest pair up to
+/// overlaps far beyond any packing's. The default preparation (FIRE's largest step
+/// 5e-5 × 2 = 1e-4 = 0.41 `t_col`) lies within it.
+pub const PREPARATION_STEP_FRACTION: f64 = 0.5;
+
 impl Config {
     /// Validates a configuration built in code (no file locations; stability not
     /// checked: see [`Config::check_stability`]).
@@ -27,24 +38,68 @@ impl Config {
     }
 
     /// Checks `δt` against the bound of the box's [`Scales`](super::Scales)
-    /// (`engine.max_step_fraction · min(t_col, t_Hertz(v_aff))`).
+    /// (`engine.max_step_fraction · min(contact_time, t_Hertz(v_aff))`), then the
+    /// preparation's largest step against its own bound ([`Config::stability_warnings`]);
+    /// the first failure.
     pub fn check_stability(&self) -> Result<(), StabilityWarning> {
-        let s = super::Scales::of_config(self);
-        let (bound, t_col, t_hertz, speed) =
-            (s.time_step_bound, s.t_col, s.hertz_time, s.wall_speed);
-        if self.engine.settings.time_step <= bound {
-            Ok(())
-        } else {
-            Err(StabilityWarning {
-                time_step: self.engine.settings.time_step,
-                bound,
-                t_col,
-                t_hertz,
-                speed,
-                fraction: self.engine.max_step_fraction,
-                location: None,
-            })
+        match self.stability_warnings().into_iter().next() {
+            Some(w) => Err(w),
+            None => Ok(()),
         }
+    }
+
+    /// Every time step above its stability bound:
+    /// - `engine.time_step` against `engine.max_step_fraction · min(contact_time,
+    ///   t_Hertz(v_aff))` ([`Scales`](super::Scales));
+    /// - the preparation's largest step (`preparation.time_step`, times
+    ///   `preparation.fire_max_time_step_factor` with FIRE, which grows its step up to
+    ///   that) against [`PREPARATION_STEP_FRACTION`] `· contact_time`.
+    pub fn stability_warnings(&self) -> Vec<StabilityWarning> {
+        let s = super::Scales::of_config(self);
+        let m = &self.material;
+        let mut found = Vec::new();
+        let warning = |key, time_step, factor, bound, t_hertz, fraction| StabilityWarning {
+            key,
+            time_step,
+            factor,
+            bound,
+            t_col: s.t_col,
+            t_hertz,
+            speed: s.wall_speed,
+            fraction,
+            stiffness: (m.kt, m.kn),
+            location: None,
+        };
+        // a NaN bound fails too
+        let within = |step: f64, bound: f64| step <= bound;
+        if !within(self.engine.settings.time_step, s.time_step_bound) {
+            found.push(warning(
+                StepKey::Engine,
+                self.engine.settings.time_step,
+                1.0,
+                s.time_step_bound,
+                s.hertz_time,
+                self.engine.max_step_fraction,
+            ));
+        }
+        let p = &self.preparation;
+        let factor = match p.method {
+            dem_core::RelaxationMethod::Fire => p.fire_max_time_step_factor.max(1.0),
+            dem_core::RelaxationMethod::Damped => 1.0,
+        };
+        let largest = p.time_step * factor;
+        let bound = PREPARATION_STEP_FRACTION * s.contact_time;
+        if p.from.is_empty() && !within(largest, bound) {
+            found.push(warning(
+                StepKey::Preparation,
+                p.time_step,
+                factor,
+                bound,
+                f64::INFINITY,
+                PREPARATION_STEP_FRACTION,
+            ));
+        }
+        found
     }
 
     pub(super) fn check(&self, spans: &SpanIndex) -> Vec<ConfigError> {
@@ -277,7 +332,32 @@ impl Config {
             POS,
         );
         c.check("shear.strain", pos(s.strain), s.strain, POS);
-        let scales_ok = table_ok && !p.types.is_empty() && pos(self.material.kn);
+        let mut scales_ok = table_ok && !p.types.is_empty() && pos(self.material.kn);
+        if scales_ok {
+            // a t_col that under- or overflows (extreme masses and k_n) leaves no time
+            // scale for any bound; said here, where it comes from, not as a bound of 0
+            let t_col = self.t_col();
+            scales_ok = c.check(
+                "material.kn",
+                t_col.is_normal(),
+                self.material.kn,
+                format!(
+                    "gives t_col = sqrt(m / (d k_n)) = {t_col:e} for the smallest grain: no time step can resolve it (check the masses, diameters and material.kn)"
+                ),
+            );
+        }
+        if scales_ok && pos(s.strain_rate_tcol) {
+            let sc = super::Scales::of_config(self);
+            c.check(
+                "shear.strain_rate_tcol",
+                sc.wall_speed.is_finite() && sc.hertz_time.is_finite() && sc.hertz_time > 0.0,
+                s.strain_rate_tcol,
+                format!(
+                    "gives the top wall the speed v_aff = {:e}, whose Hertz contact time t_Hertz = {:e} is no usable time scale: no time step resolves it",
+                    sc.wall_speed, sc.hertz_time
+                ),
+            );
+        }
         if scales_ok && pos(s.strain) && pos(s.strain_rate_tcol) && pos(e.time_step) {
             let rate = super::Scales::of_config(self).strain_rate;
             let steps = s.strain / (rate * e.time_step);
@@ -286,7 +366,7 @@ impl Config {
                 steps <= MAX_STEPS,
                 s.strain,
                 format!(
-                    "needs {steps:.3e} steps of engine.time_step = {} at shear.strain_rate_tcol = {}; a stage may plan at most {MAX_STEPS:e}",
+                    "needs {steps:.3e} steps of engine.time_step = {:?} at shear.strain_rate_tcol = {:?}; a stage may plan at most {MAX_STEPS:e}",
                     e.time_step, s.strain_rate_tcol
                 ),
             );
