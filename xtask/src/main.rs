@@ -4,6 +4,7 @@
 //! Tasks register themselves in [`TASKS`]; each gets the arguments after its name.
 
 mod bench_neighbors;
+mod reconcile;
 mod reproduce;
 mod results;
 mod step_scaling;
@@ -24,6 +25,11 @@ const TASKS: &[Task] = &[
         name: "bench-neighbors",
         summary: "neighbor schemes x systems table: build/query ns per grain, pairs, contacts, bytes (--quick, --reps N, --large)",
         run: bench_neighbors::run,
+    },
+    Task {
+        name: "reconcile",
+        summary: "the paper's steady P and tau against committed run folders, one hypothesis per column (--window S, --out FILE, DIR...)",
+        run: reconcile::run,
     },
     Task {
         name: "reproduce",

@@ -1,0 +1,217 @@
+//! `cargo xtask reconcile`: the paper's steady values `P ≈ 180 (γ̇ t_col)²` and
+//! `σ_xz ≈ 62 (γ̇ t_col)²` against the committed runs, one hypothesis per column
+//! (issue 26): (a) the paper's P has the streaming kinetic term of the total velocity;
+//! (b) its t_col is another grain type's; (d) only larger strains reach its values.
+//! Each is an analysis of a run folder's `thermo.csv` and `run.json`; nothing is run.
+
+use anyhow::{Context, Result, bail};
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The paper's Bagnold prefactors for `P/k_n` and `τ/k_n` (SPEC "Bagnold scaling").
+const PAPER_PRESSURE: f64 = 180.0;
+const PAPER_SHEAR: f64 = 62.0;
+/// The powder's types (SPEC Table I): diameter and mass, for the t_col of each,
+/// `sqrt(m/(d k_n))`, in units of type 1's.
+const TYPES: [(f64, f64); 7] = [
+    (1.0, 1.0),
+    (1.23, 2.504),
+    (1.944, 5.161),
+    (2.212, 4.12),
+    (3.998, 41.85),
+    (4.269, 48.16),
+    (21.39, 13157.0),
+];
+
+/// One run's window means.
+struct Window {
+    name: String,
+    rate: f64,
+    from: f64,
+    to: f64,
+    pressure: f64,
+    kinetic: f64,
+    streaming: f64,
+    shear: f64,
+    first_half: f64,
+    second_half: f64,
+}
+
+/// The columns of a series file by name, rows of numbers (comment lines skipped).
+fn read_series(path: &Path) -> Result<Vec<HashMap<String, f64>>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines
+        .next()
+        .with_context(|| format!("{}: no header", path.display()))?
+        .split(',')
+        .map(String::from)
+        .collect();
+    Ok(lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(|v| v.parse::<f64>().unwrap_or(f64::NAN)))
+                .collect()
+        })
+        .collect())
+}
+
+/// The mean of `f` over `rows`.
+fn mean(rows: &[&HashMap<String, f64>], f: impl Fn(&HashMap<String, f64>) -> f64) -> f64 {
+    rows.iter().map(|r| f(r)).sum::<f64>() / rows.len().max(1) as f64
+}
+
+/// The window means of the last `window` strain units of run folder `dir`.
+fn window_of(dir: &Path, window: f64) -> Result<Window> {
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).context("run.json")?)?;
+    let number = |key: &str| {
+        info[key]
+            .as_f64()
+            .with_context(|| format!("{}: run.json has no {key}", dir.display()))
+    };
+    let rate = number("strain_rate_tcol")?;
+    let length = number("box_length")?;
+    // the engine's normal stiffness (the paper's; studies here do not change it)
+    let kn = 17e6;
+    let rows = read_series(&dir.join("thermo.csv"))?;
+    let Some(last) = rows.last().map(|r| r["strain"]) else {
+        bail!("{}: thermo.csv has no rows", dir.display());
+    };
+    let from = (last - window).max(last / 2.0);
+    let inside: Vec<&HashMap<String, f64>> = rows.iter().filter(|r| r["strain"] >= from).collect();
+    let middle = 0.5 * (from + last);
+    let halves = |upper: bool| -> Vec<&HashMap<String, f64>> {
+        inside
+            .iter()
+            .copied()
+            .filter(|r| (r["strain"] >= middle) == upper)
+            .collect()
+    };
+    let volume = length.powi(3);
+    Ok(Window {
+        name: dir.file_name().map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        ),
+        rate,
+        from,
+        to: last,
+        pressure: mean(&inside, |r| r["P_kn"]),
+        kinetic: mean(&inside, |r| r["Pkin_kn"]),
+        // (2/3) K / V with the total velocities, as LAMMPS's default pressure counts it
+        streaming: mean(&inside, |r| 2.0 * r["ke_trans"] / (3.0 * volume * kn)),
+        shear: mean(&inside, |r| -r["sxz_kn"]),
+        first_half: mean(&halves(false), |r| r["P_kn"]),
+        second_half: mean(&halves(true), |r| r["P_kn"]),
+    })
+}
+
+/// The t_col of the type whose ratio to type 1's is closest to `ratio`.
+fn nearest_type(ratio: f64) -> (usize, f64) {
+    TYPES
+        .iter()
+        .enumerate()
+        .map(|(k, &(d, m))| (k + 1, (m / d).sqrt()))
+        .min_by(|a, b| (a.1 - ratio).abs().total_cmp(&(b.1 - ratio).abs()))
+        .unwrap_or((1, 1.0))
+}
+
+/// Runs the task.
+pub fn run(args: &[String]) -> Result<()> {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    let mut window = 100.0;
+    let mut out: Option<PathBuf> = None;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--window" => {
+                window = it
+                    .next()
+                    .context("--window takes a strain")?
+                    .parse()
+                    .context("--window takes a number")?
+            }
+            "--out" => out = Some(it.next().context("--out takes a file")?.into()),
+            _ => dirs.push(a.into()),
+        }
+    }
+    if dirs.is_empty() {
+        dirs = [
+            "studies/results/rate-7.6e-3",
+            "studies/results/rate-2.4e-3",
+            "studies/results/volume-2.4e-3",
+        ]
+        .iter()
+        .map(PathBuf::from)
+        .filter(|d| d.join("thermo.csv").is_file())
+        .collect();
+    }
+    let windows: Vec<Window> = dirs
+        .iter()
+        .map(|d| window_of(d, window))
+        .collect::<Result<_>>()?;
+    let mut md = String::new();
+    writeln!(
+        md,
+        "# The paper's steady values against the committed runs (`cargo xtask reconcile`)\n"
+    )?;
+    writeln!(
+        md,
+        "The paper: `P/k_n = {PAPER_PRESSURE} (γ̇ t_col)²`, `τ/k_n = {PAPER_SHEAR} (γ̇ t_col)²` (τ/P = {:.2}). Means over the last {window} strain units of each run (at most its second half); P is dem's (contacts plus the peculiar kinetic part).\n",
+        PAPER_SHEAR / PAPER_PRESSURE
+    )?;
+    writeln!(
+        md,
+        "| run | γ̇ t_col | γ window | P/k_n | τ/k_n | τ/P | P / paper | τ / paper | (a) P + streaming | (a) / paper | (a) τ/P | (b) t_col ratio for P | nearest type | (d) P, 1st → 2nd half |"
+    )?;
+    writeln!(
+        md,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    )?;
+    for w in &windows {
+        let x2 = w.rate * w.rate;
+        let with_streaming = w.pressure - w.kinetic + w.streaming;
+        // a paper t_col of f times type 1's labels this physical rate f X, where the
+        // paper has P = A (f X)²: the f that would make the two agree
+        let ratio = (w.pressure / (PAPER_PRESSURE * x2)).sqrt();
+        let nearest = if ratio < 1.0 {
+            "none (f < 1)".to_string()
+        } else {
+            let (ty, type_ratio) = nearest_type(ratio);
+            format!("{ty} ({type_ratio:.2})")
+        };
+        writeln!(
+            md,
+            "| {} | {:.1e} | {:.0}–{:.0} | {:.3e} | {:.3e} | {:.3} | {:.3} | {:.3} | {:.3e} | {:.3} | {:.3} | {:.2} | {nearest} | {:.3e} → {:.3e} |",
+            w.name,
+            w.rate,
+            w.from,
+            w.to,
+            w.pressure,
+            w.shear,
+            w.shear / w.pressure,
+            w.pressure / (PAPER_PRESSURE * x2),
+            w.shear / (PAPER_SHEAR * x2),
+            with_streaming,
+            with_streaming / (PAPER_PRESSURE * x2),
+            w.shear / with_streaming,
+            ratio,
+            w.first_half,
+            w.second_half,
+        )?;
+    }
+    writeln!(
+        md,
+        "\nColumns: (a) adds the kinetic pressure of the total velocities, `(2/3) K_trans / V` (LAMMPS's default `press`), in place of the peculiar one; it adds nothing to τ. (b) is the factor f that the paper's t_col would have to be of type 1's for `P = 180 (f γ̇ t_col)²` to hold, and the grain type whose `sqrt(m/d)` is nearest (every type's is ≥ 1, so an f below 1 has none; a t_col of another type also leaves τ/P as it is). (d) compares the two halves of the window: a P that still rises toward the paper's value would favour longer runs."
+    )?;
+    print!("{md}");
+    if let Some(path) = out {
+        std::fs::write(&path, &md).with_context(|| format!("{}", path.display()))?;
+        println!("written to {}", path.display());
+    }
+    Ok(())
+}
