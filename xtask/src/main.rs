@@ -4,6 +4,7 @@
 //! Tasks register themselves in [`TASKS`]; each gets the arguments after its name.
 
 mod bench_neighbors;
+mod compare;
 mod reconcile;
 mod reproduce;
 mod results;
@@ -25,6 +26,11 @@ const TASKS: &[Task] = &[
         name: "bench-neighbors",
         summary: "neighbor schemes x systems table: build/query ns per grain, pairs, contacts, bytes (--quick, --reps N, --large)",
         run: bench_neighbors::run,
+    },
+    Task {
+        name: "compare",
+        summary: "the paper's comparative figures from run folders: P, tau and mixing against strain, profiles, window means against the rate with the paper's lines (--out DIR, --window S, DIR...)",
+        run: compare::run,
     },
     Task {
         name: "reconcile",

@@ -38,8 +38,8 @@ struct Window {
     second_half: f64,
 }
 
-/// The columns of a series file by name, rows of numbers (comment lines skipped).
-fn read_series(path: &Path) -> Result<Vec<HashMap<String, f64>>> {
+/// The columns of a series file by name (also for `compare`), rows of numbers (comment lines skipped).
+pub(crate) fn read_series(path: &Path) -> Result<Vec<HashMap<String, f64>>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<String> = lines

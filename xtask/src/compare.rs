@@ -1,0 +1,248 @@
+//! `cargo xtask compare`: the paper's comparative figures from committed run folders
+//! (issue 26): P/k_n and τ/k_n against γ for each run, ⟨δΘ⟩ against γ in the z-planes
+//! 0 and 27, the velocity profile v_x/v_aff against z/L over each run's last window,
+//! and the window's P and τ against γ̇ t_col (log-log) with the paper's Bagnold lines
+//! `180 (γ̇ t_col)²` and `62 (γ̇ t_col)²`. Each run is labelled by its folder, rate
+//! and strain window: none of these runs is steady (see `summary.json`), so the
+//! figures compare transients.
+
+use crate::reconcile::read_series;
+use anyhow::{Context, Result};
+use dem_io::plot::{Series, line_chart};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+type Row = HashMap<String, f64>;
+
+/// One run folder's series.
+struct Run {
+    label: String,
+    rate: f64,
+    /// Whether the top wall held a pressure (such a run is left out of the rate figure,
+    /// whose Bagnold lines are the paper's constant-volume ones).
+    pressure_held: bool,
+    thermo: Vec<Row>,
+    mixing: Vec<Row>,
+    profiles: Vec<Row>,
+}
+
+fn load(dir: &Path) -> Result<Run> {
+    let info: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("run.json"))
+            .with_context(|| format!("{}/run.json", dir.display()))?,
+    )?;
+    let rate = info["strain_rate_tcol"].as_f64().unwrap_or(f64::NAN);
+    let name = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let optional = |file: &str| -> Result<Vec<Row>> {
+        let path = dir.join(file);
+        if path.is_file() {
+            read_series(&path)
+        } else {
+            Ok(Vec::new())
+        }
+    };
+    let study = std::fs::read_to_string(dir.join("study.toml")).unwrap_or_default();
+    let pressure_held = study.lines().any(|l| {
+        l.split('#')
+            .next()
+            .is_some_and(|l| l.replace(' ', "") == "top=\"pressure\"")
+    });
+    Ok(Run {
+        label: format!("{name} (γ̇ t_col = {rate:.1e})"),
+        rate,
+        pressure_held,
+        thermo: read_series(&dir.join("thermo.csv"))?,
+        mixing: optional("mixing.csv")?,
+        profiles: optional("profiles.csv")?,
+    })
+}
+
+fn last_strain(rows: &[Row]) -> f64 {
+    rows.last().map_or(0.0, |r| r["strain"])
+}
+
+/// Runs the task.
+pub fn run(args: &[String]) -> Result<()> {
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    let mut out = PathBuf::from("studies/results/compare");
+    let mut window: f64 = 100.0;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--out" => out = it.next().context("--out takes a folder")?.into(),
+            "--window" => {
+                window = it
+                    .next()
+                    .context("--window takes a strain")?
+                    .parse()
+                    .context("--window takes a number")?
+            }
+            _ => dirs.push(a.into()),
+        }
+    }
+    if dirs.is_empty() {
+        dirs = [
+            "studies/results/rate-7.6e-3",
+            "studies/results/rate-2.4e-3",
+            "studies/results/volume-2.4e-3",
+            "studies/results/pressure-2.4e-3",
+        ]
+        .iter()
+        .map(PathBuf::from)
+        .filter(|d| d.join("thermo.csv").is_file())
+        .collect();
+    }
+    let runs: Vec<Run> = dirs.iter().map(|d| load(d)).collect::<Result<_>>()?;
+    std::fs::create_dir_all(&out)?;
+    let pick = |rows: &[Row], x: &str, y: &str, scale: f64| -> Vec<(f64, f64)> {
+        rows.iter().map(|r| (r[x], r[y] * scale)).collect()
+    };
+    let line = |name: String, points: Vec<(f64, f64)>| Series {
+        name,
+        points,
+        markers: false,
+    };
+    let mut written = Vec::new();
+    let mut chart = |file: &str, title: &str, x: &str, y: &str, series: &[Series]| -> Result<()> {
+        let path = out.join(file);
+        line_chart(&path, title, x, y, series)?;
+        written.push(path);
+        Ok(())
+    };
+    let pressure: Vec<Series> = runs
+        .iter()
+        .map(|r| line(r.label.clone(), pick(&r.thermo, "strain", "P_kn", 1.0)))
+        .collect();
+    chart(
+        "pressure.png",
+        "P/k_n against strain (transients: not steady)",
+        "shear strain γ",
+        "P / k_n",
+        &pressure,
+    )?;
+    let shear: Vec<Series> = runs
+        .iter()
+        .map(|r| line(r.label.clone(), pick(&r.thermo, "strain", "sxz_kn", -1.0)))
+        .collect();
+    chart(
+        "shear_stress.png",
+        "τ/k_n = −σ_xz/k_n against strain (transients: not steady)",
+        "shear strain γ",
+        "τ / k_n",
+        &shear,
+    )?;
+    for plane in [0.0, 27.0] {
+        let series: Vec<Series> = runs
+            .iter()
+            .map(|r| {
+                let rows: Vec<Row> = r
+                    .mixing
+                    .iter()
+                    .filter(|m| m["plane_z"] == plane)
+                    .cloned()
+                    .collect();
+                line(r.label.clone(), pick(&rows, "strain", "delta_theta", 1.0))
+            })
+            .collect();
+        chart(
+            &format!("mixing_z{plane}.png"),
+            &format!("⟨δΘ⟩ in the z-plane {plane} against strain"),
+            "shear strain γ",
+            "⟨δΘ⟩",
+            &series,
+        )?;
+    }
+    // the velocity profile over each run's last window, weighted by grain samples
+    let profiles: Vec<Series> = runs
+        .iter()
+        .map(|r| {
+            let from = last_strain(&r.profiles) - window.min(0.5 * last_strain(&r.profiles));
+            let mut layers: Vec<(f64, f64, f64)> = Vec::new();
+            for p in r.profiles.iter().filter(|p| p["strain"] >= from) {
+                let (z, v, n) = (p["z_over_L"], p["vx_over_vaff"], p["samples"]);
+                match layers.iter_mut().find(|l| l.0 == z) {
+                    Some(l) => {
+                        l.1 += v * n;
+                        l.2 += n;
+                    }
+                    None => layers.push((z, v * n, n)),
+                }
+            }
+            layers.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let points = layers
+                .into_iter()
+                .filter(|l| l.2 > 0.0)
+                .map(|(z, v, n)| (v / n, z))
+                .collect();
+            Series {
+                name: format!("{}, γ ≥ {from:.0}", r.label),
+                points,
+                markers: true,
+            }
+        })
+        .collect();
+    chart(
+        "profiles.png",
+        "v_x/v_aff against z/L over each run's last window",
+        "v_x / v_aff",
+        "z / L",
+        &profiles,
+    )?;
+    // the window's means against the rate, log10 axes, with the paper's lines
+    let mean = |rows: &[Row], key: &str, scale: f64| {
+        let last = last_strain(rows);
+        let from = last - window.min(0.5 * last);
+        let inside: Vec<f64> = rows
+            .iter()
+            .filter(|r| r["strain"] >= from)
+            .map(|r| r[key] * scale)
+            .collect();
+        inside.iter().sum::<f64>() / inside.len().max(1) as f64
+    };
+    let points = |key: &str, scale: f64| -> Vec<(f64, f64)> {
+        runs.iter()
+            .filter(|r| !r.pressure_held)
+            .map(|r| (r.rate.log10(), mean(&r.thermo, key, scale).log10()))
+            .collect()
+    };
+    let (lo, hi) = runs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
+            (a.min(r.rate.log10()), b.max(r.rate.log10()))
+        });
+    let bagnold = |a: f64| -> Vec<(f64, f64)> {
+        (0..=20)
+            .map(|i| {
+                let x = lo - 0.3 + (hi - lo + 0.6) * f64::from(i) / 20.0;
+                (x, a.log10() + 2.0 * x)
+            })
+            .collect()
+    };
+    chart(
+        "rate_dependence.png",
+        "Constant-volume window means against the rate, with the paper's lines (log10)",
+        "log10 γ̇ t_col",
+        "log10 (stress / k_n)",
+        &[
+            Series {
+                name: "P/k_n (dem, last window)".into(),
+                points: points("P_kn", 1.0),
+                markers: true,
+            },
+            Series {
+                name: "τ/k_n (dem, last window)".into(),
+                points: points("sxz_kn", -1.0),
+                markers: true,
+            },
+            line("paper: P/k_n = 180 (γ̇ t_col)²".into(), bagnold(180.0)),
+            line("paper: τ/k_n = 62 (γ̇ t_col)²".into(), bagnold(62.0)),
+        ],
+    )?;
+    for p in &written {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
