@@ -20,9 +20,10 @@
 //! order of their terms: across thread counts, re-orderings and resumes, bit for bit.
 
 use crate::integrator::{Integrator, StepSize};
-use crate::law::{PairGeometry, PairLaw, StoredEnergy, WallGeometry, WallLaw};
+use crate::law::{PairLaw, StoredEnergy, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::force::pass::{PAIR_CHUNK, WALL_CHUNK};
+use crate::sim::state::{pair_geometry, wall_geometry};
 use crate::sim::{GRAIN_CHUNK, Simulation, team_members};
 use crate::team::part_len;
 use crate::vector::{Vec3, ZERO};
@@ -324,25 +325,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     pub fn stored_energy(&self) -> Option<StoredEnergy> {
         let g = &self.grains;
         let (mut normal, mut tangential) = (ExactSum::default(), ExactSum::default());
+        let current = |i: usize| (g.velocity[i], g.spin[i]);
         for (k, pair) in self.pairs.pairs.iter().enumerate() {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let branch = self.domain.minimum_image(g.position[i] - g.position[j]);
-            let distance = branch.norm();
-            let overlap = g.radius[i] + g.radius[j] - distance;
-            if overlap <= 0.0 {
+            let Some(geometry) = pair_geometry(&self.domain, g, (i, j), current(i), current(j))
+            else {
                 continue;
-            }
-            let geometry = PairGeometry {
-                normal: branch * (1.0 / distance),
-                distance,
-                overlap,
-                radius_i: g.radius[i],
-                radius_j: g.radius[j],
-                mass_i: g.mass[i],
-                mass_j: g.mass[j],
-                relative_velocity: g.velocity[i] - g.velocity[j],
-                spin_i: g.spin[i],
-                spin_j: g.spin[j],
             };
             let e = self
                 .pair_law
@@ -353,19 +341,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         for (c, h) in self.wall_candidates.iter().zip(&self.wall_history) {
             let i = c.grain as usize;
             let wall = &self.domain.walls[c.wall as usize];
-            let distance = wall.signed_distance(g.position[i].z).abs();
-            let overlap = g.radius[i] - distance;
-            if overlap <= 0.0 {
+            let Some(geometry) = wall_geometry(wall, g, i, current(i)) else {
                 continue;
-            }
-            let geometry = WallGeometry {
-                normal: wall.normal(),
-                distance,
-                overlap,
-                radius: g.radius[i],
-                mass: g.mass[i],
-                relative_velocity: g.velocity[i] - wall.velocity,
-                spin: g.spin[i],
             };
             let e = self.wall_law.stored_energy(&geometry, h)?;
             normal.add(e.normal);
@@ -409,7 +386,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             StepSize { dt, half_dt: 0.0 }
         };
         let integrator = &self.integrator;
-        let (position, radius, mass) = (&g.position[..], &g.radius[..], &g.mass[..]);
+        let radius = &g.radius[..];
         let domain = &self.domain;
         let (pair_law, wall_law) = (&self.pair_law, &self.wall_law);
         let half_step =
@@ -448,20 +425,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                     }
                     // the dashpots' forces at the geometry the law saw (the
                     // half-step velocities)
-                    let ((vi, wi), (vj, wj)) = (half_step(i), half_step(j));
-                    let branch = domain.minimum_image(position[i] - position[j]);
-                    let distance = branch.norm();
-                    let geometry = PairGeometry {
-                        normal: branch * (1.0 / distance),
-                        distance,
-                        overlap: radius[i] + radius[j] - distance,
-                        radius_i: radius[i],
-                        radius_j: radius[j],
-                        mass_i: mass[i],
-                        mass_j: mass[j],
-                        relative_velocity: vi - vj,
-                        spin_i: wi,
-                        spin_j: wj,
+                    let Some(geometry) =
+                        pair_geometry(domain, g, (i, j), half_step(i), half_step(j))
+                    else {
+                        continue;
                     };
                     if let Some(damping) = pair_law.damping_forces(&geometry, d) {
                         w.normal_damping.add(damping.normal.dot(&v) * dt);
@@ -493,16 +460,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         w.sliding.add(t * dt);
                     }
                     w.wall_drive.add(f.total().dot(&wall.velocity) * dt);
-                    let (vi, wi) = half_step(i);
-                    let distance = wall.signed_distance(position[i].z).abs();
-                    let geometry = WallGeometry {
-                        normal: wall.normal(),
-                        distance,
-                        overlap: radius[i] - distance,
-                        radius: radius[i],
-                        mass: mass[i],
-                        relative_velocity: vi - wall.velocity,
-                        spin: wi,
+                    let Some(geometry) = wall_geometry(wall, g, i, half_step(i)) else {
+                        continue;
                     };
                     if let Some(damping) = wall_law.damping_forces(&geometry, f) {
                         w.normal_damping.add(damping.normal.dot(&v) * dt);

@@ -4,7 +4,7 @@
 use crate::domain::WallSide;
 use crate::error::CoreError;
 use crate::integrator::{Integrator, StepSize};
-use crate::law::{PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallLaw};
+use crate::law::{PairForce, PairGeometry, PairLaw, StepInfo, WallForce, WallGeometry, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
 use crate::sim::force::layout::{PairSlot, WallCandidate};
@@ -99,18 +99,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             let (normal_force, tangential_force) = if self.record_details {
                 (self.details[k].normal, self.details[k].tangential)
             } else if !self.keep_pair_forces {
-                let ((velocity_i, spin_i), (velocity_j, spin_j)) = (force_time(i), force_time(j));
-                let geometry = PairGeometry {
-                    normal: branch * (1.0 / distance),
-                    distance,
-                    overlap,
-                    radius_i: g.radius[i],
-                    radius_j: g.radius[j],
-                    mass_i: g.mass[i],
-                    mass_j: g.mass[j],
-                    relative_velocity: velocity_i - velocity_j,
-                    spin_i,
-                    spin_j,
+                let Some(geometry) =
+                    pair_geometry(&self.domain, g, (i, j), force_time(i), force_time(j))
+                else {
+                    continue;
                 };
                 let mut history = self.pair_history.values[k];
                 let f = self.pair_law.force(&geometry, &mut history, &info);
@@ -275,4 +267,52 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             + self.wall_detached.capacity() * size_of::<(u32, u8, W::History)>()
             + self.reference_positions.capacity() * size_of::<Vec3>()
     }
+}
+
+/// The geometry of the pair `(i, j)` at the grains' positions, with `(velocity, spin)`
+/// of each as given (the force evaluation's half-step ones, or the current ones), as
+/// the force pass computes it to round-off; `None` when the grains do not touch.
+pub(crate) fn pair_geometry(
+    domain: &crate::domain::Domain,
+    g: &crate::grains::Grains,
+    (i, j): (usize, usize),
+    (velocity_i, spin_i): (Vec3, Vec3),
+    (velocity_j, spin_j): (Vec3, Vec3),
+) -> Option<PairGeometry> {
+    let branch = domain.minimum_image(g.position[i] - g.position[j]);
+    let distance = branch.norm();
+    let overlap = g.radius[i] + g.radius[j] - distance;
+    (overlap > 0.0).then(|| PairGeometry {
+        normal: branch * (1.0 / distance),
+        distance,
+        overlap,
+        radius_i: g.radius[i],
+        radius_j: g.radius[j],
+        mass_i: g.mass[i],
+        mass_j: g.mass[j],
+        relative_velocity: velocity_i - velocity_j,
+        spin_i,
+        spin_j,
+    })
+}
+
+/// The geometry of grain `i` on `wall` with its `(velocity, spin)` as given, as the
+/// force pass computes it; `None` when it does not touch.
+pub(crate) fn wall_geometry(
+    wall: &crate::domain::Wall,
+    g: &crate::grains::Grains,
+    i: usize,
+    (velocity, spin): (Vec3, Vec3),
+) -> Option<WallGeometry> {
+    let distance = wall.signed_distance(g.position[i].z).abs();
+    let overlap = g.radius[i] - distance;
+    (overlap > 0.0).then(|| WallGeometry {
+        normal: wall.normal(),
+        distance,
+        overlap,
+        radius: g.radius[i],
+        mass: g.mass[i],
+        relative_velocity: velocity - wall.velocity,
+        spin,
+    })
 }
