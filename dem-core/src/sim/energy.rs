@@ -261,13 +261,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
         let initial = self.energy_levels();
         let power = self.step_work();
-        self.energy = Some(EnergyTally {
+        self.energy = Some(Box::new(EnergyTally {
             sum: power,
             first: power,
             last: power,
             initial,
             steps: 0,
-        });
+        }));
         Ok(())
     }
 
@@ -278,7 +278,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
 
     /// The energy tally, when on.
     pub fn energy_tally(&self) -> Option<&EnergyTally> {
-        self.energy.as_ref()
+        self.energy.as_deref()
     }
 
     /// Restores a tally saved with the state just restored (a checkpoint), so that it
@@ -287,7 +287,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         if tally.is_some() {
             self.set_record_details(true);
         }
-        self.energy = tally;
+        self.energy = tally.map(Box::new);
     }
 
     /// The energy balance now, when the tally is on.
@@ -355,7 +355,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     }
 
     /// Tallies the step just taken (forces of this evaluation, full-step velocities).
+    #[inline]
     pub(crate) fn tally_step(&mut self) {
+        if self.energy.is_some() {
+            self.tally_step_on();
+        }
+    }
+
+    /// [`tally_step`](Self::tally_step) while the tally is on.
+    #[cold]
+    #[inline(never)]
+    fn tally_step_on(&mut self) {
         if self.energy.is_none() {
             return;
         }

@@ -113,8 +113,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     boundary_slots: Vec<PairSlot>,
     record_details: bool,
     details: Vec<PairForce>,
-    /// The energy tally, while on.
-    energy: Option<energy::EnergyTally>,
+    /// The energy tally, while on (boxed: the engine's hot fields stay together).
+    energy: Option<Box<energy::EnergyTally>>,
     /// Incident boundary pairs of every grain.
     incidence: Incidence,
     /// The inner list ([`EngineSettings::inner_skin`]).
