@@ -143,8 +143,18 @@ impl EnergyLevels {
     }
 }
 
-/// The engine's running energy tally (see the [module](self) docs): kept while on
-/// ([`Simulation::start_energy_tally`]) and saved in checkpoints.
+/// The engine's running energy tally, kept while on ([`Simulation::start_energy_tally`])
+/// and saved in checkpoints.
+///
+/// A step's work is `P δt`, with the power `P = Σ F·v + τ·ω` of the step's forces at the
+/// step's full velocities; summed by the trapezoid rule, that is exactly velocity
+/// Verlet's change of the kinetic energy, up to a boundary term `δt²/8m (|F_end|² −
+/// |F_start|²)` that does not grow with the run. The works are kept by kind
+/// ([`WorkTerms`]): normal and tangential contact forces (pairs; walls in the wall's
+/// frame), their dashpots' parts (the forces the laws report with
+/// [`PairLaw::damping_forces`] and [`WallLaw::damping_forces`], at the geometry they saw),
+/// the part at sliding contacts, the walls' motion `F·v_w`, and global damping. Sums are
+/// fixed point ([`ExactSum`]): the same bits on any thread count.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnergyTally {
     /// `Σ P δt` over the evaluations since the start, the start's included.
