@@ -39,7 +39,7 @@ const TASKS: &[Task] = &[
     },
     Task {
         name: "reproduce",
-        summary: "the paper's figure set at this machine's scale and report.md (--quick, --out DIR, --strain S, --no-large)",
+        summary: "the paper's figure set at this machine's scale and report.md (--quick, --out DIR, --strain S, --no-large); --campaign runs or resumes the long campaigns of studies/ at low priority",
         run: reproduce::run,
     },
     Task {

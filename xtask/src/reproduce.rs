@@ -1,4 +1,4 @@
-//! `cargo xtask reproduce [--quick] [--out DIR] [--strain S] [--no-large]`: the paper's
+//! `cargo xtask reproduce [--quick] [--out DIR] [--strain S] [--no-large] [--campaign]`: the paper's
 //! figure set at a scale this machine can do, and `report.md` with what this run found
 //! for each of the paper's claims.
 //!
@@ -8,6 +8,13 @@
 //! - `rates`: the 13147-grain system at five rates γ̇ t_col = 2.4e-2 … 2.4e-4 (two
 //!   decades at the high end of the paper's sweep), sheared to `--strain` (default 5);
 //! - `large`: the 131420-grain system at 2.4e-3 for a short strain (0.5).
+//!
+//! `--campaign` instead runs (or resumes) the long campaigns of `studies/` (issue 26)
+//! one after the other, at low priority (`nice -n 19`), each in its committed results
+//! folder: a finished run is skipped, one that blew up is reported and skipped (the
+//! model's limit, see its README), one with a checkpoint is resumed. Ctrl-C pauses the
+//! running one with a checkpoint; the same command continues. At the end it redraws
+//! `studies/results/compare/` and `studies/results/reconciliation.md`.
 //!
 //! `--quick` runs the same pipeline on a 150-grain system (types 1–6, L = 12, three
 //! rates, γ = 0.2) in about a minute: a check of the pipeline, not of the physics.
@@ -21,6 +28,7 @@ use std::process::Command;
 
 struct Options {
     quick: bool,
+    campaign: bool,
     out: PathBuf,
     strain: f64,
     large: bool,
@@ -29,6 +37,7 @@ struct Options {
 fn parse(args: &[String]) -> Result<Options> {
     let mut o = Options {
         quick: false,
+        campaign: false,
         out: PathBuf::from("runs/reproduce"),
         strain: 5.0,
         large: true,
@@ -37,6 +46,7 @@ fn parse(args: &[String]) -> Result<Options> {
     while let Some(a) = it.next() {
         match a.as_str() {
             "--quick" => o.quick = true,
+            "--campaign" => o.campaign = true,
             "--no-large" => o.large = false,
             "--out" => o.out = PathBuf::from(it.next().context("--out needs a folder")?),
             "--strain" => {
@@ -50,7 +60,7 @@ fn parse(args: &[String]) -> Result<Options> {
                 }
             }
             other => bail!(
-                "reproduce: unknown option {other:?}; allowed: --quick, --out DIR, --strain S, --no-large"
+                "reproduce: unknown option {other:?}; allowed: --quick, --out DIR, --strain S, --no-large, --campaign"
             ),
         }
     }
@@ -167,6 +177,98 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
+/// The campaigns of `studies/` with their results folders, in the order they run.
+const CAMPAIGNS: [(&str, &str); 3] = [
+    (
+        "studies/campaign-2.4e-3.toml",
+        "studies/results/rate-2.4e-3",
+    ),
+    (
+        "studies/campaign-7.6e-3.toml",
+        "studies/results/rate-7.6e-3",
+    ),
+    (
+        "studies/campaign-2.4e-2.toml",
+        "studies/results/rate-2.4e-2",
+    ),
+];
+
+/// Runs or resumes every campaign (see the module docs), then redraws the comparison.
+fn campaigns(root: &Path, dem: &Path) -> Result<()> {
+    // (the comparison's default folders are relative to the workspace root)
+    std::env::set_current_dir(root).with_context(|| format!("cannot enter {}", root.display()))?;
+    for (study, dir) in CAMPAIGNS {
+        let (study, dir) = (root.join(study), root.join(dir));
+        let status = std::fs::read_to_string(dir.join("run.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["status"].as_str().map(String::from));
+        let resumable = std::fs::read_dir(dir.join("checkpoints"))
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(false);
+        // (a folder whose run was withdrawn keeps only its blow-up reports)
+        let reported = std::fs::read_dir(&dir)
+            .map(|d| {
+                d.flatten()
+                    .any(|e| e.file_name().to_string_lossy().starts_with("blowup"))
+            })
+            .unwrap_or(false);
+        let status = if reported && status.is_none() {
+            Some("blew-up".to_string())
+        } else {
+            status
+        };
+        match status.as_deref() {
+            Some("finished") => {
+                println!("{}: finished, skipped", dir.display());
+                continue;
+            }
+            Some("blew-up") => {
+                println!(
+                    "{}: blew up (see its blowup.txt and README), skipped",
+                    dir.display()
+                );
+                continue;
+            }
+            _ => {}
+        }
+        let mut command = Command::new("nice");
+        command.args(["-n", "19"]).arg(dem);
+        if resumable {
+            command.arg("resume").arg(&dir);
+        } else {
+            command.arg("run").arg(&study).arg("--out").arg(&dir);
+        }
+        println!("{}: {:?}", dir.display(), command);
+        let status = command
+            .current_dir(root)
+            .status()
+            .with_context(|| format!("cannot start {}", dem.display()))?;
+        match status.code() {
+            Some(0) => {}
+            Some(130) => {
+                println!(
+                    "paused with a checkpoint; run `cargo xtask reproduce --campaign` again to continue"
+                );
+                return Ok(());
+            }
+            _ => bail!(
+                "{} stopped ({status}); see its run.json and blowup.txt",
+                dir.display()
+            ),
+        }
+    }
+    let results = root.join("studies/results");
+    crate::compare::run(&[
+        "--out".into(),
+        results.join("compare").display().to_string(),
+    ])?;
+    crate::reconcile::run(&[
+        "--out".into(),
+        results.join("reconciliation.md").display().to_string(),
+    ])
+}
+
 /// Runs `dem run STUDY --out DIR`.
 fn run_dem(dem: &Path, study: &Path, out: &Path) -> Result<()> {
     let status = Command::new(dem)
@@ -197,7 +299,14 @@ pub fn run(args: &[String]) -> Result<()> {
     if !status.success() {
         bail!("building the dem binary failed");
     }
-    let dem = root.join("target/release/dem");
+    // (where cargo put it: CARGO_TARGET_DIR when set, else the workspace's target/)
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    let dem = target.join("release/dem");
+    if o.campaign {
+        return campaigns(&root, &dem);
+    }
     std::fs::create_dir_all(&o.out)
         .with_context(|| format!("cannot create {}", o.out.display()))?;
     let rates_toml = o.out.join("rates.toml");
