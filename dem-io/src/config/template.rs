@@ -264,7 +264,7 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     (
         "sampling",
         "energy_every",
-        "energy balance (energy.csv: kinetic and stored energies, the walls' work, dissipation by normal and tangential forces and global damping, the balance residual) every this many samples; 0: none. While on, every step tallies the work of every force, which slows the run",
+        "energy balance (energy.csv: kinetic and stored energies, the walls' work, dissipation by the normal and tangential dashpots, friction, the normal springs and global damping, the balance residual) every this many samples; 0: none. While on, every step tallies the work of every force, which makes the run about twice as slow",
     ),
     (
         "sampling",
