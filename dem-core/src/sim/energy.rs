@@ -281,7 +281,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         Ok(())
     }
 
-    /// Stops the energy tally.
+    /// Stops the energy tally (the per-pair details stay recorded until
+    /// [`set_record_details`](Self::set_record_details)`(false)`).
     pub fn stop_energy_tally(&mut self) {
         self.energy = None;
     }
