@@ -72,7 +72,7 @@ fn energy_rows(dir: &Path) -> Vec<std::collections::HashMap<String, f64>> {
 /// start; the walls' work goes into dissipation (normal and tangential dashpots and
 /// friction each > 0) and
 /// into the packing's energies, with a residual below 1e-4 of the energy dissipated
-/// (the integrator's O(δt²); measured on this study about 1e-6); the figure is drawn.
+/// (the integrator's O(δt²)); the figure is drawn.
 /// Stopped at step 4000 (a sync step inside the shear) and resumed, the run writes the
 /// same `energy.csv` bytes as the run that never stopped.
 #[test]

@@ -4,7 +4,7 @@
 //! - With a conservative model (Hooke normal, linear tangential spring, no damping,
 //!   friction too high to slide, elastic walls, no global damping) nothing is
 //!   dissipated but the springs erased when contacts break, and the residual is the
-//!   integrator's: it stays bounded over 10⁴ steps and falls ~4× when `δt` halves.
+//!   integrator's: it stays bounded over 10⁴ steps and is second order in `δt`.
 //! - With the paper's model, sheared, the residual and the Hertz springs' loss stay a
 //!   small fraction of the energy dissipated, and the dashpots (normal, tangential)
 //!   and friction each dissipate.
@@ -110,9 +110,10 @@ fn conservative_run(dt: f64, steps: u64) -> (f64, f64, f64, f64) {
 
 /// The conservative model over 10⁴ steps: the residual and the normal dissipation
 /// at the integrator's level (bound 5e-4 of the energy at the start at δt = 2e-5,
-/// where ω δt ≈ 0.03 for the stiffest contact; measured 6e-5 and 9e-5) and second
-/// order in δt (halving δt divides both by more than 3; measured 4.0), while the
-/// system trades more than a tenth of its energy between kinetic and stored. The tangential dissipation
+/// where ω δt ≈ 0.03 for the stiffest contact, a bound several times what velocity
+/// Verlet leaves there) and second order in δt (halving δt divides both by more than
+/// 3, the exact factor being 4), while the system trades more than a tenth of its
+/// energy between kinetic and stored (the test prints the figures). The tangential dissipation
 /// is that of springs erased when their contacts break: ≥ 0 up to the same level.
 #[test]
 fn a_conservative_model_balances_to_the_integrators_order() {
@@ -164,8 +165,8 @@ fn sheared_paper(threads: usize, steps: u64) -> dem_core::EnergyBook {
 
 /// The paper's model under shear: the walls' work goes into dissipation (dashpots and
 /// friction each > 0; the elastic Hertz springs' loss, like the residual, small) and the residual stays
-/// below 1e-4 of the energy dissipated (measured 1e-5 over 4000 steps; the residual
-/// is the integrator's O(δt²), largest at the jammed packing's stiffest contacts).
+/// below 1e-4 of the energy dissipated (the residual is the integrator's O(δt²),
+/// largest at the jammed packing's stiffest contacts; the test prints it).
 #[test]
 fn the_paper_model_under_shear_accounts_for_the_walls_work() {
     let book = sheared_paper(1, 4000);

@@ -472,7 +472,6 @@ impl Measure for Energy {
         let Some(book) = sample.energy else {
             return Ok(Vec::new());
         };
-        let stored = book.now.stored.unwrap_or_default();
         let nan = f64::NAN;
         // (+ 0.0: a dissipation of nothing yet is −0 as a negated work, written as 0)
         let d = book.dissipation();
@@ -484,8 +483,8 @@ impl Measure for Energy {
             strain: sample.strain,
             kinetic_translational: book.now.kinetic_translational,
             kinetic_rotational: book.now.kinetic_rotational,
-            elastic_normal: book.now.stored.map_or(nan, |_| stored.normal),
-            elastic_tangential: book.now.stored.map_or(nan, |_| stored.tangential),
+            elastic_normal: book.now.stored.map_or(nan, |s| s.normal),
+            elastic_tangential: book.now.stored.map_or(nan, |s| s.tangential),
             wall_work: book.work.wall_drive,
             dissipated_normal_damping: of(|d| d.normal_damping),
             dissipated_tangential_damping: of(|d| d.tangential_damping),

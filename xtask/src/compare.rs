@@ -8,6 +8,7 @@
 
 use crate::reconcile::read_series;
 use anyhow::{Context, Result};
+use dem_io::config::{Config, TopWallControl};
 use dem_io::plot::{Series, line_chart};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -44,12 +45,7 @@ fn load(dir: &Path) -> Result<Run> {
             Ok(Vec::new())
         }
     };
-    let study = std::fs::read_to_string(dir.join("study.toml")).unwrap_or_default();
-    let pressure_held = study.lines().any(|l| {
-        l.split('#')
-            .next()
-            .is_some_and(|l| l.replace(' ', "") == "top=\"pressure\"")
-    });
+    let pressure_held = study_of(dir)?.walls.top == TopWallControl::Pressure;
     Ok(Run {
         label: format!("{name} (γ̇ t_col = {rate:.1e})"),
         rate,
@@ -58,6 +54,13 @@ fn load(dir: &Path) -> Result<Run> {
         mixing: optional("mixing.csv")?,
         profiles: optional("profiles.csv")?,
     })
+}
+
+/// The study a run folder was run with (its `study.toml`).
+pub(crate) fn study_of(dir: &Path) -> Result<Config> {
+    let path = dir.join("study.toml");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
+    Config::from_toml_str(&text).with_context(|| format!("{}", path.display()))
 }
 
 fn last_strain(rows: &[Row]) -> f64 {

@@ -12,17 +12,6 @@ use std::path::{Path, PathBuf};
 /// The paper's Bagnold prefactors for `P/k_n` and `τ/k_n` (SPEC "Bagnold scaling").
 const PAPER_PRESSURE: f64 = 180.0;
 const PAPER_SHEAR: f64 = 62.0;
-/// The powder's types (SPEC Table I): diameter and mass, for the t_col of each,
-/// `sqrt(m/(d k_n))`, in units of type 1's.
-const TYPES: [(f64, f64); 7] = [
-    (1.0, 1.0),
-    (1.23, 2.504),
-    (1.944, 5.161),
-    (2.212, 4.12),
-    (3.998, 41.85),
-    (4.269, 48.16),
-    (21.39, 13157.0),
-];
 
 /// One run's window means.
 struct Window {
@@ -75,8 +64,7 @@ fn window_of(dir: &Path, window: f64) -> Result<Window> {
     };
     let rate = number("strain_rate_tcol")?;
     let length = number("box_length")?;
-    // the engine's normal stiffness (the paper's; studies here do not change it)
-    let kn = 17e6;
+    let kn = crate::compare::study_of(dir)?.material.kn;
     let rows = read_series(&dir.join("thermo.csv"))?;
     let Some(last) = rows.last().map(|r| r["strain"]) else {
         bail!("{}: thermo.csv has no rows", dir.display());
@@ -110,12 +98,13 @@ fn window_of(dir: &Path, window: f64) -> Result<Window> {
     })
 }
 
-/// The t_col of the type whose ratio to type 1's is closest to `ratio`.
-fn nearest_type(ratio: f64) -> (usize, f64) {
-    TYPES
+/// The paper's grain type (SPEC Table I) whose t_col, `sqrt(m/(d k_n))` in units of
+/// type 1's, is closest to `ratio`, with that t_col.
+fn nearest_type(ratio: f64) -> (u32, f64) {
+    dem_core::Powder::paper()
+        .types
         .iter()
-        .enumerate()
-        .map(|(k, &(d, m))| (k + 1, (m / d).sqrt()))
+        .map(|t| (t.id, (t.mass / t.diameter).sqrt()))
         .min_by(|a, b| (a.1 - ratio).abs().total_cmp(&(b.1 - ratio).abs()))
         .unwrap_or((1, 1.0))
 }

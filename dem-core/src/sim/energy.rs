@@ -377,9 +377,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     #[cold]
     #[inline(never)]
     fn tally_step_on(&mut self) {
-        if self.energy.is_none() {
-            return;
-        }
         let power = self.step_work();
         if let Some(t) = self.energy.as_mut() {
             t.sum = t.sum.plus_terms(power);

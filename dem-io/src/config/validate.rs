@@ -26,8 +26,9 @@ pub const WEIGHT_PERCENT_TOLERANCE: f64 = 0.5;
 /// remove the energy anyway), so its bound is looser than the shear's
 /// `engine.max_step_fraction` (0.1): velocity Verlet is stable for `ω δt < 2`, and at
 /// `δt = t_col / 2` that holds for the normal Hertz spring of the smallest pair up to
-/// overlaps far beyond any packing's. The default preparation (FIRE's largest step
-/// 5e-5 × 2 = 1e-4 = 0.41 `t_col`) lies within it.
+/// overlaps far beyond any packing's. The default preparation (FIRE's largest step,
+/// `preparation.time_step × fire_max_time_step_factor`) lies within it, which the
+/// default study's check shows.
 pub const PREPARATION_STEP_FRACTION: f64 = 0.5;
 
 impl Config {
