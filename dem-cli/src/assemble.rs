@@ -1,18 +1,62 @@
 //! The concrete types the command line runs the study with: the paper's contact laws
-//! with the configured parameters, the neighbor structure chosen by `engine.neighbor`
-//! (boxed: `dyn` at the edge), and the thread pool.
+//! with the configured parameters, or the granular model that `material.contact`
+//! names; the neighbor structure chosen by `engine.neighbor` (boxed: `dyn` at the
+//! edge); and the thread pool.
 
 use anyhow::{Context, Result};
+use dem_contact::granular::{ChosenLaw, ChosenWall};
 use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::NeighborFinder;
 use dem_io::config::{Config, NeighborKind};
 use dem_neighbor::{BruteForce, CellList, HierarchicalGrid};
+use dem_study::{Outcome, PreparationReport, RunOptions};
+use std::path::Path;
 
-/// The study the CLI runs: the paper's laws, a neighbor structure picked at run time.
+/// The study of the paper's laws, a neighbor structure picked at run time.
 pub type PaperStudy = dem_study::Study<HertzMindlin, HertzWall, Box<dyn NeighborFinder>>;
 
-/// The engine of [`PaperStudy`].
-pub type Engine = dem_study::Engine<HertzMindlin, HertzWall, Box<dyn NeighborFinder>>;
+/// The study of a granular model named in `material.contact`.
+pub type GranularStudy = dem_study::Study<ChosenLaw, ChosenWall, Box<dyn NeighborFinder>>;
+
+/// The study the CLI runs: the paper's laws (with their batched kernel) unless the
+/// study file chooses a granular model. Each is its own monomorphized engine.
+pub enum AnyStudy {
+    /// The paper's Hertz–Mindlin law and wall.
+    Paper(PaperStudy),
+    /// The granular model of `material.contact` (boxed: its parts' parameters make
+    /// it the larger).
+    Granular(Box<GranularStudy>),
+}
+
+impl AnyStudy {
+    /// [`dem_study::Study::run`] with the study's laws.
+    pub fn run(
+        &self,
+        text: &str,
+        base: &Path,
+        dir: &Path,
+        options: &RunOptions<'_>,
+    ) -> dem_study::Result<Outcome> {
+        match self {
+            AnyStudy::Paper(s) => s.run(text, base, dir, options),
+            AnyStudy::Granular(s) => s.run(text, base, dir, options),
+        }
+    }
+
+    /// [`dem_study::Study::prepare`] with the study's laws.
+    pub fn prepare(
+        &self,
+        config: &Config,
+        text: &str,
+        dir: &Path,
+        options: &RunOptions<'_>,
+    ) -> dem_study::Result<Option<PreparationReport>> {
+        match self {
+            AnyStudy::Paper(s) => s.prepare(config, text, dir, options),
+            AnyStudy::Granular(s) => s.prepare(config, text, dir, options),
+        }
+    }
+}
 
 /// The pair law of the configuration: Hertz–Mindlin–Tsuji with `α` from the
 /// restitution by dem-contact's rule for the chosen damping mode.
@@ -58,13 +102,24 @@ pub fn finder(kind: NeighborKind) -> Box<dyn NeighborFinder> {
 }
 
 /// The study of `config`: its laws and its neighbor structure.
-pub fn study(config: &Config) -> Result<PaperStudy> {
+pub fn study(config: &Config) -> Result<AnyStudy> {
     let kind = config.engine.neighbor;
-    Ok(dem_study::Study::new(
-        pair_law(config)?,
-        wall_law(config)?,
-        move || finder(kind),
-    ))
+    Ok(match &config.material.contact {
+        None => AnyStudy::Paper(dem_study::Study::new(
+            pair_law(config)?,
+            wall_law(config)?,
+            move || finder(kind),
+        )),
+        Some(model) => AnyStudy::Granular(Box::new(dem_study::Study::new(
+            model
+                .law()
+                .context("invalid material.contact for the pair law")?,
+            model
+                .wall()
+                .context("invalid material.contact for the wall law")?,
+            move || finder(kind),
+        ))),
+    })
 }
 
 /// Sets up the global rayon pool: `threads` workers (0: one per core), the calling

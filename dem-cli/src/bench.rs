@@ -1,17 +1,27 @@
 //! `dem bench`: times the engine in the shear of the study's system.
 
-use crate::assemble::{self, Engine};
+use crate::assemble::{self, AnyStudy};
 use crate::commands::{cores, set_threads};
 use crate::input::read_study;
 use anyhow::{Context, Result, bail};
 use dem_analysis::median;
-use dem_contact::{HertzMindlin, HertzWall};
 use dem_core::team::MAX_THREADS;
+use dem_core::{NeighborFinder, PairLaw, WallLaw};
 use dem_core::{Vec3, WallSide};
+use dem_io::config::Config;
 use dem_study::{BlowUp, Scales, follow_reorder_schedule};
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
+
+/// The engine `dem bench` times: the study's laws, the neighbor structure it names.
+type Engine<P, W> = dem_study::Engine<P, W, Box<dyn NeighborFinder>>;
+
+/// What runs `n` steps of the engine, with the blow-up report on failure.
+type StepsRunner<'a, P, W> = dyn Fn(&mut Engine<P, W>, u64) -> Result<()> + Sync + 'a;
+
+/// The study `dem bench` runs.
+type Study<P, W> = dem_study::Study<P, W, Box<dyn NeighborFinder>>;
 
 /// What `dem bench` times: `steps` steps after `warmup`, on `threads` threads, or
 /// `rounds` rounds of `steps` steps on each of the `compare` thread counts in turn.
@@ -82,8 +92,7 @@ pub fn bench(
     plan: BenchPlan,
     allow_unstable: bool,
 ) -> Result<ExitCode> {
-    let BenchPlan { steps, warmup, .. } = plan;
-    if steps == 0 {
+    if plan.steps == 0 {
         bail!("--steps 0: bench times at least one step; give --steps N with N >= 1");
     }
     let compared = if plan.compare.is_empty() {
@@ -94,7 +103,26 @@ pub fn bench(
     let study_file = read_study(config)?;
     let text = study_file.text;
     let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
-    let study = assemble::study(&config)?;
+    match assemble::study(&config)? {
+        AnyStudy::Paper(study) => bench_study(study, state, &config, &text, plan, compared),
+        AnyStudy::Granular(study) => bench_study(*study, state, &config, &text, plan, compared),
+    }
+}
+
+/// `dem bench` with the study's laws.
+fn bench_study<P, W>(
+    study: Study<P, W>,
+    state: Option<&Path>,
+    config: &Config,
+    text: &str,
+    plan: BenchPlan,
+    compared: Option<Vec<usize>>,
+) -> Result<ExitCode>
+where
+    P: PairLaw + Clone + Send,
+    W: WallLaw + Clone + Send,
+{
+    let BenchPlan { steps, warmup, .. } = plan;
     let threads = match &compared {
         Some(counts) => {
             let list: Vec<String> = counts.iter().map(usize::to_string).collect();
@@ -102,23 +130,23 @@ pub fn bench(
         }
         None => format!(
             "{} threads",
-            set_threads(plan.threads, &config, plan.oversubscribe)?
+            set_threads(plan.threads, config, plan.oversubscribe)?
         ),
     };
     let mut sim = match state {
         Some(path) => {
-            let ckpt = dem_study::load_state::<HertzMindlin, HertzWall>(path)?;
-            study.engine_for(&config, &ckpt)?
+            let ckpt = dem_study::load_state::<P, W>(path)?;
+            study.engine_for(config, &ckpt)?
         }
         None => {
             println!("bench: no --state given; preparing the study's system first");
-            dem_study::check_memory(&config, plan.max_memory)?;
-            study.prepare_in_memory(&config, &text)?
+            dem_study::check_memory(config, plan.max_memory)?;
+            study.prepare_in_memory(config, text)?
         }
     };
     // as in the shear stage of a run
     sim.set_keep_pair_forces(false);
-    let scales = Scales::of_domain(&config, sim.domain());
+    let scales = Scales::of_domain(config, sim.domain());
     let v_aff = scales.wall_speed;
     sim.set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
     let n = sim.grains().len();
@@ -129,11 +157,11 @@ pub fn bench(
         config.shear.strain_rate_tcol
     );
     // re-ordered between steps as in the shear stage of a run, counted from here
-    follow_reorder_schedule(&mut sim, &config);
-    let blow_up = |sim: &Engine, e: dem_core::CoreError| -> anyhow::Error {
+    follow_reorder_schedule(&mut sim, config);
+    let blow_up = |sim: &Engine<P, W>, e: dem_core::CoreError| -> anyhow::Error {
         match BlowUp::from_error(
             &e,
-            &config,
+            config,
             (sim.time(), sim.grains()),
             &scales,
             ("bench", config.engine.settings.time_step),
@@ -143,7 +171,8 @@ pub fn bench(
             None => anyhow::Error::new(e).context("the engine failed"),
         }
     };
-    let run = |sim: &mut Engine, n: u64| -> Result<()> { sim.run(n).map_err(|e| blow_up(sim, e)) };
+    let run =
+        |sim: &mut Engine<P, W>, n: u64| -> Result<()> { sim.run(n).map_err(|e| blow_up(sim, e)) };
     if let Some(counts) = compared {
         return compare_threads(&mut sim, &run, &counts, plan.rounds, (steps, warmup));
     }
@@ -178,7 +207,7 @@ pub fn bench(
 
 /// The last lines of `dem bench`, for a rate of `rate` steps/s: `steps/s`,
 /// `grain-steps/s` and `bytes/grain`.
-fn bench_totals(sim: &Engine, rate: f64) -> Result<ExitCode> {
+fn bench_totals<P: PairLaw, W: WallLaw>(sim: &Engine<P, W>, rate: f64) -> Result<ExitCode> {
     let n = sim.grains().len();
     println!("steps/s: {rate:.2}");
     println!("grain-steps/s: {:.4e}", rate * n as f64);
@@ -192,9 +221,9 @@ fn bench_totals(sim: &Engine, rate: f64) -> Result<ExitCode> {
 /// `dem bench --compare-threads`: the warm-up on the first count, then `rounds`
 /// rounds of `steps` steps on each count in turn, each on a thread pool of its own
 /// (the engine's team follows the pool it runs in).
-fn compare_threads(
-    sim: &mut Engine,
-    run: &(dyn Fn(&mut Engine, u64) -> Result<()> + Sync),
+fn compare_threads<P: PairLaw + Send, W: WallLaw + Send>(
+    sim: &mut Engine<P, W>,
+    run: &StepsRunner<'_, P, W>,
     counts: &[usize],
     rounds: u32,
     (steps, warmup): (u64, u64),

@@ -276,6 +276,17 @@ fn jkr_tsuji_mindlin() {
     pair_case("jkr", jkr_law(MATERIAL.mindlin_stiffness()));
 }
 
+/// A JKR contact pulled apart breaks at LAMMPS's pull-off overlap `δ_c < 0`, not at
+/// `δ = 0`; a pair within that gap but never touched stays apart until it touches.
+#[test]
+fn jkr_pull_off() {
+    let law = jkr_law(MATERIAL.mindlin_stiffness());
+    // 1-2: R* = 1 * 0.8 / 1.8; the dump's break lies between steps 143 and 144
+    let gap = -law.normal.pull_off_overlap(0.8 / 1.8);
+    assert!(gap > 5e-4 && gap < 5.4e-4, "pull-off gap {gap}");
+    pair_case("jkr_pull_off", law);
+}
+
 #[test]
 fn rolling_and_twisting_sds() {
     pair_case(
@@ -373,4 +384,139 @@ fn wall_rolling_and_twisting_sds() {
 #[test]
 fn wall_rolling_sds_twisting_marshall() {
     wall_case("wall_rolling_marshall", marshall_law(), None);
+}
+
+/// The laws a study file names ([`ContactModel`], parts chosen at run time) replay the
+/// same dumps: the dispatch on the chosen models changes no operation.
+mod chosen {
+    use super::*;
+
+    fn model(text: &str) -> ContactModel {
+        toml::from_str(text).unwrap()
+    }
+
+    const JKR: &str = r#"
+        normal = { model = "jkr", material = { youngs_modulus = 2.7e6, poisson_ratio = 0.3 }, surface_energy = 20.0 }
+        damping = { model = "tsuji", restitution = 0.3 }
+    "#;
+
+    fn mindlin_null() -> String {
+        format!(
+            "tangential = {{ model = \"mindlin\", stiffness = {:e}, damping_ratio = 0.5, friction = 0.5 }}\n",
+            MATERIAL.mindlin_stiffness()
+        )
+    }
+
+    #[test]
+    fn hooke_velocity_linear_history() {
+        let m = model(
+            r#"
+            normal = { model = "hooke", stiffness = 5e4 }
+            damping = { model = "velocity", coefficient = 20.0 }
+            tangential = { model = "linear_history", stiffness = 2.5e4, damping_ratio = 0.5, friction = 0.5 }
+            "#,
+        );
+        replay("hooke", m.law().unwrap(), HertzWall::paper(), false, None);
+        replay(
+            "wall_hooke",
+            m.law().unwrap(),
+            m.wall().unwrap(),
+            true,
+            None,
+        );
+    }
+
+    #[test]
+    fn jkr_and_its_pull_off() {
+        let m = model(&format!("{JKR}{}", mindlin_null()));
+        replay("jkr", m.law().unwrap(), HertzWall::paper(), false, None);
+        replay(
+            "jkr_pull_off",
+            m.law().unwrap(),
+            HertzWall::paper(),
+            false,
+            None,
+        );
+    }
+
+    #[test]
+    fn material_tsuji_rescale() {
+        let m = model(&format!(
+            r#"
+            normal = {{ model = "hertz/material", material = {{ youngs_modulus = 2.7e6, poisson_ratio = 0.3 }} }}
+            damping = {{ model = "tsuji", restitution = 0.6 }}
+            tangential = {{ model = "mindlin_rescale", stiffness = {:e}, damping_ratio = 0.5, friction = 0.5 }}
+            "#,
+            MATERIAL.mindlin_stiffness()
+        ));
+        replay(
+            "material_tsuji_rescale",
+            m.law().unwrap(),
+            HertzWall::paper(),
+            false,
+            None,
+        );
+    }
+
+    #[test]
+    fn rolling_and_twisting() {
+        let m = model(&format!(
+            r#"
+            normal = {{ model = "hertz/material", material = {{ youngs_modulus = 2.7e6, poisson_ratio = 0.3 }} }}
+            damping = {{ model = "tsuji", restitution = 0.6 }}
+            {}
+            rolling = {{ model = "sds", stiffness = 2e4, damping = 10.0, friction = 0.1 }}
+            twisting = {{ model = "sds", stiffness = 500.0, damping = 1.0, friction = 0.05 }}
+            "#,
+            mindlin_null()
+        ));
+        replay(
+            "rolling_twisting_sds",
+            m.law().unwrap(),
+            HertzWall::paper(),
+            false,
+            None,
+        );
+        let m = model(
+            r#"
+            normal = { model = "hooke", stiffness = 5e4 }
+            damping = { model = "mass_velocity", coefficient = 20.0 }
+            tangential = { model = "linear_history", stiffness = 2.5e4, damping_ratio = 0.5, friction = 0.5 }
+            rolling = { model = "sds", stiffness = 2e4, damping = 10.0, friction = 0.1 }
+            twisting = { model = "marshall" }
+            "#,
+        );
+        replay(
+            "twisting_marshall",
+            m.law().unwrap(),
+            HertzWall::paper(),
+            false,
+            None,
+        );
+        replay(
+            "wall_rolling_marshall",
+            m.law().unwrap(),
+            m.wall().unwrap(),
+            true,
+            None,
+        );
+    }
+
+    #[test]
+    fn viscoelastic_on_a_wall() {
+        let m = model(
+            r#"
+            normal = { model = "hertz", stiffness = 2e6 }
+            damping = { model = "viscoelastic", coefficient = 200.0 }
+            tangential = { model = "mindlin", stiffness = 1e6, damping_ratio = 0.5, friction = 0.5 }
+            "#,
+        );
+        replay(
+            "wall_hertz_viscoelastic",
+            m.law().unwrap(),
+            m.wall().unwrap(),
+            true,
+            None,
+        );
+    }
 }

@@ -319,7 +319,8 @@ pub trait PairLaw: Sync {
     type History: ContactHistory;
 
     /// Force and torques on a touching pair, advancing `history` when
-    /// `step.advance_history`. Called only for `overlap > 0`; the engine resets the
+    /// `step.advance_history`. Called for `overlap > 0` (and for a held contact of a
+    /// law that [holds contacts apart](Self::HOLDS_APART)); the engine resets the
     /// history to `Default` when a contact breaks.
     fn force(
         &self,
@@ -349,6 +350,22 @@ pub trait PairLaw: Sync {
         for (l, &h) in lanes.iter().enumerate().take(batch.len) {
             out.set(l, &self.force(&batch.geometry(l), &mut histories[h], step));
         }
+    }
+
+    /// Whether a contact this law formed may hold after its grains part (`δ ≤ 0`), as
+    /// a cohesive contact does until it is pulled off. `false` (the default) keeps the
+    /// engine's test `δ > 0` alone, with no cost in its candidate loop.
+    const HOLDS_APART: bool = false;
+
+    /// How far apart (a gap `−δ ≥ 0`) two grains of reduced radius `reduced_radius`
+    /// may be pulled before a contact this law formed earlier breaks; read only when
+    /// [`HOLDS_APART`](Self::HOLDS_APART). It must not decrease with the reduced radius
+    /// (the engine bounds every pair's gap by the largest grains'). A held contact is
+    /// one whose history is not `Default`: a law that holds contacts apart keeps a
+    /// non-default history while in contact, and is then called with `overlap ≤ 0`.
+    /// A contact forms only at `δ > 0`.
+    fn holding_gap(&self, _reduced_radius: f64) -> f64 {
+        0.0
     }
 
     /// The elastic energy a touching pair stores with `history` (the energy
@@ -436,6 +453,17 @@ pub trait WallLaw: Sync {
         history: &mut Self::History,
         step: &StepInfo,
     ) -> WallForce;
+
+    /// Whether a grain's contact with a wall may hold after it leaves the wall, as
+    /// [`PairLaw::HOLDS_APART`].
+    const HOLDS_APART: bool = false;
+
+    /// How far from the wall (a gap `−δ ≥ 0`) a grain of radius `radius` may be pulled
+    /// before its contact breaks, as [`PairLaw::holding_gap`] (not decreasing with the
+    /// radius).
+    fn holding_gap(&self, _radius: f64) -> f64 {
+        0.0
+    }
 
     /// The elastic energy a grain on a wall stores with `history`, or `None` for a law
     /// that does not say (the default), as [`PairLaw::stored_energy`].

@@ -104,7 +104,8 @@ impl BlowUp {
         let _ = writeln!(
             r,
             "stiffness: material.kn = {:e}; blow-up guard engine.max_overlap_ratio = {}",
-            config.material.kn, config.engine.settings.max_overlap_ratio
+            config.normal_stiffness(),
+            config.engine.settings.max_overlap_ratio
         );
         let _ = writeln!(r, "hint: {hint}");
         let _ = writeln!(r, "last good state: {last_good}");

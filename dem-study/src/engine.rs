@@ -261,7 +261,7 @@ pub fn top_wall_drive(config: &Config, grains: &Grains) -> WallDrive {
                 by_id.iter().map(|g| g.1).sum()
             };
             WallDrive::Pressure(PressureControl {
-                pressure: w.pressure_kn * config.material.kn,
+                pressure: w.pressure_kn * config.normal_stiffness(),
                 mass,
                 damping_rate: w.damping_rate,
             })
@@ -353,7 +353,7 @@ pub fn check_imported(config: &Config, grains: &Grains, domain: &Domain) -> Resu
         return Ok(());
     };
     let v_r = overlap_speed(
-        config.material.kn,
+        config.normal_stiffness(),
         grains.radius[smallest],
         grains.mass[smallest],
     );
@@ -372,7 +372,7 @@ pub fn check_imported(config: &Config, grains: &Grains, domain: &Domain) -> Resu
             grains.id[i],
             grains.velocity[i].norm(),
             grains.radius[smallest],
-            config.material.kn
+            config.normal_stiffness()
         );
     }
     Ok(())

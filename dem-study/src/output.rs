@@ -177,7 +177,7 @@ impl Thermo {
     fn new(config: &Config) -> Self {
         Self {
             settings: ThermoSettings {
-                normal_stiffness: config.material.kn,
+                normal_stiffness: config.normal_stiffness(),
                 layers: config.sampling.temperature_layers as usize,
             },
         }
@@ -357,7 +357,7 @@ impl Walls {
             "normal_kn = load per area along the wall's normal into the box over k_n (positive in compression); shear_x_kn, shear_y_kn = f_x/(A k_n), f_y/(A k_n) with A = Lx Ly".into(),
         ];
         let walls = Self {
-            normal_stiffness: config.material.kn,
+            normal_stiffness: config.normal_stiffness(),
         };
         Series::new(walls, "walls.csv", preamble, schedule)
     }
@@ -537,7 +537,7 @@ impl FieldSeries {
         ];
         Some(Self {
             settings,
-            normal_stiffness: config.material.kn,
+            normal_stiffness: config.normal_stiffness(),
             schedule: Schedule {
                 every: samples.every.saturating_mul(every),
                 origin: samples.origin,
@@ -633,10 +633,10 @@ impl Frames {
                 at_end: false,
             },
             dir: None,
-            sliding: dem_io::SlidingRule::new(
-                config.material.friction,
-                config.material.wall_friction,
-            ),
+            sliding: {
+                let (pair, wall) = config.friction_coefficients();
+                dem_io::SlidingRule::new(pair, wall)
+            },
         }
     }
 

@@ -395,7 +395,7 @@ pub(crate) fn report<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
             ThermoRow::measure(
                 s,
                 &ThermoSettings {
-                    normal_stiffness: config.material.kn,
+                    normal_stiffness: config.normal_stiffness(),
                     layers: config.sampling.temperature_layers as usize,
                 },
                 0.0,

@@ -64,7 +64,7 @@ fn window_of(dir: &Path, window: f64) -> Result<Window> {
     };
     let rate = number("strain_rate_tcol")?;
     let length = number("box_length")?;
-    let kn = crate::compare::study_of(dir)?.material.kn;
+    let kn = crate::compare::study_of(dir)?.normal_stiffness();
     let rows = read_series(&dir.join("thermo.csv"))?;
     let Some(last) = rows.last().map(|r| r["strain"]) else {
         bail!("{}: thermo.csv has no rows", dir.display());

@@ -26,21 +26,27 @@
 //! which evaluates the lanes one by one with the scalar path (the paper's
 //! [`HertzMindlin`](crate::HertzMindlin) keeps its batched kernel).
 //!
-//! JKR: the engine calls a pair law only while `δ > 0` (dem-core's `PairLaw`
-//! contract), so a JKR contact breaks at `δ = 0` in the engine, not at LAMMPS's
-//! pull-off overlap [`Jkr::pull_off_overlap`]; the law itself is correct for
-//! `δ_c < δ ≤ 0` (tested on the law).
+//! JKR: a contact forms at `δ > 0` and holds, once formed, until the grains are pulled
+//! apart beyond the pull-off overlap [`Jkr::pull_off_overlap`] `δ_c < 0`, as LAMMPS's
+//! `jkr` holds it: the law says so through [`PairLaw::HOLDS_APART`] and
+//! [`PairLaw::holding_gap`], and marks a formed contact in its history
+//! ([`GranularHistory::touching`]).
 //!
 //! Replays: `bench/lammps/validation/` holds LAMMPS 29Sep2021 trajectories of these
 //! laws; all replay within 1e-9 except DMT, whose friction limit in that LAMMPS
 //! version is not the documented `μ|F_ne + 2F_pulloff|` used here (see its README).
 
+mod choice;
 mod damping;
 mod normal;
 pub mod resistance;
 mod tangential;
 mod wall;
 
+pub use choice::{
+    ChosenLaw, ChosenWall, ContactModel, DampingChoice, NormalChoice, RollingChoice,
+    TangentialChoice, TwistingChoice,
+};
 pub use damping::{
     DampingModel, MassVelocityDamping, TsujiDamping, TsujiParameters, VelocityDamping,
     ViscoelasticDamping, hooke_alpha_for_restitution,
@@ -122,6 +128,12 @@ pub struct GranularHistory<T, R, W> {
     pub rolling: R,
     /// The twist angle.
     pub twisting: W,
+    /// Whether the contact is formed, for a normal model whose contacts hold after the
+    /// grains part (JKR): it keeps the history live (not `Default`) while in contact,
+    /// which is how the engine tells a held contact from a pair that never touched.
+    /// Always `false` for the other models.
+    #[serde(default)]
+    pub touching: bool,
 }
 
 /// A granular pair law composed of parts (see the [module](self) docs).
@@ -208,10 +220,10 @@ where
         self.tangential.validate()?;
         self.rolling.validate()?;
         self.twisting.validate()?;
-        if T::NEEDS_HERTZ && !N::HERTZIAN {
+        if self.tangential.needs_hertz() && !self.normal.hertzian() {
             return Err(GranularError::Incompatible {
-                first: T::NAME,
-                second: N::NAME,
+                first: self.tangential.name(),
+                second: self.normal.name(),
                 why: "Mindlin's stiffness k_t a follows Hertz's contact radius; use linear_history with hooke",
             });
         }
@@ -233,6 +245,9 @@ where
         step: &StepInfo,
     ) -> Response {
         let n = c.normal;
+        if N::HOLDS_APART && self.normal.holds_apart() {
+            history.touching = true;
+        }
         let elastic = self.normal.response(c.overlap, c.reduced_radius);
         let eta = self
             .damping
@@ -256,7 +271,7 @@ where
         );
 
         let mut resistance_torque = Vec3::zeros();
-        if R::ACTIVE {
+        if R::ACTIVE && self.rolling.active() {
             let rolling_velocity = c.relative_spin.cross(&n) * c.reduced_radius;
             let f = self.rolling.force(
                 &mut history.rolling,
@@ -268,7 +283,7 @@ where
             );
             resistance_torque += n.cross(&f) * c.reduced_radius;
         }
-        if W::ACTIVE {
+        if W::ACTIVE && self.twisting.active() {
             let m = self.twisting.moment(
                 &mut history.twisting,
                 c.relative_spin.dot(&n),
@@ -299,6 +314,12 @@ where
 {
     type History = GranularHistory<T::State, R::State, W::State>;
 
+    const HOLDS_APART: bool = N::HOLDS_APART;
+
+    fn holding_gap(&self, reduced_radius: f64) -> f64 {
+        self.normal.holding_gap(reduced_radius)
+    }
+
     #[inline]
     fn force(&self, g: &PairGeometry, history: &mut Self::History, step: &StepInfo) -> PairForce {
         let contact = Contact {
@@ -324,7 +345,7 @@ where
     /// The normal model's potential and the tangential spring's energy, for laws
     /// without rolling or twisting springs (whose energies are not counted: `None`).
     fn stored_energy(&self, g: &PairGeometry, history: &Self::History) -> Option<StoredEnergy> {
-        if R::ACTIVE || W::ACTIVE {
+        if self.rolling.active() || self.twisting.active() {
             return None;
         }
         let reduced_radius = g.reduced_radius();

@@ -41,8 +41,36 @@ pub trait NormalModel: Copy + Send + Sync + std::fmt::Debug {
         total.abs()
     }
 
+    /// Whether a contact, once formed, holds after the grains part (JKR), out to
+    /// [`holding_gap`](Self::holding_gap).
+    const HOLDS_APART: bool = false;
+
+    /// The gap `−δ_c ≥ 0` out to which a formed contact of reduced radius
+    /// `reduced_radius` holds (0 for the models whose contacts break at `δ = 0`).
+    fn holding_gap(&self, reduced_radius: f64) -> f64 {
+        let _ = reduced_radius;
+        0.0
+    }
+
     /// Checks the parameters.
     fn validate(&self) -> Result<(), GranularError>;
+
+    /// The model's keyword ([`NAME`](Self::NAME); a model chosen at run time says which).
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    /// Whether this model's stiffness follows Hertz ([`HERTZIAN`](Self::HERTZIAN), or
+    /// the chosen model's).
+    fn hertzian(&self) -> bool {
+        Self::HERTZIAN
+    }
+
+    /// Whether this model's contacts hold apart ([`HOLDS_APART`](Self::HOLDS_APART),
+    /// or the chosen model's).
+    fn holds_apart(&self) -> bool {
+        Self::HOLDS_APART
+    }
 
     /// The potential of the elastic force at `overlap` (its integral from 0), or
     /// `None` for a model that does not say (the cohesive ones).
@@ -373,6 +401,12 @@ impl NormalModel for Jkr {
 
     const NAME: &'static str = "jkr";
     const HERTZIAN: bool = true;
+    const HOLDS_APART: bool = true;
+
+    /// `−δ_c` ([`Jkr::pull_off_overlap`]), which grows as `R*^{1/3}`.
+    fn holding_gap(&self, reduced_radius: f64) -> f64 {
+        -self.pull_off_overlap(reduced_radius)
+    }
 
     #[inline]
     fn response(&self, overlap: f64, reduced_radius: f64) -> NormalResponse {

@@ -36,6 +36,11 @@ pub trait RollingModel: Copy + Send + Sync + std::fmt::Debug {
 
     /// Checks the parameters.
     fn validate(&self) -> Result<(), GranularError>;
+
+    /// Whether this model acts ([`ACTIVE`](Self::ACTIVE), or the chosen model's).
+    fn active(&self) -> bool {
+        Self::ACTIVE
+    }
 }
 
 /// A twisting resistance model.
@@ -62,6 +67,11 @@ pub trait TwistingModel: Copy + Send + Sync + std::fmt::Debug {
 
     /// Checks the parameters.
     fn validate(&self) -> Result<(), GranularError>;
+
+    /// Whether this model acts ([`ACTIVE`](Self::ACTIVE), or the chosen model's).
+    fn active(&self) -> bool {
+        Self::ACTIVE
+    }
 }
 
 /// No rolling resistance.

@@ -107,6 +107,17 @@ pub trait TangentialModel: Copy + Send + Sync + std::fmt::Debug {
     /// Checks the parameters.
     fn validate(&self) -> Result<(), GranularError>;
 
+    /// The model's keyword ([`NAME`](Self::NAME), or the chosen model's).
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    /// Whether this model needs a Hertz normal model ([`NEEDS_HERTZ`](Self::NEEDS_HERTZ),
+    /// or the chosen model's).
+    fn needs_hertz(&self) -> bool {
+        Self::NEEDS_HERTZ
+    }
+
     /// The energy of the spring in `state` at contact radius `contact_radius`, or
     /// `None` for a model that does not say.
     fn elastic_energy(&self, state: &Self::State, contact_radius: f64) -> Option<f64> {

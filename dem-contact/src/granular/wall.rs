@@ -46,6 +46,13 @@ where
 {
     type History = GranularHistory<T::State, R::State, W::State>;
 
+    const HOLDS_APART: bool = N::HOLDS_APART;
+
+    /// The normal model's gap with `R* = R_i`.
+    fn holding_gap(&self, radius: f64) -> f64 {
+        self.0.normal.holding_gap(radius)
+    }
+
     #[inline]
     fn force(&self, g: &WallGeometry, history: &mut Self::History, step: &StepInfo) -> WallForce {
         let contact = Contact {

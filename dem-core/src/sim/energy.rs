@@ -339,7 +339,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         let current = |i: usize| (g.velocity[i], g.spin[i]);
         for (k, pair) in self.pairs.pairs.iter().enumerate() {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
-            let Some(geometry) = pair_geometry(&self.domain, g, (i, j), current(i), current(j))
+            let held = P::HOLDS_APART && self.pair_history.values[k] != P::History::default();
+            let Some(geometry) =
+                pair_geometry(&self.domain, g, (i, j), current(i), current(j), held)
             else {
                 continue;
             };
@@ -352,7 +354,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         for (c, h) in self.wall_candidates.iter().zip(&self.wall_history) {
             let i = c.grain as usize;
             let wall = &self.domain.walls[c.wall as usize];
-            let Some(geometry) = wall_geometry(wall, g, i, current(i)) else {
+            let held = W::HOLDS_APART && *h != W::History::default();
+            let Some(geometry) = wall_geometry(wall, g, i, current(i), held) else {
                 continue;
             };
             let e = self.wall_law.stored_energy(&geometry, h)?;
@@ -443,9 +446,14 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                     }
                     // the dashpots' forces at the geometry the law saw (the
                     // half-step velocities)
-                    let Some(geometry) =
-                        pair_geometry(domain, g, (i, j), half_step(i), half_step(j))
-                    else {
+                    let Some(geometry) = pair_geometry(
+                        domain,
+                        g,
+                        (i, j),
+                        half_step(i),
+                        half_step(j),
+                        P::HOLDS_APART,
+                    ) else {
                         continue;
                     };
                     if let Some(damping) = pair_law.damping_forces(&geometry, d) {
@@ -478,7 +486,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         w.sliding.add(t * dt);
                     }
                     w.wall_drive.add(f.total().dot(&wall.velocity) * dt);
-                    let Some(geometry) = wall_geometry(wall, g, i, half_step(i)) else {
+                    let Some(geometry) = wall_geometry(wall, g, i, half_step(i), W::HOLDS_APART)
+                    else {
                         continue;
                     };
                     if let Some(damping) = wall_law.damping_forces(&geometry, f) {

@@ -181,7 +181,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// measure from (every displacement is then infinite).
     pub(crate) fn skin_check(&self) -> SkinCheck {
         let dt = self.settings.time_step;
-        let skin_left = self.settings.skin - self.affine_strain * self.max_search_distance;
+        let skin_left =
+            self.settings.skin - self.holding_gap - self.affine_strain * self.max_search_distance;
         let limit = 0.5 * skin_left;
         let slack = 8.0 * f64::EPSILON * self.coordinate_scale();
         let predicted = self.travel + 2.0 * self.last_speed * dt + slack;

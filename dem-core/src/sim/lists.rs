@@ -350,6 +350,14 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.reorder_clock = self.reorder_clock.saturating_add(1);
         self.affine_strain = 0.0;
         self.max_search_distance = 2.0 * self.grains.max_radius() + self.settings.skin;
+        self.holding_gap = self.largest_holding_gap();
+        if self.holding_gap >= self.settings.skin {
+            return Err(CoreError::InvalidSetting {
+                key: "skin",
+                value: self.settings.skin,
+                allowed: "above the contact law's largest holding gap (the pull-off distance of the largest grains), which a held contact must stay within between rebuilds",
+            });
+        }
         Ok(())
     }
 
@@ -366,6 +374,23 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             .zip(reference)
             .map(|(x, r)| self.domain.minimum_image(*x - *r).norm_squared())
             .fold(0.0, f64::max)
+    }
+
+    /// The largest gap at which a contact may hold apart: the pair law's for two of
+    /// the largest grains, the wall law's for one (0 for laws that break at `δ = 0`).
+    pub(crate) fn largest_holding_gap(&self) -> f64 {
+        let r = self.grains.max_radius();
+        let pair = if P::HOLDS_APART {
+            self.pair_law.holding_gap(0.5 * r)
+        } else {
+            0.0
+        };
+        let wall = if W::HOLDS_APART {
+            self.wall_law.holding_gap(r)
+        } else {
+            0.0
+        };
+        pair.max(wall)
     }
 
     /// Whether the inner list is in use (an inner skin above 0 and below the skin).

@@ -148,6 +148,10 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     affine_strain: f64,
     /// Largest pair search distance `2 R_max + skin` at the last rebuild.
     max_search_distance: f64,
+    /// The largest gap a contact holds apart at ([`PairLaw::holding_gap`]), at the last
+    /// rebuild: the part of the skins a held contact may use, which grains' travel may
+    /// not.
+    holding_gap: f64,
     /// Grains per force block of the current lists.
     block_size: usize,
     times: PhaseTimes,
@@ -251,6 +255,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             reorder_clock: 0,
             affine_strain: 0.0,
             max_search_distance: 0.0,
+            holding_gap: 0.0,
             block_size: 1,
             times: PhaseTimes::default(),
             worst_overlap: (f64::NEG_INFINITY, usize::MAX),

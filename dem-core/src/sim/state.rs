@@ -88,7 +88,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             let branch = self.domain.minimum_image(g.position[i] - g.position[j]);
             let distance = branch.norm();
             let overlap = g.radius[i] + g.radius[j] - distance;
-            if overlap <= 0.0 {
+            let held = P::HOLDS_APART && self.pair_history.values[k] != P::History::default();
+            if overlap <= 0.0 && !held {
                 continue;
             }
             let split = |f: Vec3| {
@@ -100,7 +101,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 (self.details[k].normal, self.details[k].tangential)
             } else if !self.keep_pair_forces {
                 let Some(geometry) =
-                    pair_geometry(&self.domain, g, (i, j), force_time(i), force_time(j))
+                    pair_geometry(&self.domain, g, (i, j), force_time(i), force_time(j), held)
                 else {
                     continue;
                 };
@@ -121,12 +122,18 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 tangential_force,
             });
         }
-        for (c, wf) in self.wall_candidates.iter().zip(&self.wall_forces) {
+        for ((c, wf), h) in self
+            .wall_candidates
+            .iter()
+            .zip(&self.wall_forces)
+            .zip(&self.wall_history)
+        {
             let i = c.grain as usize;
             let wall = &self.domain.walls[c.wall as usize];
             let distance = wall.signed_distance(g.position[i].z).abs();
             let overlap = g.radius[i] - distance;
-            if overlap > 0.0 {
+            let held = W::HOLDS_APART && *h != W::History::default();
+            if overlap > 0.0 || held {
                 list.walls.push(WallContact {
                     grain: c.grain,
                     side: wall.side,
@@ -271,18 +278,20 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
 
 /// The geometry of the pair `(i, j)` at the grains' positions, with `(velocity, spin)`
 /// of each as given (the force evaluation's half-step ones, or the current ones), as
-/// the force pass computes it to round-off; `None` when the grains do not touch.
+/// the force pass computes it to round-off; `None` when the grains do not touch and
+/// the contact is not `held` (a contact the law holds apart).
 pub(crate) fn pair_geometry(
     domain: &crate::domain::Domain,
     g: &crate::grains::Grains,
     (i, j): (usize, usize),
     (velocity_i, spin_i): (Vec3, Vec3),
     (velocity_j, spin_j): (Vec3, Vec3),
+    held: bool,
 ) -> Option<PairGeometry> {
     let branch = domain.minimum_image(g.position[i] - g.position[j]);
     let distance = branch.norm();
     let overlap = g.radius[i] + g.radius[j] - distance;
-    (overlap > 0.0).then(|| PairGeometry {
+    (overlap > 0.0 || held).then(|| PairGeometry {
         normal: branch * (1.0 / distance),
         distance,
         overlap,
@@ -297,16 +306,17 @@ pub(crate) fn pair_geometry(
 }
 
 /// The geometry of grain `i` on `wall` with its `(velocity, spin)` as given, as the
-/// force pass computes it; `None` when it does not touch.
+/// force pass computes it; `None` when it does not touch and is not `held`.
 pub(crate) fn wall_geometry(
     wall: &crate::domain::Wall,
     g: &crate::grains::Grains,
     i: usize,
     (velocity, spin): (Vec3, Vec3),
+    held: bool,
 ) -> Option<WallGeometry> {
     let distance = wall.signed_distance(g.position[i].z).abs();
     let overlap = g.radius[i] - distance;
-    (overlap > 0.0).then(|| WallGeometry {
+    (overlap > 0.0 || held).then(|| WallGeometry {
         normal: wall.normal(),
         distance,
         overlap,

@@ -157,13 +157,47 @@ impl Config {
             .iter()
             .map(|t| t.mass)
             .fold(f64::INFINITY, f64::min);
-        let d = self
-            .powder
+        (m / (self.smallest_diameter() * self.normal_stiffness())).sqrt()
+    }
+
+    /// The smallest diameter of the powder.
+    fn smallest_diameter(&self) -> f64 {
+        self.powder
             .types
             .iter()
             .map(|t| t.diameter)
-            .fold(f64::INFINITY, f64::min);
-        (m / (d * self.material.kn)).sqrt()
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The normal stiffness `k_n` that sets the study's scales (`t_col`, `P/k_n`, the
+    /// time step's bound): `material.kn` for the paper's law, or the chosen contact
+    /// model's in the same pressure units
+    /// ([`NormalChoice::stiffness_scale`](dem_contact::granular::NormalChoice::stiffness_scale)
+    /// at the smallest diameter).
+    pub fn normal_stiffness(&self) -> f64 {
+        match &self.material.contact {
+            None => self.material.kn,
+            Some(c) => c.normal.stiffness_scale(self.smallest_diameter()),
+        }
+    }
+
+    /// The tangential stiffness `k_t` in the same units: `material.kt`, or the chosen
+    /// contact model's.
+    pub fn tangential_stiffness(&self) -> f64 {
+        match &self.material.contact {
+            None => self.material.kt,
+            Some(c) => c.tangential.stiffness_scale(self.smallest_diameter()),
+        }
+    }
+
+    /// The friction coefficients `(μ between grains, μ between a grain and a wall)`:
+    /// `material.friction` and `material.wall_friction`, or the chosen contact model's
+    /// for both.
+    pub fn friction_coefficients(&self) -> (f64, f64) {
+        match &self.material.contact {
+            None => (self.material.friction, self.material.wall_friction),
+            Some(c) => (c.friction(), c.friction()),
+        }
     }
 
     /// How much faster than the normal spring the tangential spring of a contact
@@ -178,7 +212,7 @@ impl Config {
     /// `k_t = 1e12`, whose tangential oscillation an explicit step of `t_col / 10`
     /// cannot follow (the preparation's FIRE then never converges).
     pub fn tangential_stiffening(&self) -> f64 {
-        let ratio = (7.0 * self.material.kt / (3.0 * self.material.kn)).sqrt();
+        let ratio = (7.0 * self.tangential_stiffness() / (3.0 * self.normal_stiffness())).sqrt();
         if ratio > 1.0 { ratio } else { 1.0 }
     }
 
@@ -208,7 +242,7 @@ impl Config {
         };
         // two equal grains: R* = d/4, m* = m/2
         dem_contact::hertz_mindlin::hertz_contact_time(
-            self.material.kn,
+            self.normal_stiffness(),
             0.25 * t.diameter,
             0.5 * t.mass,
             speed,

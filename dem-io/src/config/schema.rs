@@ -6,6 +6,7 @@
 
 use dem_analysis::{CgKernel, Weighting};
 use dem_contact::DampingMode;
+use dem_contact::granular::ContactModel;
 use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod};
 use serde::de::value::StringDeserializer;
 use serde::de::{DeserializeSeed, Error as _, IntoDeserializer, MapAccess, Visitor};
@@ -59,6 +60,13 @@ pub struct MaterialConfig {
     pub wall_friction: f64,
     /// Wall normal damping `γ_w` (force term `−γ_w m_i v_n`, 1/time). Paper: 50.
     pub wall_normal_damping: f64,
+    /// A granular contact model chosen by name ([`ContactModel`]: normal, damping,
+    /// tangential, rolling and twisting parts, LAMMPS `pair granular`'s) in place of
+    /// the paper's Hertz–Mindlin law and wall; `None` (the default) keeps the paper's.
+    /// With it, the keys above other than these do not apply, and a study that sets
+    /// them is refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact: Option<ContactModel>,
 }
 
 impl Default for MaterialConfig {
@@ -72,6 +80,7 @@ impl Default for MaterialConfig {
             friction: 0.5,
             wall_friction: 0.5,
             wall_normal_damping: 50.0,
+            contact: None,
         }
     }
 }

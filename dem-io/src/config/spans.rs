@@ -97,6 +97,12 @@ impl SpanIndex {
                 format!("{prefix}.{name}")
             };
             let known = schema.and_then(|s| s.get(name));
+            if OPTIONAL_TABLES.contains(&path.as_str()) {
+                // absent from the default's schema; its keys are checked by its type
+                self.entries.push((path.clone(), key.span(), value.span()));
+                self.walk_value(value.get_ref(), None, &path, errors);
+                continue;
+            }
             if let Some(schema) = schema
                 && known.is_none()
             {
@@ -121,9 +127,10 @@ impl SpanIndex {
     ) {
         match value {
             DeValue::Table(t) => {
+                // keys are checked where the schema knows the table's keys; elsewhere
+                // (an optional table) only noted, so that messages can name them
                 let s = schema.and_then(|s| s.as_table());
-                // Only check keys where the schema knows the table's keys.
-                if s.is_some() {
+                if s.is_some() || schema.is_none() {
                     self.walk(t, s, path, errors);
                 }
             }
@@ -215,6 +222,10 @@ impl SpanIndex {
 }
 
 /// The default configuration as a TOML table: the schema of known keys.
+/// Tables that the default study leaves out (`None`), whose keys their own types check
+/// (unknown fields refused by name), with the key where they sit.
+pub(super) const OPTIONAL_TABLES: [&str; 1] = ["material.contact"];
+
 pub(super) fn schema() -> toml::Table {
     match toml::Value::try_from(Config::default()) {
         Ok(toml::Value::Table(t)) => t,

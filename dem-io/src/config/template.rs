@@ -49,6 +49,11 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "wall normal damping gamma_w, 1/time: force term -gamma_w m_i v_n",
     ),
     (
+        "material",
+        "contact",
+        "a granular contact model in place of the paper's law (then the keys above must be left out; k_n for the scales comes from the model), LAMMPS pair granular's parts by name: normal = { model = \"hooke\" | \"hertz\" | \"hertz/material\" | \"dmt\" | \"jkr\", ... }, damping = { model = \"velocity\" | \"mass_velocity\" | \"viscoelastic\" | \"tsuji\", ... }, tangential = { model = \"linear_history\" | \"mindlin\" | \"mindlin_rescale\", stiffness, damping_ratio, friction }, optional rolling = { model = \"sds\", stiffness, damping, friction } and twisting = { model = \"sds\", ... } | { model = \"marshall\" }; walls get the same parts (fix wall/gran granular); see studies/cohesive-jkr-rolling.toml",
+    ),
+    (
         "powder",
         "types",
         "grain types, type 1 first: diameter d_s (unit d), mass m_s (unit m, given, not derived), weight_percent 100 w_s (sum 100 +- 0.5; Table I sums to 99.9)",
@@ -367,7 +372,7 @@ pub fn default_toml() -> String {
                     out.push_str("]\n");
                 }
                 Some(v) => out.push_str(&format!("{key} = {v}\n")),
-                None => out.push_str(&format!("# {s}.{key}: no default\n")),
+                None => out.push_str(&format!("# {s}.{key}: not set by default\n")),
             }
         }
     }
@@ -387,6 +392,15 @@ pub(super) fn to_toml_in_file_order(config: &Config) -> Result<String, String> {
             // resume)
             if config.walls.is_default() {
                 root.remove("walls");
+            }
+            // a chosen contact model replaces the paper's law, whose keys the study
+            // check then refuses
+            if config.material.contact.is_some()
+                && let Some(toml::Value::Table(material)) = root.get_mut("material")
+            {
+                for key in super::validate::PAPER_LAW_KEYS {
+                    material.remove(key);
+                }
             }
             let defaults = super::SamplingConfig::default();
             if let Some(toml::Value::Table(sampling)) = root.get_mut("sampling") {

@@ -1,5 +1,5 @@
 //! Tests of the study file: parsing, every error with its key and line, defaults.
-use super::spans::schema;
+use super::spans::{OPTIONAL_TABLES, schema};
 use super::template::SECTION_DOCS;
 use super::*;
 use std::collections::BTreeSet;
@@ -44,13 +44,19 @@ fn default_text_documents_every_key() {
         .iter()
         .map(|(s, k, _)| format!("{s}.{k}"))
         .collect();
+    // the tables the default leaves out are documented too
+    in_schema.extend(OPTIONAL_TABLES.iter().map(|k| k.to_string()));
     assert_eq!(in_schema, documented);
     let sections: BTreeSet<&str> = SECTION_DOCS.iter().map(|(s, _)| *s).collect();
     assert_eq!(sections, root.keys().map(|k| k.as_str()).collect());
-    // every key appears as an assignment in the text
+    // every key appears as an assignment in the text (the optional ones as a comment)
     let text = default_toml();
-    for (_, k, _) in KEY_DOCS {
-        assert!(text.contains(&format!("\n{k} = ")), "{k} missing");
+    for (s, k, _) in KEY_DOCS {
+        if OPTIONAL_TABLES.contains(&format!("{s}.{k}").as_str()) {
+            assert!(text.contains(&format!("# {s}.{k}: not set")), "{k} missing");
+        } else {
+            assert!(text.contains(&format!("\n{k} = ")), "{k} missing");
+        }
     }
 }
 
@@ -446,4 +452,88 @@ fn plans_beyond_any_machine_are_refused_by_key() {
     let r = Resources::of(&Config::default());
     assert!((13_000.0..13_300.0).contains(&r.grains), "{r:?}");
     assert!(r.bytes < 1e9, "{r:?}");
+}
+
+const JKR_CONTACT: &str = r#"
+[material.contact]
+normal = { model = "jkr", material = { youngs_modulus = 2.32e7, poisson_ratio = 0.3 }, surface_energy = 500.0 }
+damping = { model = "tsuji", restitution = 0.5 }
+tangential = { model = "mindlin", stiffness = 6.5e6, damping_ratio = 0.9, friction = 0.5 }
+rolling = { model = "sds", stiffness = 2e5, damping = 100.0, friction = 0.1 }
+"#;
+
+#[test]
+fn a_contact_model_is_chosen_by_name_and_sets_the_scales() {
+    let c = Config::from_toml_str(JKR_CONTACT).unwrap();
+    let model = c.material.contact.unwrap();
+    assert!(matches!(
+        model.normal,
+        dem_contact::granular::NormalChoice::Jkr(_)
+    ));
+    assert!(matches!(
+        model.twisting,
+        dem_contact::granular::TwistingChoice::None
+    ));
+    // k_n = 4/3 E*, E* = E / (2 (1 - nu^2)): within round-off of the paper's 17e6
+    let kn = 4.0 / 3.0 * 2.32e7 / (2.0 * (1.0 - 0.09));
+    assert_eq!(c.normal_stiffness(), kn);
+    assert_eq!(c.tangential_stiffness(), 6.5e6);
+    assert_eq!(c.friction_coefficients(), (0.5, 0.5));
+    // written back and read again: the same model
+    let again = Config::from_toml_str(&c.to_toml_string().unwrap()).unwrap();
+    assert_eq!(again, c);
+    // without it the text of the default study is unchanged
+    assert!(
+        !Config::default()
+            .to_toml_string()
+            .unwrap()
+            .contains("contact")
+    );
+}
+
+#[test]
+fn contact_models_that_make_no_sense_are_refused_by_name() {
+    let cases = [
+        // the paper's law's keys beside a chosen model
+        (format!("[material]\nkn = 1e6\n{JKR_CONTACT}"), "material.kn"),
+        (
+            format!("[material]\nwall_friction = 0.3\n{JKR_CONTACT}"),
+            "material.wall_friction",
+        ),
+        // Mindlin's spring on the linear normal spring
+        (
+            "[material.contact]\nnormal = { model = \"hooke\", stiffness = 1e6 }\ndamping = { model = \"velocity\", coefficient = 1.0 }\ntangential = { model = \"mindlin\", stiffness = 1e6, damping_ratio = 0.5, friction = 0.5 }\n".to_string(),
+            "material.contact",
+        ),
+        // a rolling friction without a rolling stiffness
+        (
+            JKR_CONTACT.replace("stiffness = 2e5, ", ""),
+            "material.contact.rolling",
+        ),
+        // a zero rolling stiffness
+        (
+            JKR_CONTACT.replace("stiffness = 2e5", "stiffness = 0.0"),
+            "material.contact",
+        ),
+        // cohesion on a model without it
+        (
+            JKR_CONTACT.replace("model = \"jkr\"", "model = \"hertz/material\""),
+            "material.contact.normal",
+        ),
+        // a model that does not exist
+        (
+            JKR_CONTACT.replace("model = \"jkr\"", "model = \"jrk\""),
+            "material.contact.normal",
+        ),
+        // a pull-off gap wider than the skin
+        (
+            format!("[engine]\nskin = 1e-4\n{JKR_CONTACT}"),
+            "engine.skin",
+        ),
+    ];
+    for (text, key) in cases {
+        let e = err(&text);
+        let message = e.to_string();
+        assert!(message.contains(key), "`{key}` not named in: {message}");
+    }
 }

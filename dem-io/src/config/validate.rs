@@ -9,6 +9,18 @@ use super::{Config, TopWallControl};
 use dem_contact::DampingMode;
 use std::fmt;
 
+/// The `[material]` keys of the paper's law, refused beside `material.contact`.
+pub(super) const PAPER_LAW_KEYS: [&str; 8] = [
+    "kn",
+    "kt",
+    "restitution",
+    "damping_mode",
+    "tangential_damping_ratio",
+    "friction",
+    "wall_friction",
+    "wall_normal_damping",
+];
+
 /// Largest volume fraction accepted (close packing of equal spheres, ≈ 0.7405).
 pub const MAX_VOLUME_FRACTION: f64 = 0.74;
 
@@ -57,7 +69,6 @@ impl Config {
     ///   that) against [`PREPARATION_STEP_FRACTION`] `· contact_time`.
     pub fn stability_warnings(&self) -> Vec<StabilityWarning> {
         let s = super::Scales::of_config(self);
-        let m = &self.material;
         let mut found = Vec::new();
         let warning = |key, time_step, factor, bound, t_hertz, fraction| StabilityWarning {
             key,
@@ -68,7 +79,7 @@ impl Config {
             t_hertz,
             speed: s.wall_speed,
             fraction,
-            stiffness: (m.kt, m.kn),
+            stiffness: (self.tangential_stiffness(), self.normal_stiffness()),
             location: None,
         };
         // a NaN bound fails too
@@ -149,6 +160,41 @@ impl Config {
             m.wall_normal_damping,
             NONNEG,
         );
+        if let Some(model) = &m.contact {
+            // the paper's law's keys beside a chosen model would silently do nothing
+            for key in PAPER_LAW_KEYS {
+                let path = format!("material.{key}");
+                if spans.locate(&path).is_some() {
+                    c.invalid(
+                        &path,
+                        "set",
+                        "belongs to the paper's Hertz-Mindlin law, which material.contact replaces: the contact model's parts set stiffness, damping and friction (for grains and walls alike); remove the key",
+                    );
+                }
+            }
+            match model.law() {
+                Err(e) => c.invalid("material.contact", "this model", e.to_string()),
+                Ok(law) => {
+                    use dem_core::{PairLaw, WallLaw};
+                    let d_max = self.powder.max_diameter();
+                    // two of the largest grains (R* = d/4), and one on a wall (R* = d/2)
+                    let gap = law
+                        .holding_gap(0.25 * d_max)
+                        .max(dem_contact::granular::GranularWall(law).holding_gap(0.5 * d_max));
+                    let skin = self.engine.settings.skin;
+                    if gap > 0.0 && d_max.is_finite() {
+                        c.check(
+                            "engine.skin",
+                            skin > gap,
+                            skin,
+                            format!(
+                                "must exceed the contact model's largest pull-off gap {gap:e} (the largest grains'), which a held cohesive contact may open to between neighbor rebuilds"
+                            ),
+                        );
+                    }
+                }
+            }
+        }
 
         let p = &self.powder;
         if p.types.is_empty() {
@@ -333,7 +379,7 @@ impl Config {
             POS,
         );
         c.check("shear.strain", pos(s.strain), s.strain, POS);
-        let mut scales_ok = table_ok && !p.types.is_empty() && pos(self.material.kn);
+        let mut scales_ok = table_ok && !p.types.is_empty() && pos(self.normal_stiffness());
         if scales_ok {
             // a t_col that under- or overflows (extreme masses and k_n) leaves no time
             // scale for any bound; said here, where it comes from, not as a bound of 0

@@ -410,7 +410,12 @@ impl<P: PairLaw> PairInputs<'_, P> {
             let r_sq = d.norm_squared();
             recorder.record(k, r_sq, radius_sum);
             // false for a non-finite separation
-            let touching = r_sq < radius_sum * radius_sum;
+            let mut touching = r_sq < radius_sum * radius_sum;
+            if P::HOLDS_APART && !touching {
+                // a contact formed earlier (a live history) holds out to the law's gap
+                let reach = radius_sum + self.law.holding_gap(radius_i * radius_j / radius_sum);
+                touching = r_sq < reach * reach && out.histories[k] != P::History::default();
+            }
             // every candidate starts apart (no force); a touching pair's lane goes to
             // the law with its history, a pair apart has its history reset
             if let Some(f) = out.forces.as_deref_mut() {

@@ -247,10 +247,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         // grains may have closed its gap since the last notes
         let mode = if !self.inner_list_on() {
             ScreenMode::EveryCandidate
-        } else if self
-            .inner
-            .holds(self.settings.inner_skin, self.coordinate_scale())
-        {
+        } else if self.inner.holds(
+            self.settings.inner_skin - self.holding_gap,
+            self.coordinate_scale(),
+        ) {
             ScreenMode::InnerListOnly
         } else {
             self.inner.keys.resize(self.pairs.len(), 0);
@@ -414,7 +414,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         }
                         let distance = signed.abs();
                         let overlap = inputs.radius[i] - distance;
-                        if overlap <= 0.0 {
+                        let held = W::HOLDS_APART
+                            && overlap > -wall_law.holding_gap(inputs.radius[i])
+                            && *h != W::History::default();
+                        if overlap <= 0.0 && !held {
                             *h = W::History::default();
                             *wf = WallForce::ZERO;
                             continue;
