@@ -1,7 +1,8 @@
 //! ns per pair contact of every granular model, scalar (`PairLaw::force`) and batched
 //! (`PairLaw::force_batch`, 8 lanes), in one table, with the paper's `HertzMindlin` as
-//! the reference. The granular laws have no batched kernel of their own (their batched
-//! column is the trait's lane-by-lane fallback). `-- --quick` measures fewer rounds.
+//! the reference, and the laws a study file chooses by name (`chosen:`, the parts
+//! dispatched at run time). The granular laws have no batched kernel of their own (their
+//! batched column is the trait's lane-by-lane fallback). `-- --quick` measures fewer rounds.
 //!
 //! A plain timing harness (best of several rounds over 4096 contacts, histories
 //! advancing): on a shared machine the figures are indicative only.
@@ -240,6 +241,58 @@ fn main() -> Result<(), GranularError> {
             LinearHistory(friction(2.5e4)),
             ROLLING,
             TwistingMarshall {},
+        )?,
+        &g,
+        rounds,
+        false,
+    );
+    // the same models chosen by name, as a study file does (parts dispatched at run time)
+    let chosen = |normal, tangential, rolling, twisting| {
+        ContactModel {
+            normal,
+            damping: DampingChoice::Tsuji(tsuji),
+            tangential,
+            rolling,
+            twisting,
+        }
+        .law()
+    };
+    row(
+        "chosen: hertz/material + tsuji + mindlin_rescale",
+        &chosen(
+            NormalChoice::HertzMaterial(HertzMaterial { material: MATERIAL }),
+            TangentialChoice::MindlinRescale(MindlinRescale(friction(
+                MATERIAL.mindlin_stiffness(),
+            ))),
+            RollingChoice::None,
+            TwistingChoice::None,
+        )?,
+        &g,
+        rounds,
+        false,
+    );
+    row(
+        "chosen: jkr + tsuji + mindlin",
+        &chosen(
+            NormalChoice::Jkr(Jkr {
+                material: MATERIAL,
+                surface_energy: 20.0,
+            }),
+            TangentialChoice::Mindlin(mindlin),
+            RollingChoice::None,
+            TwistingChoice::None,
+        )?,
+        &g,
+        rounds,
+        false,
+    );
+    row(
+        "chosen: hertz/material + tsuji + mindlin + rolling sds + twisting sds",
+        &chosen(
+            NormalChoice::HertzMaterial(HertzMaterial { material: MATERIAL }),
+            TangentialChoice::Mindlin(mindlin),
+            RollingChoice::Sds(ROLLING),
+            TwistingChoice::Sds(TWISTING),
         )?,
         &g,
         rounds,
