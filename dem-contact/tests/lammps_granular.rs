@@ -254,7 +254,7 @@ fn hertz_material_tsuji_mindlin_rescale() {
 }
 
 #[test]
-#[ignore = "LAMMPS 29Sep2021 caps DMT friction at a limit not yet identified (README)"]
+#[ignore = "LAMMPS 29Sep2021 caps DMT friction with an unassigned variable (README); dmt_sticking replays DMT without the cap"]
 fn dmt_viscoelastic_mindlin() {
     pair_case(
         "dmt",
@@ -268,6 +268,30 @@ fn dmt_viscoelastic_mindlin() {
             NoRolling {},
             NoTwisting {},
         ),
+    );
+}
+
+/// DMT on a wall with a friction coefficient so large that no contact slides: LAMMPS's
+/// cap, whose DMT limit reads a variable its loop never assigns for DMT (README), then
+/// never acts, and every other part of the model is compared.
+#[test]
+fn wall_dmt_tsuji_mindlin_sticking() {
+    wall_case(
+        "wall_dmt_sticking",
+        law(
+            Dmt {
+                material: MATERIAL,
+                surface_energy: 5.0,
+            },
+            tsuji(0.6),
+            Mindlin(TangentialParameters {
+                friction: 1e4,
+                ..friction(lammps_wall_mindlin_stiffness(&MATERIAL))
+            }),
+            NoRolling {},
+            NoTwisting {},
+        ),
+        None,
     );
 }
 
@@ -348,7 +372,7 @@ fn wall_jkr_tsuji_mindlin() {
 }
 
 #[test]
-#[ignore = "LAMMPS 29Sep2021 caps DMT friction at a limit not yet identified (README)"]
+#[ignore = "LAMMPS 29Sep2021 caps DMT friction with an unassigned variable (README); dmt_sticking replays DMT without the cap"]
 fn wall_dmt_tsuji_mindlin() {
     wall_case(
         "wall_dmt",
