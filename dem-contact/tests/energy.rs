@@ -201,6 +201,82 @@ fn the_paper_model_under_shear_accounts_for_the_walls_work() {
     );
 }
 
+/// A granular model (Hertz from the material, Tsuji damping, Mindlin friction, on the
+/// pairs and the walls) under the same shear: its dashpots are counted as such
+/// (`damping_forces`), its springs' energy is stored on pairs and walls, and the
+/// balance closes as the paper's does (residual and Hertz springs' loss below 1e-4 of
+/// the energy dissipated; the test prints the figures).
+#[test]
+fn a_granular_model_under_shear_accounts_for_the_walls_work() {
+    use dem_contact::granular::{GranularWall, HertzMaterial, Material, Mindlin, TsujiDamping};
+    let law = GranularLaw::new(
+        // 4/3 E* = 17e6, the paper's k_n
+        HertzMaterial {
+            material: Material {
+                youngs_modulus: 2.3205e7,
+                poisson_ratio: 0.3,
+            },
+        },
+        TsujiDamping::new(0.5, dem_contact::DampingMode::PaperPolynomial).unwrap(),
+        Mindlin(TangentialParameters {
+            stiffness: 6.5e6,
+            damping_ratio: 0.9,
+            friction: 0.5,
+        }),
+        NoRolling {},
+        NoTwisting {},
+    )
+    .unwrap();
+    let (grains, mut domain) = prepared_small();
+    if let Some(w) = domain.walls.iter_mut().find(|w| w.side == WallSide::Top) {
+        w.velocity = Vec3::new(40.0, 0.0, 0.0);
+    }
+    let settings = EngineSettings {
+        time_step: 1e-5,
+        global_damping: 0.0,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(
+        grains,
+        domain,
+        law,
+        GranularWall(law),
+        dem_neighbor::CellList::new(),
+        settings,
+    )
+    .expect("valid system");
+    sim.start_energy_tally().expect("tally");
+    sim.run(4000).expect("stable");
+    let book = sim.energy_book().expect("on");
+    let d = book.dissipation().expect("the granular laws store energy");
+    println!(
+        "wall work {:.6e}; dissipated: normal dashpots {:.6e}, tangential dashpots {:.6e}, friction {:.6e}, normal springs {:.3e}; residual {:.3e}",
+        book.work.wall_drive,
+        d.normal_damping,
+        d.tangential_damping,
+        d.friction,
+        d.normal_spring,
+        book.residual()
+    );
+    assert!(book.work.wall_drive > 0.0, "the moving wall does work");
+    assert!(
+        d.normal_damping > 0.0 && d.tangential_damping > 0.0 && d.friction > 0.0,
+        "{d:?}"
+    );
+    assert!(
+        d.normal_spring.abs() < 1e-4 * d.total(),
+        "normal springs {:e} of {:e}",
+        d.normal_spring,
+        d.total()
+    );
+    assert!(
+        book.residual().abs() < 1e-4 * d.total(),
+        "residual {:e} of {:e} dissipated",
+        book.residual(),
+        d.total()
+    );
+}
+
 /// The tally is a fixed-point sum: the same bits on 1 and 2 threads. (That it
 /// continues bitwise across a checkpoint is shown on whole runs, in dem-cli's
 /// `tests/energy.rs`: a bare restore outside a sync step does not re-order as the

@@ -231,6 +231,10 @@ impl TangentialModel for TangentialChoice {
         each_tangential!(self, m => m.friction())
     }
 
+    fn damping_ratio(&self) -> f64 {
+        each_tangential!(self, m => m.damping_ratio())
+    }
+
     #[inline]
     fn force(
         &self,

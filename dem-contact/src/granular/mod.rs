@@ -21,6 +21,11 @@
 //! 4. torques: `τ_i = (R_i − δ/2) F_t × n̂ + M n̂ + R* n̂ × F_r`,
 //!    `τ_j = (R_j − δ/2) F_t × n̂ − M n̂ − R* n̂ × F_r`.
 //!
+//! Energy bookkeeping: pairs and walls report their springs' energy
+//! ([`PairLaw::stored_energy`]; the cohesive normal models and the rolling and twisting
+//! springs do not say) and their dashpots' forces ([`PairLaw::damping_forces`]: the
+//! normal `−η v_n n̂`, and `−x_γt η v_t` at a contact that sticks).
+//!
 //! Batched kernels: none of these laws overrides
 //! [`PairLaw::force_batch`] yet; they use its default,
 //! which evaluates the lanes one by one with the scalar path (the paper's
@@ -65,7 +70,7 @@ pub use tangential::{
 };
 pub use wall::{GranularWall, lammps_wall_mindlin_stiffness};
 
-use dem_core::{PairForce, PairGeometry, PairLaw, StepInfo, StoredEnergy, Vec3};
+use dem_core::{DampingForces, PairForce, PairGeometry, PairLaw, StepInfo, StoredEnergy, Vec3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -160,6 +165,19 @@ fn default_frame_update_tolerance() -> f64 {
     1e-10
 }
 
+/// The contact of a pair as the parts see it.
+fn pair_contact(g: &PairGeometry) -> Contact {
+    Contact {
+        normal: g.normal,
+        overlap: g.overlap,
+        reduced_radius: g.reduced_radius(),
+        reduced_mass: g.reduced_mass(),
+        relative_velocity: g.relative_velocity,
+        surface_spin: g.spin_i * g.radius_i + g.spin_j * g.radius_j,
+        relative_spin: g.spin_i - g.spin_j,
+    }
+}
+
 /// The contact seen by the law's parts (pair or wall).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Contact {
@@ -234,6 +252,28 @@ where
             self.frame_update_tolerance >= 0.0,
             ">= 0",
         )
+    }
+
+    /// The dashpots' forces of a contact that gave `sliding`: the normal `−η v_n n̂`
+    /// and, while it sticks, the tangential `−x_γt η v_t` (at a sliding contact the
+    /// tangential force counts as friction, whole, as for the paper's law).
+    pub(crate) fn dashpots(&self, c: &Contact, sliding: bool, tangential: Vec3) -> DampingForces {
+        let n = c.normal;
+        let elastic = self.normal.response(c.overlap, c.reduced_radius);
+        let eta = self
+            .damping
+            .prefactor(c.reduced_mass, elastic.stiffness, elastic.contact_radius);
+        let normal_speed = c.relative_velocity.dot(&n);
+        let slip = c.relative_velocity - n * normal_speed - c.surface_spin.cross(&n);
+        let tangential = if sliding || tangential == Vec3::zeros() {
+            Vec3::zeros()
+        } else {
+            -(slip * (self.tangential.damping_ratio() * eta))
+        };
+        DampingForces {
+            normal: n * (-eta * normal_speed),
+            tangential,
+        }
     }
 
     /// Every part's force for one contact.
@@ -320,18 +360,13 @@ where
         self.normal.holding_gap(reduced_radius)
     }
 
+    fn damping_forces(&self, g: &PairGeometry, force: &PairForce) -> Option<DampingForces> {
+        Some(self.dashpots(&pair_contact(g), force.sliding, force.tangential))
+    }
+
     #[inline]
     fn force(&self, g: &PairGeometry, history: &mut Self::History, step: &StepInfo) -> PairForce {
-        let contact = Contact {
-            normal: g.normal,
-            overlap: g.overlap,
-            reduced_radius: g.reduced_radius(),
-            reduced_mass: g.reduced_mass(),
-            relative_velocity: g.relative_velocity,
-            surface_spin: g.spin_i * g.radius_i + g.spin_j * g.radius_j,
-            relative_spin: g.spin_i - g.spin_j,
-        };
-        let r = self.respond(&contact, history, step);
+        let r = self.respond(&pair_contact(g), history, step);
         let friction_torque = r.tangential.cross(&g.normal);
         PairForce {
             normal: r.normal,

@@ -88,6 +88,9 @@ pub trait TangentialModel: Copy + Send + Sync + std::fmt::Debug {
     /// Friction coefficient `μ`.
     fn friction(&self) -> f64;
 
+    /// Ratio `x_γt = η_t/η` of the tangential dashpot to the normal one.
+    fn damping_ratio(&self) -> f64;
+
     /// Tangential force at slip velocity `slip` (tangent to `n`), contact radius `a`,
     /// normal damping prefactor `η` and critical normal force `F_crit`, advancing
     /// `state` when `step.advance_history`.
@@ -228,6 +231,10 @@ impl TangentialModel for LinearHistory {
         self.0.friction
     }
 
+    fn damping_ratio(&self) -> f64 {
+        self.0.damping_ratio
+    }
+
     #[inline(always)]
     fn force(
         &self,
@@ -273,6 +280,10 @@ impl TangentialModel for Mindlin {
         self.0.friction
     }
 
+    fn damping_ratio(&self) -> f64 {
+        self.0.damping_ratio
+    }
+
     #[inline(always)]
     fn force(
         &self,
@@ -316,6 +327,10 @@ impl TangentialModel for MindlinRescale {
 
     fn friction(&self) -> f64 {
         self.0.friction
+    }
+
+    fn damping_ratio(&self) -> f64 {
+        self.0.damping_ratio
     }
 
     #[inline(always)]

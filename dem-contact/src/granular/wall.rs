@@ -6,7 +6,7 @@ use super::{
     Contact, DampingModel, GranularHistory, GranularLaw, Material, NormalModel, RollingModel,
     TangentialModel, TwistingModel,
 };
-use dem_core::{StepInfo, WallForce, WallGeometry, WallLaw};
+use dem_core::{DampingForces, StepInfo, StoredEnergy, WallForce, WallGeometry, WallLaw};
 use serde::{Deserialize, Serialize};
 
 /// A [`GranularLaw`] acting between a grain and a flat wall: torque
@@ -36,6 +36,20 @@ impl<N: NormalModel, D, T, R, W> GranularWall<N, D, T, R, W> {
     }
 }
 
+/// The contact of a grain on a wall as the parts see it: the wall a grain of infinite
+/// radius and mass.
+fn wall_contact(g: &WallGeometry) -> Contact {
+    Contact {
+        normal: g.normal,
+        overlap: g.overlap,
+        reduced_radius: g.radius,
+        reduced_mass: g.mass,
+        relative_velocity: g.relative_velocity,
+        surface_spin: g.spin * g.radius,
+        relative_spin: g.spin,
+    }
+}
+
 impl<N, D, T, R, W> WallLaw for GranularWall<N, D, T, R, W>
 where
     N: NormalModel,
@@ -53,18 +67,32 @@ where
         self.0.normal.holding_gap(radius)
     }
 
+    /// The normal model's potential and the tangential spring's energy with
+    /// `R* = R_i`, as the pair law's (`None` with rolling or twisting springs).
+    fn stored_energy(&self, g: &WallGeometry, history: &Self::History) -> Option<StoredEnergy> {
+        if self.0.rolling.active() || self.0.twisting.active() {
+            return None;
+        }
+        let contact_radius = (g.overlap * g.radius).sqrt();
+        Some(StoredEnergy {
+            normal: self.0.normal.elastic_energy(g.overlap, g.radius)?,
+            tangential: self
+                .0
+                .tangential
+                .elastic_energy(&history.tangential, contact_radius)?,
+        })
+    }
+
+    fn damping_forces(&self, g: &WallGeometry, force: &WallForce) -> Option<DampingForces> {
+        Some(
+            self.0
+                .dashpots(&wall_contact(g), force.sliding, force.tangential),
+        )
+    }
+
     #[inline]
     fn force(&self, g: &WallGeometry, history: &mut Self::History, step: &StepInfo) -> WallForce {
-        let contact = Contact {
-            normal: g.normal,
-            overlap: g.overlap,
-            reduced_radius: g.radius,
-            reduced_mass: g.mass,
-            relative_velocity: g.relative_velocity,
-            surface_spin: g.spin * g.radius,
-            relative_spin: g.spin,
-        };
-        let r = self.0.respond(&contact, history, step);
+        let r = self.0.respond(&wall_contact(g), history, step);
         WallForce {
             normal: r.normal,
             tangential: r.tangential,
