@@ -205,10 +205,14 @@ where
     bench_totals(&sim, rate)
 }
 
-/// The last lines of `dem bench`, for a rate of `rate` steps/s: `steps/s`,
-/// `grain-steps/s` and `bytes/grain`.
+/// The last lines of `dem bench`, for a rate of `rate` steps/s: the state checksum
+/// ([`dem_core::Grains::state_checksum`]), then `steps/s`, `grain-steps/s` and
+/// `bytes/grain`.
 fn bench_totals<P: PairLaw, W: WallLaw>(sim: &Engine<P, W>, rate: f64) -> Result<ExitCode> {
     let n = sim.grains().len();
+    // the state after the timed steps, so that runs on other thread counts (or
+    // machines) can be compared bit for bit
+    println!("state checksum: {:016x}", sim.grains().state_checksum());
     println!("steps/s: {rate:.2}");
     println!("grain-steps/s: {:.4e}", rate * n as f64);
     println!(

@@ -280,7 +280,9 @@ enum Command {
         dir: PathBuf,
     },
     /// Measure the engine: K steps of shear from a state after a short warm-up. Prints
-    /// as its last lines `steps/s: X`, `grain-steps/s: X`, `bytes/grain: X`.
+    /// as its last lines `state checksum: H` (16 hex digits over the grains' ids,
+    /// positions, velocities and spins in id order: equal on every thread count),
+    /// `steps/s: X`, `grain-steps/s: X`, `bytes/grain: X`.
     #[command(after_help = UNITS)]
     Bench {
         /// The state (checkpoint .dem or LAMMPS data .data; box from the file, walls at

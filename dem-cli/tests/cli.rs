@@ -406,15 +406,40 @@ fn run_writes_every_output() {
             "--threads",
             "1",
         ]);
-        let last: Vec<&str> = text.lines().rev().take(3).collect();
+        let last: Vec<&str> = text.lines().rev().take(4).collect();
+        assert!(last[3].starts_with("state checksum: "), "{text}");
         assert!(last[2].starts_with("steps/s: "), "{text}");
         assert!(last[1].starts_with("grain-steps/s: "), "{text}");
         assert!(last[0].starts_with("bytes/grain: "), "{text}");
-        for l in last {
+        for l in &last[..3] {
             let v: f64 = l.split(": ").nth(1).unwrap().parse().unwrap();
             assert!(v > 0.0, "{l}");
         }
     }
+    // the same steps from the same state on 1 and 2 threads: the same state, bit for bit
+    let checksum = |threads: &str| {
+        let text = ok(&[
+            "bench",
+            "--state",
+            s(&out_dir.join("prepared.dem")),
+            "--config",
+            s(&small_study()),
+            "--steps",
+            "50",
+            "--warmup",
+            "10",
+            "--threads",
+            threads,
+        ]);
+        let line = text
+            .lines()
+            .find_map(|l| l.strip_prefix("state checksum: "))
+            .unwrap_or_else(|| panic!("no checksum:\n{text}"))
+            .to_string();
+        assert_eq!(line.len(), 16, "{line}");
+        line
+    };
+    assert_eq!(checksum("1"), checksum("2"));
 
     // bench comparing thread counts: one line per round, each count's medians, the
     // speed-up, and the last count's medians as the last lines

@@ -277,6 +277,26 @@ impl Grains {
             .sum()
     }
 
+    /// A checksum of the dynamic state: FNV-1a over the bits of every grain's id,
+    /// position, velocity and spin, the grains taken in id order, so that it does not
+    /// depend on how the engine ordered (or, across processes, distributed) them. Equal
+    /// checksums mean bitwise equal states, up to FNV's collisions.
+    pub fn state_checksum(&self) -> u64 {
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        order.sort_unstable_by_key(|&i| self.id[i]);
+        let mut hash = 0xcbf2_9ce4_8422_2325_u64;
+        let mut mix = |bits: u64| hash = (hash ^ bits).wrapping_mul(0x0000_0100_0000_01b3);
+        for i in order {
+            mix(self.id[i]);
+            for v in [self.position[i], self.velocity[i], self.spin[i]] {
+                for x in v.iter() {
+                    mix(x.to_bits());
+                }
+            }
+        }
+        hash
+    }
+
     /// Largest radius, or 0 for no grains.
     pub fn max_radius(&self) -> f64 {
         self.radius.iter().copied().fold(0.0, f64::max)
