@@ -389,10 +389,13 @@ impl PairLaw for HertzMindlin {
         // only: a minority of contacts slide, but most batches hold one, so computing
         // all 8 lanes' square root and two divisions whenever one lane slides costs
         // more than these few lanes one at a time
+        // (all lanes compared, then the unused ones masked off: one vector compare and
+        // its mask, where a loop to `used` extracts the lanes one by one)
         let mut over = 0u32;
-        for l in 0..used {
+        for l in 0..L {
             over |= ((magnitude_sq[l] > limit[l] * limit[l]) as u32) << l;
         }
+        over &= (1u32 << used) - 1;
         out.sliding = [false; L];
         let lane = |v: &[[f64; L]; 3], l: usize| Vec3::new(v[0][l], v[1][l], v[2][l]);
         while over != 0 {
