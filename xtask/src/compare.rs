@@ -1,6 +1,8 @@
 //! `cargo xtask compare`: the paper's comparative figures from committed run folders
 //! (issue 26): P/k_n and τ/k_n against γ for each run, ⟨δΘ⟩ against γ in the z-planes
-//! 0 and 27, the velocity profile v_x/v_aff against z/L over each run's last window,
+//! 0 and 27, the velocity profile v_x/v_aff against z/L over each run's last window
+//! and, for the longest constant-volume run, at strains 1, 10, 100, 1000 and its last
+//! (the paper's Fig. configs, from `profiles.csv`),
 //! and the window's P and τ against γ̇ t_col (log-log) with the paper's Bagnold lines
 //! `180 (γ̇ t_col)²` and `62 (γ̇ t_col)²`. Each run is labelled by its folder, rate
 //! and strain window: none of these runs is steady (see `summary.json`), so the
@@ -61,6 +63,31 @@ pub(crate) fn study_of(dir: &Path) -> Result<Config> {
     let path = dir.join("study.toml");
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
     Config::from_toml_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// The velocity profile `(v_x/v_aff, z/L)` of the samples with `from ≤ γ ≤ to`,
+/// each layer's velocities weighted by its grain samples.
+fn profile_between(profiles: &[Row], from: f64, to: f64) -> Vec<(f64, f64)> {
+    let mut layers: Vec<(f64, f64, f64)> = Vec::new();
+    for p in profiles
+        .iter()
+        .filter(|p| p["strain"] >= from && p["strain"] <= to)
+    {
+        let (z, v, n) = (p["z_over_L"], p["vx_over_vaff"], p["samples"]);
+        match layers.iter_mut().find(|l| l.0 == z) {
+            Some(l) => {
+                l.1 += v * n;
+                l.2 += n;
+            }
+            None => layers.push((z, v * n, n)),
+        }
+    }
+    layers.sort_by(|a, b| a.0.total_cmp(&b.0));
+    layers
+        .into_iter()
+        .filter(|l| l.2 > 0.0)
+        .map(|(z, v, n)| (v / n, z))
+        .collect()
 }
 
 fn last_strain(rows: &[Row]) -> f64 {
@@ -162,27 +189,11 @@ pub fn run(args: &[String]) -> Result<()> {
     let profiles: Vec<Series> = runs
         .iter()
         .map(|r| {
-            let from = last_strain(&r.profiles) - window.min(0.5 * last_strain(&r.profiles));
-            let mut layers: Vec<(f64, f64, f64)> = Vec::new();
-            for p in r.profiles.iter().filter(|p| p["strain"] >= from) {
-                let (z, v, n) = (p["z_over_L"], p["vx_over_vaff"], p["samples"]);
-                match layers.iter_mut().find(|l| l.0 == z) {
-                    Some(l) => {
-                        l.1 += v * n;
-                        l.2 += n;
-                    }
-                    None => layers.push((z, v * n, n)),
-                }
-            }
-            layers.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let points = layers
-                .into_iter()
-                .filter(|l| l.2 > 0.0)
-                .map(|(z, v, n)| (v / n, z))
-                .collect();
+            let to = last_strain(&r.profiles);
+            let from = to - window.min(0.5 * to);
             Series {
                 name: format!("{}, γ ≥ {from:.0}", r.label),
-                points,
+                points: profile_between(&r.profiles, from, to),
                 markers: true,
             }
         })
@@ -194,6 +205,39 @@ pub fn run(args: &[String]) -> Result<()> {
         "z / L",
         &profiles,
     )?;
+    // the paper's Fig. configs: how the profile of the longest constant-volume run
+    // develops, over windows of a tenth of a decade of strain ending at each mark
+    if let Some(long) = runs
+        .iter()
+        .filter(|r| !r.pressure_held && !r.profiles.is_empty())
+        .max_by(|a, b| last_strain(&a.profiles).total_cmp(&last_strain(&b.profiles)))
+    {
+        let last = last_strain(&long.profiles);
+        let marks: Vec<f64> = [1.0, 10.0, 100.0, 1000.0]
+            .into_iter()
+            .filter(|&g| g < 0.8 * last)
+            .chain([last])
+            .collect();
+        let series: Vec<Series> = marks
+            .iter()
+            .map(|&to| {
+                let from = to * 10f64.powf(-0.1);
+                Series {
+                    name: format!("γ in [{from:.3}, {to:.3}]"),
+                    points: profile_between(&long.profiles, from, to),
+                    markers: true,
+                }
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect();
+        chart(
+            "profiles_at_strains.png",
+            &format!("v_x/v_aff against z/L as the shear goes on: {}", long.label),
+            "v_x / v_aff",
+            "z / L",
+            &series,
+        )?;
+    }
     // the window's means against the rate, log10 axes, with the paper's lines
     let mean = |rows: &[Row], key: &str, scale: f64| {
         let last = last_strain(rows);
