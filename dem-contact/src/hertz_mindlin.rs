@@ -148,6 +148,10 @@ fn reduced_radius_and_mass(ri: f64, rj: f64, mi: f64, mj: f64) -> (f64, f64) {
     (ri * rj * (mass_sum * x), mi * mj * (radius_sum * x))
 }
 
+/// Sliding lanes of a batch from which the Coulomb cap is computed on all lanes side by
+/// side rather than lane by lane.
+const VECTOR_CAP_LANES: u32 = 2;
+
 /// The Coulomb cap of a trial tangential force `F_t = −k_t a ξ − η_t v_t` above the
 /// limit (`|F_t|² = magnitude_sq > limit²`), shared by the scalar and the batched law:
 /// with a stored spring, `F_t` scaled to the limit and (for `k_t a > 0`) `ξ` reset to
@@ -385,10 +389,9 @@ impl PairLaw for HertzMindlin {
             out.tangential[2][l] = tz;
             magnitude_sq[l] = tx * tx + ty * ty + tz * tz;
         }
-        // stage 4: the Coulomb cap, lane by lane for the lanes in use above the limit
-        // only: a minority of contacts slide, but most batches hold one, so computing
-        // all 8 lanes' square root and two divisions whenever one lane slides costs
-        // more than these few lanes one at a time
+        // stage 4: the Coulomb cap for the lanes in use above the limit: lane by lane
+        // when one slides (most batches hold one: all 8 lanes' square root and two
+        // divisions would cost more), all lanes side by side from VECTOR_CAP_LANES on
         // (all lanes compared, then the unused ones masked off: one vector compare and
         // its mask, where a loop to `used` extracts the lanes one by one)
         let mut over = 0u32;
@@ -397,6 +400,38 @@ impl PairLaw for HertzMindlin {
         }
         over &= (1u32 << used) - 1;
         out.sliding = [false; L];
+        if over.count_ones() >= VECTOR_CAP_LANES {
+            // several lanes slide: the cap on all lanes side by side, kept for those above
+            // the limit (each lane the operations of `coulomb_cap`, in its order)
+            let mut scale = [0.0; L];
+            let mut reset = [0.0; L];
+            for l in 0..L {
+                scale[l] = limit[l] / magnitude_sq[l].sqrt();
+                reset[l] = -1.0 / stiffness_t[l];
+            }
+            for l in 0..L {
+                if over & (1 << l) == 0 {
+                    continue;
+                }
+                let stored = xi[0][l] * xi[0][l] + xi[1][l] * xi[1][l] + xi[2][l] * xi[2][l];
+                if stored == 0.0 {
+                    for a in 0..3 {
+                        out.tangential[a][l] = 0.0;
+                    }
+                    continue;
+                }
+                out.sliding[l] = true;
+                for a in 0..3 {
+                    out.tangential[a][l] *= scale[l];
+                }
+                if stiffness_t[l] > 0.0 {
+                    for a in 0..3 {
+                        xi[a][l] = (out.tangential[a][l] + slip[a][l] * damping_t[l]) * reset[l];
+                    }
+                }
+            }
+            over = 0;
+        }
         let lane = |v: &[[f64; L]; 3], l: usize| Vec3::new(v[0][l], v[1][l], v[2][l]);
         while over != 0 {
             let l = over.trailing_zeros() as usize;
