@@ -450,6 +450,19 @@ fn resume_refuses_other_grains_and_repairs_deleted_or_torn_series() {
     let whole = dir.join("whole");
     let parts = dir.join("parts");
     ok(&["run", s(&small_study()), "--out", s(&whole)]);
+    // the rotation takes a checkpoint's series record with it: one record per checkpoint
+    let stems = |ext: &str| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(whole.join("checkpoints"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == ext))
+            .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert!(!stems("dem").is_empty());
+    assert_eq!(stems("dem"), stems("series"));
     ok(&[
         "run",
         s(&small_study()),

@@ -465,6 +465,8 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             .store
             .save(&ckpt)
             .context("cannot write a checkpoint")?;
+        // the rotation has deleted the oldest checkpoints: their manifests go with them
+        crate::rundir::prune_manifests(self.rd, None)?;
         self.last_checkpoint = Instant::now();
         self.last_checkpoint_step = self.sim.step_count();
         self.info.stage = stage.to_string();
