@@ -81,6 +81,9 @@ pub struct StabilityWarning {
     /// `t_col` by [`Config::tangential_stiffening`](super::Config::tangential_stiffening)
     /// (named in the message).
     pub stiffness: (f64, f64),
+    /// Where those stiffnesses are set, for the message: `material.kt` and
+    /// `material.kn`, or the chosen contact model's parts.
+    pub stiffness_keys: (&'static str, &'static str),
     /// Where the time step was set, if in a file.
     pub location: Option<Location>,
 }
@@ -98,10 +101,11 @@ impl StabilityWarning {
 impl fmt::Display for StabilityWarning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (kt, kn) = self.stiffness;
+        let (kt_key, kn_key) = self.stiffness_keys;
         let factor = self.tangential_factor();
         let contact = if factor > 1.0 {
             format!(
-                "t_col / {:.4} = {:.6e}, shortened by the tangential spring: sqrt(7 k_t / (3 k_n)) = {:.4} for material.kt = {kt:e}, material.kn = {kn:e}",
+                "t_col / {:.4} = {:.6e}, shortened by the tangential spring: sqrt(7 k_t / (3 k_n)) = {:.4} for {kt_key} = {kt:e}, {kn_key} = {kn:e}",
                 factor,
                 self.t_col / factor,
                 factor
@@ -133,7 +137,7 @@ impl fmt::Display for StabilityWarning {
             // comparing with it
             return write!(
                 f,
-                "{}{step}: the stability bound is {:e} = {} × min({contact}{hertz}), which allows no time step; check material.kn, the masses and shear.strain_rate_tcol",
+                "{}{step}: the stability bound is {:e} = {} × min({contact}{hertz}), which allows no time step; check {kn_key}, the masses and shear.strain_rate_tcol",
                 at(&self.location),
                 self.bound,
                 self.fraction
@@ -141,7 +145,7 @@ impl fmt::Display for StabilityWarning {
         }
         let remedy = if factor > 1.0 {
             format!(
-                "lower the time step below the bound, or material.kt to at most 3 k_n / 7 = {:e} (where t_col binds again)",
+                "lower the time step below the bound, or {kt_key} to at most 3 k_n / 7 = {:e} (where t_col binds again)",
                 3.0 * kn / 7.0
             )
         } else if self.key == StepKey::Preparation {

@@ -530,6 +530,11 @@ fn contact_models_that_make_no_sense_are_refused_by_name() {
             format!("[engine]\nskin = 1e-4\n{JKR_CONTACT}"),
             "engine.skin",
         ),
+        // a tangential spring too stiff for the time step: the model's stiffness named
+        (
+            JKR_CONTACT.replace("stiffness = 6.5e6", "stiffness = 6.5e10"),
+            "the tangential stiffness of material.contact",
+        ),
     ];
     for (text, key) in cases {
         let e = err(&text);
