@@ -81,9 +81,9 @@ pub struct StabilityWarning {
     /// `t_col` by [`Config::tangential_stiffening`](super::Config::tangential_stiffening)
     /// (named in the message).
     pub stiffness: (f64, f64),
-    /// Where those stiffnesses are set, for the message: `material.kt` and
-    /// `material.kn`, or the chosen contact model's parts.
-    pub stiffness_keys: (&'static str, &'static str),
+    /// Whether those stiffnesses are the chosen contact model's (`material.contact`)
+    /// rather than `material.kt` and `material.kn`, for the message.
+    pub contact_model: bool,
     /// Where the time step was set, if in a file.
     pub location: Option<Location>,
 }
@@ -101,7 +101,14 @@ impl StabilityWarning {
 impl fmt::Display for StabilityWarning {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (kt, kn) = self.stiffness;
-        let (kt_key, kn_key) = self.stiffness_keys;
+        let (kt_key, kn_key) = if self.contact_model {
+            (
+                "the tangential stiffness of material.contact",
+                "the normal stiffness of material.contact (as 4/3 E*, or stiffness / d for hooke)",
+            )
+        } else {
+            ("material.kt", "material.kn")
+        };
         let factor = self.tangential_factor();
         let contact = if factor > 1.0 {
             format!(

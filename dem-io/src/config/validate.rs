@@ -80,14 +80,7 @@ impl Config {
             speed: s.wall_speed,
             fraction,
             stiffness: (self.tangential_stiffness(), self.normal_stiffness()),
-            stiffness_keys: if self.material.contact.is_some() {
-                (
-                    "the tangential stiffness of material.contact",
-                    "the normal stiffness of material.contact (as 4/3 E*, or stiffness / d for hooke)",
-                )
-            } else {
-                ("material.kt", "material.kn")
-            },
+            contact_model: self.material.contact.is_some(),
             location: None,
         };
         // a NaN bound fails too
