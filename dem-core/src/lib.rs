@@ -70,6 +70,7 @@
 
 #![warn(clippy::unwrap_used)]
 
+pub mod decomposition;
 pub mod domain;
 pub mod error;
 pub mod grains;
