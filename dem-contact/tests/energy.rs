@@ -139,28 +139,38 @@ fn a_conservative_model_balances_to_the_integrators_order() {
 /// The paper's model sheared by the top wall, tallied from a relaxed packing.
 fn sheared_paper(threads: usize, steps: u64) -> dem_core::EnergyBook {
     on_threads(threads, || {
-        let (grains, mut domain) = prepared_small();
-        if let Some(w) = domain.walls.iter_mut().find(|w| w.side == WallSide::Top) {
-            w.velocity = Vec3::new(40.0, 0.0, 0.0);
-        }
-        let settings = EngineSettings {
-            time_step: 1e-5,
-            global_damping: 0.0,
-            ..Default::default()
-        };
-        let mut sim = Simulation::new(
-            grains,
-            domain,
-            HertzMindlin::paper(),
-            HertzWall::paper(),
-            dem_neighbor::CellList::new(),
-            settings,
-        )
-        .expect("valid system");
-        sim.start_energy_tally().expect("tally");
-        sim.run(steps).expect("stable");
-        sim.energy_book().expect("on")
+        sheared(HertzMindlin::paper(), HertzWall::paper(), steps)
     })
+}
+
+/// The relaxed packing sheared by the top wall with `pair` and `wall`, tallied for
+/// `steps` steps.
+fn sheared<P: dem_core::PairLaw, W: dem_core::WallLaw>(
+    pair: P,
+    wall: W,
+    steps: u64,
+) -> dem_core::EnergyBook {
+    let (grains, mut domain) = prepared_small();
+    if let Some(w) = domain.walls.iter_mut().find(|w| w.side == WallSide::Top) {
+        w.velocity = Vec3::new(40.0, 0.0, 0.0);
+    }
+    let settings = EngineSettings {
+        time_step: 1e-5,
+        global_damping: 0.0,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(
+        grains,
+        domain,
+        pair,
+        wall,
+        dem_neighbor::CellList::new(),
+        settings,
+    )
+    .expect("valid system");
+    sim.start_energy_tally().expect("tally");
+    sim.run(steps).expect("stable");
+    sim.energy_book().expect("on")
 }
 
 /// The paper's model under shear: the walls' work goes into dissipation (dashpots and
@@ -227,27 +237,7 @@ fn a_granular_model_under_shear_accounts_for_the_walls_work() {
         NoTwisting {},
     )
     .unwrap();
-    let (grains, mut domain) = prepared_small();
-    if let Some(w) = domain.walls.iter_mut().find(|w| w.side == WallSide::Top) {
-        w.velocity = Vec3::new(40.0, 0.0, 0.0);
-    }
-    let settings = EngineSettings {
-        time_step: 1e-5,
-        global_damping: 0.0,
-        ..Default::default()
-    };
-    let mut sim = Simulation::new(
-        grains,
-        domain,
-        law,
-        GranularWall(law),
-        dem_neighbor::CellList::new(),
-        settings,
-    )
-    .expect("valid system");
-    sim.start_energy_tally().expect("tally");
-    sim.run(4000).expect("stable");
-    let book = sim.energy_book().expect("on");
+    let book = sheared(law, GranularWall(law), 4000);
     let d = book.dissipation().expect("the granular laws store energy");
     println!(
         "wall work {:.6e}; dissipated: normal dashpots {:.6e}, tangential dashpots {:.6e}, friction {:.6e}, normal springs {:.3e}; residual {:.3e}",
