@@ -3,6 +3,7 @@
 use crate::assemble::{self, AnyStudy};
 use crate::commands::{cores, set_threads};
 use crate::input::read_study;
+use crate::ranks::{self, say};
 use anyhow::{Context, Result, bail};
 use dem_analysis::median;
 use dem_core::team::MAX_THREADS;
@@ -139,7 +140,7 @@ where
             study.engine_for(config, &ckpt)?
         }
         None => {
-            println!("bench: no --state given; preparing the study's system first");
+            say!("bench: no --state given; preparing the study's system first");
             dem_study::check_memory(config, plan.max_memory)?;
             study.prepare_in_memory(config, text)?
         }
@@ -150,14 +151,15 @@ where
     let v_aff = scales.wall_speed;
     sim.set_wall_velocity(WallSide::Top, Vec3::new(v_aff, 0.0, 0.0));
     let n = sim.grains().len();
-    println!(
-        "bench: {n} grains, box {:?}, neighbor {}, {threads}, gamma_dot t_col = {:e} (v_aff = {v_aff:.4e}), {warmup} warm-up + {steps} timed steps",
+    // re-ordered between steps as in the shear stage of a run, counted from here
+    follow_reorder_schedule(&mut sim, config);
+    let split = split_over_ranks(&mut sim, config, compared.is_some())?;
+    say!(
+        "bench: {n} grains, box {:?}, neighbor {}, {threads}{split}, gamma_dot t_col = {:e} (v_aff = {v_aff:.4e}), {warmup} warm-up + {steps} timed steps",
         sim.domain().lengths().as_slice(),
         sim.finder().name(),
         config.shear.strain_rate_tcol
     );
-    // re-ordered between steps as in the shear stage of a run, counted from here
-    follow_reorder_schedule(&mut sim, config);
     let blow_up = |sim: &Engine<P, W>, e: dem_core::CoreError| -> anyhow::Error {
         match BlowUp::from_error(
             &e,
@@ -171,30 +173,81 @@ where
             None => anyhow::Error::new(e).context("the engine failed"),
         }
     };
-    let run =
-        |sim: &mut Engine<P, W>, n: u64| -> Result<()> { sim.run(n).map_err(|e| blow_up(sim, e)) };
+    let run = |sim: &mut Engine<P, W>, n: u64| -> Result<()> {
+        sim.run(n).map_err(|e| {
+            let e = blow_up(sim, e);
+            if sim.is_split() {
+                // the other ranks wait in the next step's exchange: end them all
+                let (rank, ranks) = sim.rank();
+                eprintln!("error on rank {rank} of {ranks}: {e:#}");
+                sim.abort(3)
+            }
+            e
+        })
+    };
     if let Some(counts) = compared {
         return compare_threads(&mut sim, &run, &counts, plan.rounds, (steps, warmup));
     }
     run(&mut sim, warmup)?;
     let rebuilds = sim.counters().rebuilds;
     let inner_lists = sim.counters().inner_lists;
+    let traffic = sim.traffic();
     sim.reset_phase_times();
     let start = Instant::now();
     run(&mut sim, steps)?;
     let t = start.elapsed().as_secs_f64();
     let rate = steps as f64 / t.max(1e-12);
-    println!(
-        "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} candidate pairs ({} across force blocks), {} contacts",
-        sim.counters().rebuilds - rebuilds,
-        sim.counters().inner_lists - inner_lists,
-        sim.pair_list().len(),
-        sim.boundary_pairs(),
-        sim.contacts().pairs.len()
-    );
+    if sim.is_split() {
+        // the candidate pairs across ranks are counted on both ranks of their grains
+        let mut counts = [
+            sim.owned() as u64,
+            sim.ghosts() as u64,
+            sim.pair_list().len() as u64,
+        ];
+        sim.sum_over_ranks(&mut counts);
+        say!(
+            "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} grains and {} ghosts on {} ranks (ghosts {:.1}% of the grains), {} candidate pairs on the ranks (each pair across two ranks on both)",
+            sim.counters().rebuilds - rebuilds,
+            sim.counters().inner_lists - inner_lists,
+            counts[0],
+            counts[1],
+            sim.rank().1,
+            100.0 * counts[1] as f64 / counts[0].max(1) as f64,
+            counts[2]
+        );
+        // per rank and step, summed over the ranks then shared out
+        let now = sim.traffic();
+        let mut sent = [
+            now.refresh_bytes - traffic.refresh_bytes,
+            now.refresh_messages - traffic.refresh_messages,
+            now.rebuild_bytes - traffic.rebuild_bytes,
+            now.rebuild_messages - traffic.rebuild_messages,
+        ];
+        sim.sum_over_ranks(&mut sent);
+        let ranks = sim.rank().1 as f64;
+        let per = |x: u64| x as f64 / ranks / steps as f64;
+        let rebuilt = (now.rebuilds - traffic.rebuilds).max(1) as f64;
+        say!(
+            "sent per rank and step: ghost refresh {:.0} bytes in {:.2} messages; at each rebuild {:.0} bytes in {:.2} messages per rank ({:.0} bytes per rank and step)",
+            per(sent[0]),
+            per(sent[1]),
+            sent[2] as f64 / ranks / rebuilt,
+            sent[3] as f64 / ranks / rebuilt,
+            per(sent[2])
+        );
+    } else {
+        println!(
+            "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} candidate pairs ({} across force blocks), {} contacts",
+            sim.counters().rebuilds - rebuilds,
+            sim.counters().inner_lists - inner_lists,
+            sim.pair_list().len(),
+            sim.boundary_pairs(),
+            sim.contacts().pairs.len()
+        );
+    }
     let phases = sim.phase_times();
     let us = |seconds: f64| 1e6 * seconds / steps as f64;
-    println!(
+    say!(
         "per step (us): integration {:.1}, neighbor {:.1}, pair {:.1} (of which walls {:.1}, run beside the pairs), gather {:.1} (engine phases; integration is the first half of the steps that follow a re-ordering, the others' kick and drift are in the gather; the rest is the re-ordering between steps)",
         us(phases.integration),
         us(phases.neighbor),
@@ -202,24 +255,63 @@ where
         us(phases.wall),
         us(phases.gather)
     );
-    bench_totals(&sim, rate)
+    bench_totals(&mut sim, rate)
 }
 
 /// The last lines of `dem bench`, for a rate of `rate` steps/s: the state checksum
 /// ([`dem_core::Grains::state_checksum`]), then `steps/s`, `grain-steps/s` and
 /// `bytes/grain`.
-fn bench_totals<P: PairLaw, W: WallLaw>(sim: &Engine<P, W>, rate: f64) -> Result<ExitCode> {
-    let n = sim.grains().len();
-    // the state after the timed steps, so that runs on other thread counts (or
-    // machines) can be compared bit for bit
-    println!("state checksum: {:016x}", sim.grains().state_checksum());
-    println!("steps/s: {rate:.2}");
-    println!("grain-steps/s: {:.4e}", rate * n as f64);
-    println!(
-        "bytes/grain: {:.1}",
-        sim.heap_bytes() as f64 / n.max(1) as f64
-    );
+fn bench_totals<P: PairLaw, W: WallLaw>(sim: &mut Engine<P, W>, rate: f64) -> Result<ExitCode> {
+    // (every rank's grains and bytes: the grains gathered at rank 0 in id order)
+    let mut totals = [sim.owned() as u64, sim.heap_bytes() as u64];
+    sim.sum_over_ranks(&mut totals);
+    let [n, bytes] = totals;
+    let checksum = sim.gather_grains().map(|g| g.state_checksum());
+    // the state after the timed steps, so that runs on other thread counts, rank
+    // counts or machines can be compared bit for bit
+    if let Some(checksum) = checksum {
+        say!("state checksum: {checksum:016x}");
+    }
+    say!("steps/s: {rate:.2}");
+    say!("grain-steps/s: {:.4e}", rate * n as f64);
+    say!("bytes/grain: {:.1}", bytes as f64 / n.max(1) as f64);
     Ok(ExitCode::SUCCESS)
+}
+
+/// Splits the bench over the MPI ranks when there are any (a process grid from
+/// `engine.ranks` or chosen for the rank count); returns the words for the header.
+fn split_over_ranks<P: PairLaw, W: WallLaw>(
+    sim: &mut Engine<P, W>,
+    config: &Config,
+    comparing: bool,
+) -> Result<String> {
+    let Some(link) = ranks::take() else {
+        return Ok(String::new());
+    };
+    if comparing {
+        bail!("--compare-threads compares thread counts on one process: not under mpirun");
+    }
+    let ranks = link.ranks();
+    let grid = match config.engine.ranks {
+        Some(counts) => {
+            let grid = dem_core::decomposition::ProcessGrid::new(counts)?;
+            if grid.ranks() != ranks {
+                bail!(
+                    "engine.ranks = {counts:?} makes {} bricks, but {ranks} MPI ranks were started: give mpirun -np {} or change engine.ranks",
+                    grid.ranks(),
+                    grid.ranks()
+                );
+            }
+            grid
+        }
+        None => dem_core::decomposition::ProcessGrid::automatic(ranks, sim.domain())?,
+    };
+    sim.split_over(link, grid)
+        .context("cannot split the run over the MPI ranks")?;
+    let [px, py, pz] = grid.counts;
+    Ok(format!(
+        " on each of {ranks} MPI ranks (bricks {px} x {py} x {pz}, forces summed by partner)"
+    ))
 }
 
 /// `dem bench --compare-threads`: the warm-up on the first count, then `rounds`

@@ -103,6 +103,12 @@ fn lock(dir: &Path) -> Result<RunDirLock> {
 /// Runs the parsed command line.
 pub fn dispatch(cli: Cli) -> Result<ExitCode> {
     let max_memory = cli.max_memory;
+    if crate::ranks::count() > 1 && !matches!(cli.command, Command::Bench { .. }) {
+        bail!(
+            "this command does not run split over MPI ranks yet (started on {} ranks): only `dem bench` does; run it as one process (with threads), or time the split engine with `mpirun -np R dem bench --state FILE`",
+            crate::ranks::count()
+        );
+    }
     match cli.command {
         Command::Run {
             study,

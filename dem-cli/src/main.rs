@@ -20,6 +20,7 @@ mod bench;
 mod commands;
 mod input;
 mod progress;
+mod ranks;
 mod signal;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -354,6 +355,13 @@ enum ConfigAction {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let _mpi = match ranks::start() {
+        Ok(mpi) => mpi,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::FAILURE;
+        }
+    };
     match commands::dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
@@ -365,7 +373,10 @@ fn main() -> ExitCode {
                 eprintln!("{b}");
                 return ExitCode::from(dem_study::EXIT_BLOW_UP);
             }
-            eprintln!("error: {e:#}");
+            // every rank read the same input and failed the same way: one message
+            if ranks::is_root() {
+                eprintln!("error: {e:#}");
+            }
             ExitCode::FAILURE
         }
     }

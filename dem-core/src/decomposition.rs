@@ -213,6 +213,87 @@ pub fn ghost_census(
     census
 }
 
+/// Euclidean distance from `p` to the brick `(lo, hi)`, each axis at the nearest
+/// periodic image along the periodic axes of `domain` (0 inside).
+pub fn distance_to_brick(p: Vec3, (lo, hi): (Vec3, Vec3), domain: &Domain) -> f64 {
+    let l = domain.lengths();
+    let mut sq = 0.0;
+    for a in 0..3 {
+        let d = if domain.periodic[a] {
+            gap(p[a], lo[a], hi[a])
+                .min(gap(p[a] - l[a], lo[a], hi[a]))
+                .min(gap(p[a] + l[a], lo[a], hi[a]))
+        } else {
+            gap(p[a], lo[a], hi[a])
+        };
+        sq += d * d;
+    }
+    sq.sqrt()
+}
+
+/// What a run split over ranks needs of a message layer: the ranks, an exact maximum
+/// over them, and exchanges of bytes and of values. [`Solo`] is the one rank of a run
+/// that is not split; `MpiTransport` (feature `mpi`) is MPI's.
+///
+/// Every rank calls each method at the same point of the run (they are collective).
+pub trait Transport: Send {
+    /// This rank, `0..ranks()`.
+    fn rank(&self) -> usize;
+    /// How many ranks share the run.
+    fn ranks(&self) -> usize;
+    /// Each element replaced by its maximum over the ranks (exact: a maximum does not
+    /// depend on the order it is taken in).
+    fn max_all(&mut self, values: &mut [f64]);
+    /// Each element replaced by its sum over the ranks (integers: exact).
+    fn sum_all(&mut self, values: &mut [u64]);
+    /// Sends `outgoing[r]` to rank `r` (an empty one for this rank itself); returns what
+    /// every rank sent to this one, by sender.
+    fn exchange_bytes(&mut self, outgoing: &[Vec<u8>]) -> Vec<Vec<u8>>;
+    /// Sends `outgoing[r]` to rank `r` and receives into `incoming[r]` what rank `r`
+    /// sends, whose lengths both sides already know.
+    fn exchange_values(&mut self, outgoing: &[Vec<f64>], incoming: &mut [Vec<f64>]);
+    /// Every rank's `mine` at rank 0, by rank (empty elsewhere).
+    fn gather_bytes(&mut self, mine: &[u8]) -> Vec<Vec<u8>>;
+    /// Rank 0's `bytes` on every rank.
+    fn broadcast_bytes(&mut self, bytes: &mut Vec<u8>);
+    /// Ends the whole run at once, every rank, with `code` (after an error on this rank
+    /// that the others cannot know of: they would otherwise wait for it for ever).
+    fn abort(&self, code: i32) -> !;
+}
+
+/// The one rank of a run that is not split: every collective returns its own input.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Solo;
+
+impl Transport for Solo {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn ranks(&self) -> usize {
+        1
+    }
+    fn max_all(&mut self, _values: &mut [f64]) {}
+    fn sum_all(&mut self, _values: &mut [u64]) {}
+    fn exchange_bytes(&mut self, outgoing: &[Vec<u8>]) -> Vec<Vec<u8>> {
+        outgoing.to_vec()
+    }
+    fn exchange_values(&mut self, outgoing: &[Vec<f64>], incoming: &mut [Vec<f64>]) {
+        for (i, o) in incoming.iter_mut().zip(outgoing) {
+            i.copy_from_slice(o);
+        }
+    }
+    fn gather_bytes(&mut self, mine: &[u8]) -> Vec<Vec<u8>> {
+        vec![mine.to_vec()]
+    }
+    fn broadcast_bytes(&mut self, _bytes: &mut Vec<u8>) {}
+    fn abort(&self, code: i32) -> ! {
+        std::process::exit(code)
+    }
+}
+
+#[cfg(feature = "mpi")]
+pub mod mpi;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -188,12 +188,7 @@ impl<H: ContactHistory> PairHistoryStore<H> {
     /// checkpoint before the first rebuild). Entries naming an unknown id are dropped
     /// and counted in the return value; empty (default) histories are passed over.
     pub fn set_detached_keyed(&mut self, keyed: &[(u64, u64, H)], ids: &[u64]) -> usize {
-        let mut index: Vec<(u64, u32)> = ids
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| (id, k as u32))
-            .collect();
-        index.sort_unstable();
+        let index = id_index(ids);
         let find = |id: u64| {
             index
                 .binary_search_by_key(&id, |&(x, _)| x)
@@ -222,6 +217,17 @@ impl<H: ContactHistory> PairHistoryStore<H> {
             + self.bucket_offsets.capacity() * std::mem::size_of::<u32>()
             + self.bucket_entries.capacity() * std::mem::size_of::<(u64, H)>()
     }
+}
+
+/// `(id, index)` of every grain of `ids`, sorted by id (for lookups by binary search).
+pub(crate) fn id_index(ids: &[u64]) -> Vec<(u64, u32)> {
+    let mut index: Vec<(u64, u32)> = ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| (id, k as u32))
+        .collect();
+    index.sort_unstable();
+    index
 }
 
 #[cfg(test)]

@@ -107,8 +107,8 @@ pub use prepare::{
 pub use setup::{MixedPlacement, Placement, SetupError, Slab, SlabPlacement};
 pub use sim::{
     Dissipation, EnergyBook, EnergyLevels, EnergyTally, EngineCounters, EngineSettings, ExactSum,
-    PhaseTimes, PressureControl, ReorderSchedule, Simulation, VelocityTable, WallDrive, WorkTerms,
-    force_block_size,
+    PhaseTimes, PressureControl, ReorderSchedule, Simulation, Summation, Traffic, VelocityTable,
+    WallDrive, WorkTerms, force_block_size,
 };
 pub use snapshot::{ContactList, PairContact, Snapshot, WallContact};
 pub use vector::Vec3;

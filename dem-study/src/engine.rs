@@ -139,6 +139,7 @@ where
             self.integrator.clone(),
         )
         .context("cannot build the simulation")?;
+        sim.set_summation(config.engine.summation);
         follow_reorder_schedule(&mut sim, config);
         Ok(sim)
     }

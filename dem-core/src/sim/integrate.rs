@@ -218,11 +218,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             domain,
             reference: references(&self.reference_positions, position.len()),
         };
+        // (a split run's ghosts take their owners' state instead)
+        let n = self.split.as_ref().map_or(position.len(), |s| s.owned);
         let c = GRAIN_CHUNK;
-        let items = position.len().div_ceil(c);
-        let members = team_members(position.len());
+        let items = n.div_ceil(c);
+        let members = team_members(n);
         let (mut position, mut velocity, mut spin) =
-            (&mut position[..], &mut velocity[..], &mut spin[..]);
+            (&mut position[..n], &mut velocity[..n], &mut spin[..n]);
         let mut first = 0;
         let split_off = |part: usize, parts: usize| {
             let count = part_len(items, part, parts);

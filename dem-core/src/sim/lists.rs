@@ -114,6 +114,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
 
     /// The rebuild inside a step (the forces are computed right after).
     pub(crate) fn rebuild_now(&mut self) -> Result<(), CoreError> {
+        if self.split.is_some() {
+            // (the rank orders its grains itself, at every rebuild)
+            return self.rebuild_split();
+        }
         let every = u64::from(self.settings.reorder_every);
         let reorder_due = self.reorder_schedule == ReorderSchedule::AtRebuild
             && every > 0
@@ -193,6 +197,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// Whether the step just taken ends with a re-ordering
     /// ([`ReorderSchedule::AfterStep`]).
     pub(crate) fn reorder_due_after_step(&self) -> bool {
+        if self.split.is_some() {
+            return false;
+        }
         let every = u64::from(self.settings.reorder_every);
         self.reorder_schedule == ReorderSchedule::AfterStep
             && every > 0
@@ -272,6 +279,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.counters.histories_dropped += lost as u64;
         let boundary = self.interior_pairs();
         self.incidence.build(&self.pairs.pairs[boundary..], n);
+        if self.summation == crate::sim::Summation::ByPartner {
+            self.incidence
+                .order_by_partner(&self.pairs.pairs[boundary..], &self.grains.id);
+        }
         self.pair_force.clear();
         if self.keep_pair_forces {
             self.pair_force.resize(boundary, ZERO);
@@ -303,7 +314,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.wall_offsets.clear();
         self.wall_offsets.reserve(n + 1);
         self.wall_offsets.push(0);
+        // (a ghost's walls are its owner's to compute)
+        let owned = self.owned();
         for i in 0..n {
+            if i >= owned {
+                self.wall_offsets.push(self.wall_candidates.len() as u32);
+                continue;
+            }
             let z = self.grains.position[i].z;
             let r = self.grains.radius[i];
             for (w, wall) in self.domain.walls.iter().enumerate() {
@@ -349,7 +366,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.counters.rebuilds += 1;
         self.reorder_clock = self.reorder_clock.saturating_add(1);
         self.affine_strain = 0.0;
-        self.max_search_distance = 2.0 * self.grains.max_radius() + self.settings.skin;
+        self.max_search_distance = 2.0 * self.largest_radius() + self.settings.skin;
         self.holding_gap = self.largest_holding_gap();
         if self.holding_gap >= self.settings.skin {
             return Err(CoreError::InvalidSetting {
@@ -379,7 +396,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// The largest gap at which a contact may hold apart: the pair law's for two of
     /// the largest grains, the wall law's for one (0 for laws that break at `δ = 0`).
     pub(crate) fn largest_holding_gap(&self) -> f64 {
-        let r = self.grains.max_radius();
+        let r = self.largest_radius();
         let pair = if P::HOLDS_APART {
             self.pair_law.holding_gap(0.5 * r)
         } else {
@@ -391,6 +408,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             0.0
         };
         pair.max(wall)
+    }
+
+    /// The largest radius of the system: of every rank's grains when split.
+    pub(crate) fn largest_radius(&self) -> f64 {
+        self.split
+            .as_ref()
+            .map_or_else(|| self.grains.max_radius(), |s| s.largest_radius)
     }
 
     /// Whether the inner list is in use (an inner skin above 0 and below the skin).

@@ -41,13 +41,15 @@ mod guard;
 mod integrate;
 mod lists;
 mod settings;
+mod split;
 mod state;
 
 pub use counters::{EngineCounters, PhaseTimes};
 pub use drive::{PressureControl, VelocityTable, WallDrive};
 pub use energy::{Dissipation, EnergyBook, EnergyLevels, EnergyTally, ExactSum, WorkTerms};
 pub use force::layout::{WallCandidate, force_block_size};
-pub use settings::EngineSettings;
+pub use settings::{EngineSettings, Summation};
+pub use split::Traffic;
 
 use crate::domain::{Domain, WallSide};
 use crate::error::CoreError;
@@ -170,6 +172,10 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     /// The threads of the step's phases (as many as the rayon pool the simulation is
     /// stepped in).
     team: Team,
+    /// The ranks of a run split over several ([`split_over`](Self::split_over)).
+    split: Option<split::Split>,
+    /// The order of each grain's sum over its pairs.
+    summation: Summation,
 }
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
@@ -264,6 +270,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             driven: Vec::new(),
             load_terms: Vec::new(),
             team: Team::new(rayon::current_num_threads()),
+            split: None,
+            summation: Summation::ByBlock,
         })
     }
 
@@ -468,6 +476,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     pub fn setup(&mut self) -> Result<(), CoreError> {
         if self.needs_rebuild {
             self.rebuild_now()?;
+        } else {
+            self.refresh_ghosts();
         }
         self.compute_forces(false, false, false);
         self.measure_wall_loads();
@@ -503,7 +513,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             measure,
         } = self.skin_check();
         let driven = self.walls_driven();
-        let drifted = match drifted {
+        let mut drifted = match drifted {
             Some(d) => d,
             None => {
                 let d = self.first_half(measure);
@@ -514,6 +524,20 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 d
             }
         };
+        if self.split.is_some() {
+            // the ghosts where their owners drifted them, and the skin check's measures
+            // over every rank, so that all rebuild at this step or none does
+            self.refresh_ghosts();
+            let mut measures = [
+                drifted.fastest_sq,
+                drifted.moved_sq,
+                f64::from(u8::from(self.needs_rebuild)),
+            ];
+            self.max_over_ranks(&mut measures);
+            drifted.fastest_sq = measures[0];
+            drifted.moved_sq = measures[1];
+            self.needs_rebuild = measures[2] > 0.0;
+        }
         let t1 = Instant::now();
         self.times.integration += (t1 - t0).as_secs_f64();
         // no grain moved farther than the fastest one's drift (plus the round-off of a
@@ -527,7 +551,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         } else if drifted.measured {
             drifted.moved_sq > limit * limit
         } else {
-            self.largest_displacement_sq() > limit * limit
+            let mut moved = [self.largest_displacement_sq()];
+            self.max_over_ranks(&mut moved);
+            moved[0] > limit * limit
         };
         // a wall candidate is within the skin of its wall at a rebuild: half of it
         // for the grain's travel, half for the wall's
@@ -610,6 +636,21 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             mass: &g.mass,
             inverse_inertia: &g.inverse_inertia,
             time_step: &mut self.settings.time_step,
+        }
+    }
+
+    /// In which order each grain sums the forces of its pairs.
+    pub fn summation(&self) -> Summation {
+        self.summation
+    }
+
+    /// Sets the order of each grain's sum over its pairs from the next rebuild on
+    /// (one is requested; the forces of the current state stay as they are). A run
+    /// split over ranks sums by partner, always.
+    pub fn set_summation(&mut self, summation: Summation) {
+        if self.split.is_none() && summation != self.summation {
+            self.summation = summation;
+            self.needs_rebuild = true;
         }
     }
 

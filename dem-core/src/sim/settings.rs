@@ -48,6 +48,25 @@ pub struct EngineSettings {
     pub max_overlap_ratio: f64,
 }
 
+/// In which order each grain sums the forces and torques of its pairs. Both orders are
+/// bitwise the same for every thread count; they differ from each other by round-off.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Summation {
+    /// Pairs inside a force block summed in list order by the block's task, the others
+    /// gathered after ([`force_block_size`](crate::sim::force_block_size)): the order
+    /// depends on how the grains are stored, which the engine fixes.
+    #[default]
+    ByBlock,
+    /// Every pair into a slot, and every grain adds its slots in the order of its
+    /// partners' ids: the sum of a grain depends on nothing but the grain and its
+    /// contacts, not on the storage order, the force blocks, the rebuild steps, nor on
+    /// which other grains are present. This is what makes a run split over ranks
+    /// ([`decomposition`](crate::decomposition)) bitwise the same as on one; it costs a
+    /// slot per pair.
+    ByPartner,
+}
+
 pub(crate) fn default_max_overlap_ratio() -> f64 {
     1.5
 }

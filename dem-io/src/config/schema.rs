@@ -7,7 +7,7 @@
 use dem_analysis::{CgKernel, Weighting};
 use dem_contact::DampingMode;
 use dem_contact::granular::ContactModel;
-use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod};
+use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod, Summation};
 use serde::de::value::StringDeserializer;
 use serde::de::{DeserializeSeed, Error as _, IntoDeserializer, MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -196,6 +196,21 @@ pub struct EngineConfig {
     /// Stability bound: `δt` must not exceed this fraction of
     /// `min(t_col, t_Hertz)` (see [`Scales::time_step_bound`](super::Scales::time_step_bound)).
     pub max_step_fraction: f64,
+    /// The process grid `[px, py, pz]` of a run split over MPI ranks (their product
+    /// must be the rank count); absent: chosen for the rank count, the bricks' inner
+    /// faces as small as can be.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ranks: Option<[usize; 3]>,
+    /// The order of each grain's sum over its pairs (`"by_block"`, the fastest, or
+    /// `"by_partner"`, the order of a run split over ranks). Written only when set, so
+    /// that the text of a study (kept in its checkpoints) stays as it was without it.
+    #[serde(skip_serializing_if = "by_block")]
+    pub summation: Summation,
+}
+
+/// Whether `s` is the default order (not written).
+fn by_block(s: &Summation) -> bool {
+    *s == Summation::ByBlock
 }
 
 impl Default for EngineConfig {
@@ -205,6 +220,8 @@ impl Default for EngineConfig {
             neighbor: NeighborKind::default(),
             threads: 0,
             max_step_fraction: 0.1,
+            ranks: None,
+            summation: Summation::ByBlock,
         }
     }
 }
@@ -286,6 +303,8 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for StudyKeys<A> {
                 "neighbor" => self.study.neighbor = self.map.next_value()?,
                 "threads" => self.study.threads = self.map.next_value()?,
                 "max_step_fraction" => self.study.max_step_fraction = self.map.next_value()?,
+                "ranks" => self.study.ranks = Some(self.map.next_value()?),
+                "summation" => self.study.summation = self.map.next_value()?,
                 k if self.settings_fields.contains(&k) => {
                     let key: StringDeserializer<A::Error> = key.into_deserializer();
                     return seed.deserialize(key).map(Some);

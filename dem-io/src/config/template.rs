@@ -115,6 +115,16 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "blow-up guard: stop when an overlap exceeds this fraction of R* (or a value turns non-finite)",
     ),
     (
+        "engine",
+        "summation",
+        "order of each grain's sum over its pairs: \"by_block\" (fastest) or \"by_partner\" (by the partners' ids: bitwise the same on any number of MPI ranks; a run split over ranks uses it)",
+    ),
+    (
+        "engine",
+        "ranks",
+        "process grid [px, py, pz] of a run split over MPI ranks (absent: chosen for the rank count)",
+    ),
+    (
         "preparation",
         "start",
         "start state: \"unmixed\" (one slab per type along x) or \"mixed\" (random placement)",

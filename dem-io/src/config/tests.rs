@@ -25,6 +25,28 @@ fn assert_names(e: &ConfigError, key: &str, line: Option<usize>) {
 }
 
 #[test]
+fn engine_ranks_and_summation_are_read() {
+    let c =
+        Config::from_toml_str("[engine]\nranks = [2, 1, 3]\nsummation = \"by_partner\"\n").unwrap();
+    assert_eq!(c.engine.ranks, Some([2, 1, 3]));
+    assert_eq!(c.engine.summation, dem_core::Summation::ByPartner);
+    // a wrong shape or name is refused at its key
+    for (text, key) in [
+        ("[engine]\nranks = [1, 2]", "engine.ranks"),
+        ("[engine]\nsummation = \"by_partners\"", "engine.summation"),
+    ] {
+        let e = err(text).all()[0].clone();
+        assert_names(&e, key, Some(2));
+    }
+    // absent: chosen for the rank count, summed by block
+    let d = Config::default();
+    assert_eq!(
+        (d.engine.ranks, d.engine.summation),
+        (None, dem_core::Summation::ByBlock)
+    );
+}
+
+#[test]
 fn default_text_parses_to_default() {
     let text = default_toml();
     let parsed = Config::from_toml_str(&text).unwrap();
@@ -224,6 +246,7 @@ fn every_range_check_names_its_key() {
         ("[engine]\nglobal_damping = -0.01", "engine.global_damping"),
         ("[engine]\nskin = -0.4", "engine.skin"),
         ("[engine]\ninner_skin = -0.1", "engine.inner_skin"),
+        ("[engine]\nranks = [0, 1, 2]", "engine.ranks"),
         (
             "[engine]\nmax_step_fraction = 0",
             "engine.max_step_fraction",

@@ -264,6 +264,14 @@ impl Config {
             e.max_overlap_ratio,
             POS,
         );
+        if let Some(ranks) = self.engine.ranks {
+            c.check(
+                "engine.ranks",
+                !ranks.contains(&0),
+                format!("{ranks:?}"),
+                "must be three bricks counts [px, py, pz], each >= 1, whose product is the number of MPI ranks",
+            );
+        }
 
         let d_max = p.max_diameter();
         let min_length = |c: &mut Checker<'_>, key: &str, l: f64| {

@@ -6,6 +6,7 @@ use crate::integrator::Integrator;
 use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::NeighborFinder;
 use crate::sim::Simulation;
+use crate::sim::Summation;
 use crate::sim::lists::PARTITION_CHUNK;
 use crate::vector::{Vec3, ZERO};
 use rayon::prelude::*;
@@ -71,6 +72,29 @@ impl Incidence {
         self.cursor = Vec::new();
     }
 
+    /// Orders every grain's entries by the id of its partner in the pair (`pairs`
+    /// oriented, `ids` the grains'), so that a grain's sum over its slots is in an order
+    /// fixed by the contacts alone ([`Summation::ByPartner`]).
+    pub(crate) fn order_by_partner(&mut self, pairs: &[[u32; 2]], ids: &[u64]) {
+        let partner = |&[_, entry]: &[u32; 2]| {
+            let pair = pairs[(entry >> 1) as usize];
+            ids[pair[1 - (entry & 1) as usize] as usize]
+        };
+        let entries = &mut self.entries;
+        let offsets = &self.offsets;
+        let mut rest = &mut entries[..];
+        let mut stretches = Vec::with_capacity(offsets.len().saturating_sub(1));
+        for w in offsets.windows(2) {
+            let (stretch, tail) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) as usize);
+            stretches.push(stretch);
+            rest = tail;
+        }
+        stretches
+            .into_par_iter()
+            .with_min_len(1024)
+            .for_each(|stretch| stretch.sort_unstable_by_key(partner));
+    }
+
     pub(crate) fn heap_bytes(&self) -> usize {
         (self.offsets.capacity() + 2 * self.entries.capacity() + self.cursor.capacity())
             * std::mem::size_of::<u32>()
@@ -119,9 +143,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         for (b, grains) in block_of.chunks_mut(size).enumerate() {
             grains.fill(b as u32);
         }
+        // summed by partner, every pair goes through a slot: none is interior
+        let by_partner = self.summation == Summation::ByPartner;
         let group = |p: &[u32; 2]| {
             let (a, b) = (block_of[p[0] as usize], block_of[p[1] as usize]);
-            if a == b { a as usize } else { blocks }
+            if a == b && !by_partner {
+                a as usize
+            } else {
+                blocks
+            }
         };
         let chunks: Vec<&[[u32; 2]]> = self.pairs.pairs.chunks(PARTITION_CHUNK).collect();
         let counts: Vec<Vec<u32>> = chunks

@@ -480,12 +480,14 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         };
         // (without a branch per component)
         let finite = |x: &Vec3| x.x.is_finite() & x.y.is_finite() & x.z.is_finite();
+        // (a split run's ghosts are their owners' to gather and kick)
+        let n = self.split.as_ref().map_or(force.len(), |s| s.owned);
         let c = GRAIN_CHUNK;
-        let items = force.len().div_ceil(c);
-        let members = team_members(force.len());
-        let (mut force, mut torque) = (&mut force[..], &mut torque[..]);
+        let items = n.div_ceil(c);
+        let members = team_members(n);
+        let (mut force, mut torque) = (&mut force[..n], &mut torque[..n]);
         let (mut position, mut velocity, mut spin) =
-            (&mut position[..], &mut velocity[..], &mut spin[..]);
+            (&mut position[..n], &mut velocity[..n], &mut spin[..n]);
         let mut first = 0;
         let split_off = |part: usize, parts: usize| {
             let count = part_len(items, part, parts);

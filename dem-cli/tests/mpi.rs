@@ -1,0 +1,255 @@
+//! Runs split over MPI ranks (feature `mpi`): `mpirun -np R dem bench` on a prepared
+//! packing of about 700 grains gives bitwise the state of one process summing by
+//! partner, for every rank and thread count; a rank that fails ends them all; a bad
+//! study file is refused once. Needs `mpirun` (Debian: openmpi-bin), which `.ci/run`
+//! installs.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+fn dem() -> &'static str {
+    env!("CARGO_BIN_EXE_dem")
+}
+
+fn split_study() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/split.toml")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 path")
+}
+
+/// `dem args` under `mpirun -np ranks`, killed after `limit` (a hang fails the test
+/// instead of the CI job).
+fn mpirun(ranks: usize, args: &[&str], limit: Duration) -> Output {
+    let mut child = Command::new("mpirun")
+        .args(["--allow-run-as-root", "--oversubscribe", "-np"])
+        .arg(ranks.to_string())
+        .arg(dem())
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("mpirun runs (install openmpi-bin)");
+    let start = Instant::now();
+    loop {
+        if child.try_wait().expect("mpirun waits").is_some() {
+            return child.wait_with_output().expect("mpirun's output");
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("mpirun's output");
+            panic!(
+                "mpirun -np {ranks} dem {args:?} still ran after {limit:?}\nstdout:\n{}\nstderr:\n{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn text(out: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The packing every test benches from, prepared once (one process).
+fn prepared() -> &'static Path {
+    static STATE: OnceLock<PathBuf> = OnceLock::new();
+    STATE.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-prepared");
+        let _ = std::fs::remove_dir_all(&dir);
+        let out = Command::new(dem())
+            .args(["prepare", "--config", s(&split_study()), "--out", s(&dir)])
+            .output()
+            .expect("dem runs");
+        assert!(out.status.success(), "{:?}", text(&out));
+        dir.join("prepared.dem")
+    })
+}
+
+/// The `state checksum:` of a bench's output.
+fn checksum(stdout: &str) -> String {
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("state checksum: "))
+        .unwrap_or_else(|| panic!("no checksum in:\n{stdout}"))
+        .to_string()
+}
+
+fn bench_args<'a>(state: &'a str, study: &'a str, threads: &'a str) -> Vec<&'a str> {
+    vec![
+        "bench",
+        "--state",
+        state,
+        "--config",
+        study,
+        "--steps",
+        "400",
+        "--warmup",
+        "100",
+        "--threads",
+        threads,
+        "--oversubscribe",
+    ]
+}
+
+/// 1, 2, 3 and 4 ranks, each on 1 and 2 threads, and one process without MPI: the
+/// same state after 500 steps, bit for bit (the checksum covers every grain's id,
+/// position, velocity and spin), and the rank count's header and ghosts printed once.
+#[test]
+fn every_rank_and_thread_count_gives_the_same_state() {
+    let state = s(prepared());
+    let study = split_study();
+    let study = s(&study);
+    let alone = Command::new(dem())
+        .args(bench_args(state, study, "1"))
+        .output()
+        .expect("dem runs");
+    let (stdout, stderr) = text(&alone);
+    assert!(alone.status.success(), "{stdout}\n{stderr}");
+    let reference = checksum(&stdout);
+    for ranks in 1..=4 {
+        // (four oversubscribed ranks of two threads each on a 2-core machine crawl)
+        let thread_counts: &[&str] = if ranks == 4 { &["1"] } else { &["1", "2"] };
+        for &threads in thread_counts {
+            let out = mpirun(
+                ranks,
+                &bench_args(state, study, threads),
+                Duration::from_secs(240),
+            );
+            let (stdout, stderr) = text(&out);
+            assert!(out.status.success(), "{ranks} ranks:\n{stdout}\n{stderr}");
+            assert_eq!(
+                checksum(&stdout),
+                reference,
+                "{ranks} ranks x {threads} threads:\n{stdout}"
+            );
+            // rank 0 alone prints
+            assert_eq!(stdout.matches("state checksum").count(), 1, "{stdout}");
+            assert!(
+                stdout.contains(&format!("on each of {ranks} MPI ranks")),
+                "{stdout}"
+            );
+            if ranks > 1 {
+                assert!(!stdout.contains(" 0 ghosts"), "{stdout}");
+            }
+        }
+    }
+}
+
+/// The same run summed by block (the default) differs from the reference by
+/// round-off: the test above can fail, and does when the ranks' sums differ.
+#[test]
+fn summed_by_block_one_process_differs() {
+    let state = s(prepared());
+    let by_partner = split_study();
+    let by_block_text = std::fs::read_to_string(&by_partner)
+        .expect("the study")
+        .replace("summation = \"by_partner\"", "");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-by-block");
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let by_block = dir.join("by_block.toml");
+    std::fs::write(&by_block, by_block_text).expect("a study file");
+    let bench = |study: &Path| {
+        let out = Command::new(dem())
+            .args(bench_args(state, s(study), "1"))
+            .output()
+            .expect("dem runs");
+        assert!(out.status.success(), "{:?}", text(&out));
+        checksum(&text(&out).0)
+    };
+    assert_ne!(bench(&by_partner), bench(&by_block));
+}
+
+/// A rank that fails (here the blow-up guard, tripped by a time step far above the
+/// stability bound) ends every rank with its message, instead of leaving the others
+/// waiting in the next exchange.
+#[test]
+fn a_failing_rank_ends_the_run() {
+    let state = s(prepared());
+    let study = split_study();
+    let text_in = std::fs::read_to_string(&study)
+        .expect("the study")
+        .replace("threads = 1", "threads = 1\ntime_step = 2e-3");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-blow-up");
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let unstable = dir.join("unstable.toml");
+    std::fs::write(&unstable, text_in).expect("a study file");
+    let mut args = bench_args(state, s(&unstable), "1");
+    args.push("--allow-unstable");
+    let out = mpirun(2, &args, Duration::from_secs(120));
+    let (stdout, stderr) = text(&out);
+    assert!(!out.status.success(), "{stdout}\n{stderr}");
+    assert!(stderr.contains("error on rank"), "{stderr}");
+}
+
+/// A bad study file is refused by every rank before any work, with one message.
+#[test]
+fn a_bad_study_is_refused_once() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-bad");
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[engine]\nskin = -1\n").expect("a study file");
+    let out = mpirun(
+        2,
+        &["bench", "--config", s(&bad), "--steps", "10"],
+        Duration::from_secs(60),
+    );
+    let (stdout, stderr) = text(&out);
+    assert!(!out.status.success(), "{stdout}\n{stderr}");
+    assert_eq!(stderr.matches("engine.skin").count(), 1, "{stderr}");
+}
+
+/// The commands that do not run split yet are refused on several ranks, with one
+/// message saying so (rather than as many whole runs into one folder).
+#[test]
+fn commands_not_split_yet_are_refused() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-run");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = mpirun(
+        2,
+        &["run", s(&split_study()), "--out", s(&dir)],
+        Duration::from_secs(60),
+    );
+    let (stdout, stderr) = text(&out);
+    assert!(!out.status.success(), "{stdout}\n{stderr}");
+    assert_eq!(
+        stderr
+            .matches("does not run split over MPI ranks yet")
+            .count(),
+        1,
+        "{stderr}"
+    );
+    assert!(!dir.exists(), "the run folder was created");
+}
+
+/// A process grid that does not match the rank count is refused, naming both.
+#[test]
+fn a_grid_of_other_size_is_refused() {
+    let state = s(prepared());
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-grid");
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let grid = dir.join("grid.toml");
+    let text_in = std::fs::read_to_string(split_study())
+        .expect("the study")
+        .replace("threads = 1", "threads = 1\nranks = [1, 1, 3]");
+    std::fs::write(&grid, text_in).expect("a study file");
+    let out = mpirun(
+        2,
+        &bench_args(state, s(&grid), "1"),
+        Duration::from_secs(60),
+    );
+    let (stdout, stderr) = text(&out);
+    assert!(!out.status.success(), "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("engine.ranks = [1, 1, 3] makes 3 bricks, but 2 MPI ranks"),
+        "{stderr}"
+    );
+}
