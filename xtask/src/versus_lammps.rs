@@ -40,6 +40,8 @@ struct Options {
     tune: bool,
     skins: Vec<f64>,
     tune_steps: u64,
+    /// `--ranks`: `dem` split over MPI ranks beside one process on as many threads.
+    ranks: bool,
 }
 
 /// How LAMMPS is run: its neighbor style, skin and (with `multi`) whether ghosts are
@@ -126,6 +128,7 @@ impl Default for Options {
             tune: true,
             skins: vec![0.3, 0.4, 0.6, 0.8, 1.0],
             tune_steps: 1000,
+            ranks: false,
         }
     }
 }
@@ -134,7 +137,7 @@ impl Default for Options {
 /// study (checked against what it prints), handed to LAMMPS's input.
 const RATE_TCOL: &str = "2.4e-3";
 
-const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out RESULTS.md] [--no-tune] [--skins 0.3,0.4,0.6,0.8,1.0] [--tune-steps N (1000)]";
+const USAGE: &str = "usage: cargo xtask versus-lammps [--state FILE.data|FILE.dem] [--rounds R (9)] [--steps N (3000)] [--warmup W (300)] [--counts 1,2] [--lmp PATH (lmp)] [--out RESULTS.md] [--no-tune] [--skins 0.3,0.4,0.6,0.8,1.0] [--tune-steps N (1000)] [--ranks]";
 
 fn value<'a>(it: &mut impl Iterator<Item = &'a String>, flag: &str) -> Result<&'a String> {
     it.next()
@@ -180,6 +183,7 @@ fn parse_options(args: &[String]) -> Result<Options> {
             "--lmp" => o.lmp = value(&mut it, a)?.clone(),
             "--out" => o.out = Some(value(&mut it, a)?.into()),
             "--no-tune" => o.tune = false,
+            "--ranks" => o.ranks = true,
             "--tune-steps" => o.tune_steps = positive(value(&mut it, a)?, a)?,
             "--skins" => {
                 let text = value(&mut it, a)?;
@@ -201,6 +205,12 @@ fn parse_options(args: &[String]) -> Result<Options> {
         }
     }
     ensure!(!o.counts.is_empty(), "--counts: at least one count");
+    if o.ranks {
+        ensure!(
+            o.counts.iter().all(|&c| c > 1),
+            "--ranks compares runs split over P ranks: give --counts of 2 or more (e.g. --counts 2)"
+        );
+    }
     Ok(o)
 }
 
@@ -492,16 +502,49 @@ fn lammps_rate(
 
 /// `dem bench`'s steps/s and bytes/grain on `threads` threads.
 fn dem_rate(o: &Options, dem: &Path, data: &Path, threads: usize) -> Result<(f64, f64)> {
-    let text = run_checked(
-        Command::new(dem)
-            .arg("bench")
-            .arg("--state")
-            .arg(data)
-            .args(["--steps", &o.steps.to_string()])
-            .args(["--warmup", &o.warmup.to_string()])
-            .args(["--threads", &threads.to_string()]),
-        &format!("dem bench on {threads} threads"),
-    )?;
+    let (rate, bytes, _) = dem_bench(o, dem, data, DemRun::Threads(threads, None))?;
+    Ok((rate, bytes))
+}
+
+/// How `dem bench` runs: one process on a number of threads (with a study file, for
+/// the summation by partner), or split over a number of MPI ranks of one thread each.
+#[derive(Debug, Clone, Copy)]
+enum DemRun<'a> {
+    Threads(usize, Option<&'a Path>),
+    Ranks(usize),
+}
+
+/// `dem bench`'s steps/s, bytes/grain and state checksum.
+fn dem_bench(o: &Options, dem: &Path, data: &Path, how: DemRun<'_>) -> Result<(f64, f64, String)> {
+    let mut cmd = match how {
+        DemRun::Threads(..) => Command::new(dem),
+        DemRun::Ranks(ranks) => {
+            let mut c = Command::new("mpirun");
+            c.args(["--allow-run-as-root", "--oversubscribe", "-np"])
+                .arg(ranks.to_string())
+                .arg(dem);
+            c
+        }
+    };
+    let threads = match how {
+        DemRun::Threads(t, _) => t,
+        DemRun::Ranks(_) => 1,
+    };
+    cmd.arg("bench")
+        .arg("--state")
+        .arg(data)
+        .args(["--steps", &o.steps.to_string()])
+        .args(["--warmup", &o.warmup.to_string()])
+        .args(["--threads", &threads.to_string()]);
+    if let DemRun::Threads(_, Some(study)) = how {
+        cmd.arg("--config").arg(study);
+    }
+    let text = run_checked(&mut cmd, &format!("dem bench ({how:?})"))?;
+    let checksum = text
+        .lines()
+        .find_map(|l| l.strip_prefix("state checksum: "))
+        .unwrap_or("none")
+        .to_string();
     let rate_tcol = bench_rate_tcol(&text);
     ensure!(
         rate_tcol == RATE_TCOL.parse().ok(),
@@ -510,7 +553,110 @@ fn dem_rate(o: &Options, dem: &Path, data: &Path, threads: usize) -> Result<(f64
     let rate = bench_line(&text, "steps/s").context("dem bench printed no `steps/s:` line")?;
     let bytes =
         bench_line(&text, "bytes/grain").context("dem bench printed no `bytes/grain:` line")?;
-    Ok((rate, bytes))
+    Ok((rate, bytes, checksum))
+}
+
+/// `--ranks`: per rank count P, alternated rounds of LAMMPS on P ranks, `dem` as one
+/// process on P threads (summed by block, the default, and by partner) and `dem` split
+/// over P ranks of one thread (summed by partner, so bitwise the state of the second
+/// process run: the checksums are compared every round). Returns the Markdown report.
+fn ranks_mode(
+    o: &Options,
+    dem: &Path,
+    data: &Path,
+    work: &Path,
+    configs: &[LammpsConfig],
+) -> Result<String> {
+    let partner = work.join("by_partner.toml");
+    std::fs::write(&partner, "[engine]\nsummation = \"by_partner\"\n")?;
+    // per count: LAMMPS, dem by block, dem by partner, dem split
+    let mut rates = vec![[Vec::new(), Vec::new(), Vec::new(), Vec::new()]; o.counts.len()];
+    let mut grains = 0;
+    for r in 0..o.rounds {
+        for (k, &c) in o.counts.iter().enumerate() {
+            let mut order = [0usize, 1, 2, 3];
+            order.rotate_left(r % 4);
+            let mut sums = (String::new(), String::new());
+            let mut line = [0.0f64; 4];
+            for which in order {
+                line[which] = match which {
+                    0 => {
+                        let log = work.join(format!("ranks_round{}_np{c}.log", r + 1));
+                        let (rate, atoms) = lammps_rate(o, data, c, configs[k], o.steps, &log)?;
+                        grains = atoms;
+                        rate
+                    }
+                    1 => dem_bench(o, dem, data, DemRun::Threads(c, None))?.0,
+                    2 => {
+                        let (rate, _, sum) =
+                            dem_bench(o, dem, data, DemRun::Threads(c, Some(&partner)))?;
+                        sums.0 = sum;
+                        rate
+                    }
+                    _ => {
+                        let (rate, _, sum) = dem_bench(o, dem, data, DemRun::Ranks(c))?;
+                        sums.1 = sum;
+                        rate
+                    }
+                };
+            }
+            ensure!(
+                sums.0 == sums.1,
+                "round {}: dem on {c} ranks ended in state {} but one process summing by partner in {}: the split run is not bitwise the same",
+                r + 1,
+                sums.1,
+                sums.0
+            );
+            println!(
+                "round {}/{}, P = {c}: steps/s LAMMPS {:.1}, dem 1x{c} by block {:.1}, by partner {:.1}, dem {c}x1 ranks {:.1} (checksum {} on both)",
+                r + 1,
+                o.rounds,
+                line[0],
+                line[1],
+                line[2],
+                line[3],
+                sums.1
+            );
+            for (v, x) in rates[k].iter_mut().zip(line) {
+                v.push(x);
+            }
+        }
+    }
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{grains} grains, {} rounds of {} timed steps after {} warm-up steps, the four runs of each round in a rotating order; dem split over P ranks of 1 thread each (MPI, forces summed by partner) beside one process on P threads\n",
+        o.rounds, o.steps, o.warmup
+    );
+    let _ = writeln!(
+        s,
+        "| P | LAMMPS P ranks | dem 1 x P threads (by block) | dem 1 x P threads (by partner) | dem P ranks x 1 thread | split / 1 x P by block | split / 1 x P by partner | split / LAMMPS |\n|---|---|---|---|---|---|---|---|"
+    );
+    for (k, &c) in o.counts.iter().enumerate() {
+        let m: Vec<f64> = rates[k].iter().map(|v| median(v)).collect();
+        let _ = writeln!(
+            s,
+            "| {c} | {:.1} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.2} |",
+            m[0],
+            m[1],
+            m[2],
+            m[3],
+            m[3] / m[1],
+            m[3] / m[2],
+            m[3] / m[0]
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nMedians over the rounds (steps/s); the ratios are ratios of medians. LAMMPS in its configuration of the tuning pass: {}. The split run's state checksum equalled the by-partner run's in every round.",
+        o.counts
+            .iter()
+            .zip(configs)
+            .map(|(c, cfg)| format!("{c} ranks {cfg}"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    Ok(s)
 }
 
 /// Runs the task.
@@ -540,12 +686,15 @@ pub fn run(args: &[String]) -> Result<()> {
         ensure!(p.is_file(), "--state {}: no such file", p.display());
     }
     eprintln!("versus-lammps: building dem (release)");
-    run_checked(
-        cargo()
-            .current_dir(root())
-            .args(["build", "--release", "-p", "dem-cli"]),
-        "cargo build -p dem-cli",
-    )?;
+    let mut build = cargo();
+    build
+        .current_dir(root())
+        .args(["build", "--release", "-p", "dem-cli"]);
+    if o.ranks {
+        // (the same binary runs as one process when not started by mpirun)
+        build.args(["--features", "mpi"]);
+    }
+    run_checked(&mut build, "cargo build -p dem-cli")?;
     let dem = root().join("target/release/dem");
     let work = root().join("target/versus-lammps");
     std::fs::create_dir_all(&work)?;
@@ -608,6 +757,32 @@ pub fn run(args: &[String]) -> Result<()> {
     } else {
         (vec![LammpsConfig::DEFAULT; o.counts.len()], None)
     };
+    if o.ranks {
+        let table = ranks_mode(&o, &dem, &data, &work, &configs)?;
+        println!("\n{table}");
+        if let Some(out) = &o.out {
+            let mut body = format!(
+                "## dem split over MPI ranks against one process and LAMMPS (`cargo xtask versus-lammps --ranks`)\n\n{}, {}; LAMMPS: {version}; state: {}\n\n{table}",
+                machine(),
+                today(),
+                data.file_name().map_or("?".into(), |n| n.to_string_lossy())
+            );
+            if let Some(t) = tuning {
+                let _ = write!(
+                    body,
+                    "\nLAMMPS tuning on this state (best of 2 runs of {} steps each, steps/s):\n\n{t}",
+                    o.tune_steps
+                );
+            }
+            let section = format!(
+                "versus-lammps-ranks-{grains_tag}",
+                grains_tag = state_tag(&data)
+            );
+            crate::results::write_section(out, &section, &body)?;
+            println!("written to {} (section {section})", out.display());
+        }
+        return Ok(());
+    }
     let mut rounds = Vec::with_capacity(o.rounds);
     let (mut grains, mut bytes) = (0, 0.0);
     for r in 0..o.rounds {
@@ -661,6 +836,22 @@ pub fn run(args: &[String]) -> Result<()> {
         println!("written to {} (section versus-lammps)", out.display());
     }
     Ok(())
+}
+
+/// A short name of the state for a results section: the grains of its data file
+/// (its `N atoms` line), else its file name.
+fn state_tag(data: &Path) -> String {
+    std::fs::read_to_string(data)
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.trim_end().ends_with(" atoms"))
+                .and_then(|l| l.split_whitespace().next().map(str::to_string))
+        })
+        .unwrap_or_else(|| {
+            data.file_stem()
+                .map_or("state".into(), |n| n.to_string_lossy().into_owned())
+        })
 }
 
 /// The machine, for the results file: CPU model and core count.
