@@ -92,6 +92,78 @@ proptest! {
     }
 }
 
+/// A run split over one rank (the split path without MPI: ownership, the ghost rounds,
+/// the rebuilds with migration, the gather) is the run summed by partner, bit for bit,
+/// in a shear cell whose walls and periodic faces the cluster touches.
+#[test]
+fn a_run_split_over_one_rank_is_the_run_by_partner() {
+    use dem_core::decomposition::{ProcessGrid, Solo};
+    let domain = Domain::shear_cell(30.0, 30.0, 12.0, Vec3::new(0.5, 0.0, 0.0));
+    let grains = dense_cluster(17, 200, 4, 0.01, 2.0, 2.0, Vec3::new(15.0, 15.0, 4.0));
+    let mut kept = grains.clone();
+    // only the grains inside the cell (the cluster may reach past its walls)
+    let inside: Vec<usize> = (0..grains.len())
+        .filter(|&i| {
+            let z = grains.position[i].z;
+            z > grains.radius[i] && z < 12.0 - grains.radius[i]
+        })
+        .collect();
+    kept = {
+        let mut g = Grains::new();
+        for &i in &inside {
+            g.push(kept.get(i));
+        }
+        g
+    };
+    // the lowest grains pressed onto the bottom wall, so that wall contacts and their
+    // histories take part
+    for i in 0..kept.len() {
+        if kept.position[i].z < kept.radius[i] + 0.6 {
+            kept.position[i].z = 0.995 * kept.radius[i];
+        }
+    }
+    let settings = EngineSettings {
+        skin: 0.01,
+        ..EngineSettings::default()
+    };
+    let build = |g: Grains| {
+        let mut s = Simulation::new(
+            g,
+            domain.clone(),
+            HertzMindlin::paper(),
+            HertzWall::paper(),
+            CellList::new(),
+            settings,
+        )
+        .unwrap();
+        s.set_summation(Summation::ByPartner);
+        s
+    };
+    let mut plain = build(kept.clone());
+    let mut split = build(shuffled(&kept, 5));
+    split
+        .split_over(Box::new(Solo), ProcessGrid::new([1, 1, 1]).unwrap())
+        .unwrap();
+    assert!(split.is_split());
+    plain.run(1).unwrap();
+    split.run(1).unwrap();
+    assert!(
+        !split.wall_candidates().is_empty(),
+        "the test should touch a wall"
+    );
+    plain.run(1999).unwrap();
+    split.run(1999).unwrap();
+    assert!(
+        split.counters().rebuilds > 2,
+        "the test should cross rebuilds"
+    );
+    let gathered = split.gather_grains().expect("rank 0 gathers");
+    assert!(bits(&gathered) == bits(plain.grains()), "the states differ");
+    assert_eq!(split.ghosts(), 0);
+    // one refresh per step, and one before the first evaluation of forces
+    assert_eq!(split.traffic().refreshes, 2001);
+}
+
 /// The test above can fail: summed by block, the same cluster in another order ends in
 /// another state (by round-off), which is why a split run needs the order by partner.
 #[test]
