@@ -103,7 +103,12 @@ pub fn bench(
     };
     let study_file = read_study(config)?;
     let text = study_file.text;
-    let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+    let mut config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+    if ranks::started() {
+        // a split run sums by partner: so do the forces of an imported state's first
+        // evaluation, before the split (as one process with this setting has them)
+        config.engine.summation = dem_core::Summation::ByPartner;
+    }
     match assemble::study(&config)? {
         AnyStudy::Paper(study) => bench_study(study, state, &config, &text, plan, compared),
         AnyStudy::Granular(study) => bench_study(*study, state, &config, &text, plan, compared),

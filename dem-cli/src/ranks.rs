@@ -12,6 +12,14 @@ static ROOT: AtomicBool = AtomicBool::new(true);
 /// How many MPI ranks run the command (1 without MPI).
 static RANKS: AtomicUsize = AtomicUsize::new(1);
 
+/// Whether MPI started (the command runs on MPI ranks, one or more).
+pub fn started() -> bool {
+    STARTED.load(Ordering::Relaxed)
+}
+
+/// Whether MPI started.
+static STARTED: AtomicBool = AtomicBool::new(false);
+
 /// How many MPI ranks run the command (1 without MPI).
 pub fn count() -> usize {
     RANKS.load(Ordering::Relaxed)
@@ -61,6 +69,7 @@ mod with_mpi {
         };
         super::ROOT.store(transport.rank() == 0, std::sync::atomic::Ordering::Relaxed);
         super::RANKS.store(transport.ranks(), std::sync::atomic::Ordering::Relaxed);
+        super::STARTED.store(true, std::sync::atomic::Ordering::Relaxed);
         *TRANSPORT.lock().unwrap_or_else(|e| e.into_inner()) = Some(transport);
         Ok(Some(Mpi {
             _universe: universe,

@@ -144,6 +144,38 @@ fn every_rank_and_thread_count_gives_the_same_state() {
     }
 }
 
+/// From a LAMMPS data file (whose forces the first evaluation computes) with the
+/// default study, which sums by block: the split run still ends in the state of one
+/// process summing by partner (it evaluates those first forces by partner too).
+#[test]
+fn an_imported_state_splits_as_one_process_by_partner() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-imported");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let data = dir.join("state.data");
+    let out = Command::new(dem())
+        .args(["convert", s(prepared()), s(&data)])
+        .output()
+        .expect("dem runs");
+    assert!(out.status.success(), "{:?}", text(&out));
+    let plain = dir.join("plain.toml");
+    let by_partner = std::fs::read_to_string(split_study()).expect("the study");
+    std::fs::write(&plain, by_partner.replace("summation = \"by_partner\"", ""))
+        .expect("a study file");
+    let one = Command::new(dem())
+        .args(bench_args(s(&data), s(&split_study()), "1"))
+        .output()
+        .expect("dem runs");
+    assert!(one.status.success(), "{:?}", text(&one));
+    let split = mpirun(
+        2,
+        &bench_args(s(&data), s(&plain), "1"),
+        Duration::from_secs(120),
+    );
+    assert!(split.status.success(), "{:?}", text(&split));
+    assert_eq!(checksum(&text(&split).0), checksum(&text(&one).0));
+}
+
 /// The same run summed by block (the default) differs from the reference by
 /// round-off: the test above can fail, and does when the ranks' sums differ.
 #[test]

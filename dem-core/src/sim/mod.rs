@@ -172,8 +172,9 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     /// The threads of the step's phases (as many as the rayon pool the simulation is
     /// stepped in).
     team: Team,
-    /// The ranks of a run split over several ([`split_over`](Self::split_over)).
-    split: Option<split::Split>,
+    /// The ranks of a run split over several ([`split_over`](Self::split_over); boxed:
+    /// the engine's hot fields stay together).
+    split: Option<Box<split::Split>>,
     /// The order of each grain's sum over its pairs.
     summation: Summation,
 }

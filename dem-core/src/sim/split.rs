@@ -229,7 +229,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             .collect();
         let owned = select(&self.grains, &keep);
         let ranks = link.ranks();
-        self.split = Some(Split {
+        self.split = Some(Box::new(Split {
             link,
             grid,
             owned: owned.len(),
@@ -239,7 +239,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             outgoing: vec![Vec::new(); ranks],
             incoming: vec![Vec::new(); ranks],
             sent: Traffic::default(),
-        });
+        }));
         let ids = id_index(&owned.id);
         let pairs = pairs
             .into_iter()
