@@ -210,8 +210,13 @@ where
             sim.pair_list().len() as u64,
         ];
         sim.sum_over_ranks(&mut counts);
+        // (every contact once, gathered at rank 0)
+        let (contacts, contact_sum) = sim
+            .with_gathered_snapshot(|s| (s.contacts.pairs.len(), s.contact_checksum()))
+            .unwrap_or((0, 0));
+        say!("contacts checksum: {contact_sum:016x}");
         say!(
-            "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} grains and {} ghosts on {} ranks (ghosts {:.1}% of the grains), {} candidate pairs on the ranks (each pair across two ranks on both)",
+            "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} grains and {} ghosts on {} ranks (ghosts {:.1}% of the grains), {} candidate pairs on the ranks (each pair across two ranks on both), {contacts} contacts",
             sim.counters().rebuilds - rebuilds,
             sim.counters().inner_lists - inner_lists,
             counts[0],
@@ -241,6 +246,12 @@ where
             per(sent[2])
         );
     } else {
+        if sim.summation() == dem_core::Summation::ByPartner {
+            // the contacts in the order a split run gathers them, for comparing
+            if let Some(sum) = sim.with_gathered_snapshot(|s| s.contact_checksum()) {
+                println!("contacts checksum: {sum:016x}");
+            }
+        }
         println!(
             "timed {steps} steps in {t:.3} s, {} neighbor rebuilds, {} inner lists noted, {} candidate pairs ({} across force blocks), {} contacts",
             sim.counters().rebuilds - rebuilds,

@@ -83,6 +83,26 @@ fn checksum(stdout: &str) -> String {
         .to_string()
 }
 
+/// The value after `prefix` on the line that starts with it.
+fn line_value(stdout: &str, prefix: &str) -> String {
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix(prefix))
+        .unwrap_or_else(|| panic!("no `{prefix}` in:\n{stdout}"))
+        .to_string()
+}
+
+/// The contact count at the end of a bench's `timed` line.
+fn contacts(stdout: &str) -> usize {
+    stdout
+        .lines()
+        .find(|l| l.starts_with("timed "))
+        .and_then(|l| l.strip_suffix(" contacts"))
+        .and_then(|l| l.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no contact count in:\n{stdout}"))
+}
+
 fn bench_args<'a>(state: &'a str, study: &'a str, threads: &'a str) -> Vec<&'a str> {
     vec![
         "bench",
@@ -115,6 +135,8 @@ fn every_rank_and_thread_count_gives_the_same_state() {
     let (stdout, stderr) = text(&alone);
     assert!(alone.status.success(), "{stdout}\n{stderr}");
     let reference = checksum(&stdout);
+    let touching = contacts(&stdout);
+    let contact_sum = line_value(&stdout, "contacts checksum: ");
     for ranks in 1..=4 {
         // (four oversubscribed ranks of two threads each on a 2-core machine crawl)
         let thread_counts: &[&str] = if ranks == 4 { &["1"] } else { &["1", "2"] };
@@ -130,6 +152,14 @@ fn every_rank_and_thread_count_gives_the_same_state() {
                 checksum(&stdout),
                 reference,
                 "{ranks} ranks x {threads} threads:\n{stdout}"
+            );
+            // every contact once, gathered from the ranks
+            assert_eq!(contacts(&stdout), touching, "{ranks} ranks:\n{stdout}");
+            // and bitwise the same contacts (ids, overlaps, forces) in the same order
+            assert_eq!(
+                line_value(&stdout, "contacts checksum: "),
+                contact_sum,
+                "{ranks} ranks:\n{stdout}"
             );
             // rank 0 alone prints
             assert_eq!(stdout.matches("state checksum").count(), 1, "{stdout}");

@@ -78,6 +78,36 @@ pub struct Snapshot<'a> {
     pub contacts: &'a ContactList,
 }
 
+impl Snapshot<'_> {
+    /// An FNV-1a hash of every contact in list order: the ids of its grains (pairs)
+    /// or its grain and wall (walls), its overlap and both parts of its force, as bits.
+    /// Two snapshots in the same canonical order (as
+    /// [`Simulation::with_gathered_snapshot`](crate::Simulation::with_gathered_snapshot)
+    /// gives) have the same hash only when every contact is bitwise the same.
+    pub fn contact_checksum(&self) -> u64 {
+        let mut hash = 0xcbf2_9ce4_8422_2325_u64;
+        let mut mix = |bits: u64| hash = (hash ^ bits).wrapping_mul(0x0000_0100_0000_01b3);
+        let ids = &self.grains.id;
+        for c in &self.contacts.pairs {
+            mix(ids[c.i as usize]);
+            mix(ids[c.j as usize]);
+            mix(c.overlap.to_bits());
+            for x in c.normal_force.iter().chain(c.tangential_force.iter()) {
+                mix(x.to_bits());
+            }
+        }
+        for c in &self.contacts.walls {
+            mix(ids[c.grain as usize]);
+            mix(u64::from(c.side == WallSide::Top));
+            mix(c.overlap.to_bits());
+            for x in c.normal_force.iter().chain(c.tangential_force.iter()) {
+                mix(x.to_bits());
+            }
+        }
+        hash
+    }
+}
+
 impl<'a> Snapshot<'a> {
     /// A snapshot of the given parts.
     pub fn new(

@@ -22,6 +22,7 @@
 //!   number of ranks and threads.
 
 use crate::decomposition::{ProcessGrid, Transport, distance_to_brick};
+use crate::domain::WallSide;
 use crate::error::CoreError;
 use crate::grains::Grains;
 use crate::history::id_index;
@@ -29,6 +30,7 @@ use crate::integrator::Integrator;
 use crate::law::{PairLaw, WallLaw};
 use crate::neighbor::{NeighborFinder, PairList};
 use crate::sim::{Simulation, Summation};
+use crate::snapshot::{ContactList, PairContact, Snapshot, WallContact};
 use crate::vector::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -126,6 +128,28 @@ impl GrainRecord {
         g.force.push(self.force);
         g.torque.push(self.torque);
     }
+}
+
+/// A pair contact as it travels to rank 0: the grains' ids instead of indices.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct PairRecord {
+    i: u64,
+    j: u64,
+    branch: Vec3,
+    overlap: f64,
+    normal_force: Vec3,
+    tangential_force: Vec3,
+}
+
+/// A wall contact as it travels to rank 0.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct WallRecord {
+    grain: u64,
+    side: WallSide,
+    branch: Vec3,
+    overlap: f64,
+    normal_force: Vec3,
+    tangential_force: Vec3,
 }
 
 /// What one rank sends another at a rebuild: grains that move there, and histories.
@@ -308,6 +332,95 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         Some(g)
     }
 
+    /// Calls `f` at rank 0 with a snapshot of the whole system in a fixed order: every
+    /// rank's owned grains sorted by id, and every contact once (a pair with the grain
+    /// of the lower id listed first, the pairs sorted by their ids, the wall contacts
+    /// by grain and wall), so that whatever `f` sums it sums in the same order on any
+    /// number of ranks. Collective; `None` on the other ranks. A run not split gives
+    /// the same canonical snapshot when it sums by partner (and the engine's own,
+    /// [`with_snapshot`](Self::with_snapshot), when it sums by block).
+    pub fn with_gathered_snapshot<T>(&mut self, f: impl FnOnce(&Snapshot<'_>) -> T) -> Option<T> {
+        if self.split.is_none() && self.summation == Summation::ByBlock {
+            return Some(self.with_snapshot(f));
+        }
+        let ghost_half_step = self.ghost_half_step();
+        let contacts = self.contacts_with(ghost_half_step.as_deref());
+        let owned = self.owned();
+        let ids = &self.grains.id;
+        // a pair on two ranks is sent by the rank of its lower id's grain
+        let pairs: Vec<PairRecord> = contacts
+            .pairs
+            .iter()
+            .filter(|c| (c.i as usize) < owned)
+            .map(|c| PairRecord {
+                i: ids[c.i as usize],
+                j: ids[c.j as usize],
+                branch: c.branch,
+                overlap: c.overlap,
+                normal_force: c.normal_force,
+                tangential_force: c.tangential_force,
+            })
+            .collect();
+        let walls: Vec<WallRecord> = contacts
+            .walls
+            .iter()
+            .map(|c| WallRecord {
+                grain: ids[c.grain as usize],
+                side: c.side,
+                branch: c.branch,
+                overlap: c.overlap,
+                normal_force: c.normal_force,
+                tangential_force: c.tangential_force,
+            })
+            .collect();
+        let (grains, mut pairs, mut walls) = if self.split.is_some() {
+            let grains = self.gather_grains();
+            let split = self.split.as_mut()?;
+            let parts = split.link.gather_bytes(&encode(&(pairs, walls)));
+            let grains = grains?;
+            let (mut all_pairs, mut all_walls) = (Vec::new(), Vec::new());
+            for part in parts {
+                let (p, w): (Vec<PairRecord>, Vec<WallRecord>) = decode(&part).ok()?;
+                all_pairs.extend(p);
+                all_walls.extend(w);
+            }
+            (grains, all_pairs, all_walls)
+        } else {
+            let mut order: Vec<usize> = (0..self.grains.len()).collect();
+            order.sort_unstable_by_key(|&k| self.grains.id[k]);
+            let mut grains = self.grains.clone();
+            grains.permute(&order).ok()?;
+            (grains, pairs, walls)
+        };
+        pairs.sort_unstable_by_key(|c| (c.i, c.j));
+        walls.sort_unstable_by_key(|c| (c.grain, c.side == WallSide::Top));
+        // (the grains are sorted by id: an id's index by binary search)
+        let index = |id: u64| grains.id.binary_search(&id).ok().map(|k| k as u32);
+        let mut list = ContactList::default();
+        for c in &pairs {
+            list.pairs.push(PairContact {
+                i: index(c.i)?,
+                j: index(c.j)?,
+                branch: c.branch,
+                overlap: c.overlap,
+                normal_force: c.normal_force,
+                tangential_force: c.tangential_force,
+            });
+        }
+        for c in &walls {
+            list.walls.push(WallContact {
+                grain: index(c.grain)?,
+                side: c.side,
+                branch: c.branch,
+                overlap: c.overlap,
+                normal_force: c.normal_force,
+                tangential_force: c.tangential_force,
+            });
+        }
+        let snapshot = Snapshot::new(self.step, self.time, &grains, &self.domain, &list);
+        Some(f(&snapshot))
+    }
+
     /// `values` replaced by their sums over the ranks (collective; unchanged when not
     /// split): counts of grains, ghosts, pairs or bytes of the whole run.
     pub fn sum_over_ranks(&mut self, values: &mut [u64]) {
@@ -370,6 +483,48 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 g.spin[i] = Vec3::new(values[6], values[7], values[8]);
             }
         }
+    }
+
+    /// Every ghost's half-step velocity and spin as its owner takes them back from its
+    /// kicked ones ([`contacts`](Self::contacts)), so that a contact evaluated on the
+    /// rank of either grain has the same bits (collective; `None` when not split).
+    fn ghost_half_step(&mut self) -> Option<Vec<(Vec3, Vec3)>> {
+        let step = self.take_back_step();
+        let split = self.split.as_mut()?;
+        let g = &self.grains;
+        let outgoing: Vec<Vec<f64>> = split
+            .send
+            .iter()
+            .map(|send| {
+                let mut out = Vec::with_capacity(6 * send.len());
+                for &i in send {
+                    let i = i as usize;
+                    let (v, w) = self.integrator.before_second_half(
+                        step,
+                        g.velocity[i],
+                        g.spin[i],
+                        g.load(i),
+                    );
+                    out.extend_from_slice(&[v.x, v.y, v.z, w.x, w.y, w.z]);
+                }
+                out
+            })
+            .collect();
+        let mut incoming: Vec<Vec<f64>> = split
+            .receive
+            .iter()
+            .map(|r| vec![0.0; 6 * r.len()])
+            .collect();
+        split.link.exchange_values(&outgoing, &mut incoming);
+        let owned = split.owned;
+        let mut half_step = vec![(Vec3::zeros(), Vec3::zeros()); g.len() - owned];
+        for (inc, receive) in incoming.iter().zip(&split.receive) {
+            for (x, &i) in inc.chunks_exact(6).zip(receive) {
+                half_step[i as usize - owned] =
+                    (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+            }
+        }
+        Some(half_step)
     }
 
     /// `values` replaced by their maxima over the ranks (collective; nothing when not

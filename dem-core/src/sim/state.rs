@@ -29,11 +29,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         let saved_torque = self.grains.torque.clone();
         let saved_pair = self.pair_history.values.clone();
         let saved_wall = self.wall_history.clone();
+        let owned = self.owned();
         let saved_kinematics = self.kicked.then(|| {
             let g = &mut self.grains;
             let kept = (g.velocity.clone(), g.spin.clone());
             let step = StepSize::new(self.settings.time_step);
-            for i in 0..g.len() {
+            // (a split run's ghosts hold their owners' half-step velocities already)
+            for i in 0..owned {
                 (g.velocity[i], g.spin[i]) =
                     self.integrator
                         .before_second_half(step, g.velocity[i], g.spin[i], g.load(i));
@@ -61,21 +63,43 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// that computes the force from the history it has just updated (as LAMMPS and
     /// [`PairLaw`]s of `dem-contact` do), unless the velocities were changed after the
     /// step (as FIRE does).
+    ///
+    /// On a rank of a split run, the contacts of its grains with their ghosts as well
+    /// (each such pair also on the ghost's rank), a ghost's half-step velocity being
+    /// the one it received (to round-off that of its owner's take-back:
+    /// [`with_gathered_snapshot`](Self::with_gathered_snapshot) has the owners' bits).
     pub fn contacts(&self) -> ContactList {
-        let g = &self.grains;
-        let mut list = ContactList::default();
-        let boundary = self.interior_pairs();
-        // (before a second half, the half-step velocities are the current ones: a
-        // step of no length takes nothing back)
-        let step = if self.kicked {
+        self.contacts_with(None)
+    }
+
+    /// The step size whose half kick [`contacts`](Self::contacts) takes back: none
+    /// before a second half (the half-step velocities are the current ones then).
+    pub(crate) fn take_back_step(&self) -> StepSize {
+        if self.kicked {
             StepSize::new(self.settings.time_step)
         } else {
             StepSize {
                 dt: self.settings.time_step,
                 half_dt: 0.0,
             }
-        };
+        }
+    }
+
+    /// [`contacts`](Self::contacts), the half-step velocity and spin of each ghost
+    /// (grain `owned + k` at `k`) given when known (their owners' take-back).
+    pub(crate) fn contacts_with(&self, ghost_half_step: Option<&[(Vec3, Vec3)]>) -> ContactList {
+        let g = &self.grains;
+        let mut list = ContactList::default();
+        let boundary = self.interior_pairs();
+        let step = self.take_back_step();
+        // (a split run's ghosts hold their owners' half-step velocities, never kicked)
+        let owned = self.owned();
         let force_time = |i: usize| {
+            if i >= owned {
+                return ghost_half_step
+                    .and_then(|h| h.get(i - owned).copied())
+                    .unwrap_or((g.velocity[i], g.spin[i]));
+            }
             self.integrator
                 .before_second_half(step, g.velocity[i], g.spin[i], g.load(i))
         };
