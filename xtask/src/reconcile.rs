@@ -1,8 +1,10 @@
 //! `cargo xtask reconcile`: the paper's steady values `P ≈ 180 (γ̇ t_col)²` and
 //! `σ_xz ≈ 62 (γ̇ t_col)²` against the committed runs, one hypothesis per column
 //! (issue 26): (a) the paper's P has the streaming kinetic term of the total velocity;
-//! (b) its t_col is another grain type's; (d) only larger strains reach its values.
-//! Each is an analysis of a run folder's `thermo.csv` and `run.json`; nothing is run.
+//! (b) its t_col is another grain type's; (c) its volume fraction is the bulk's,
+//! between the walls' depleted layers; (d) only larger strains reach its values. Each
+//! is an analysis of a run folder's `thermo.csv`, `fields.csv` and `run.json`; nothing
+//! is run.
 
 use anyhow::{Context, Result, bail};
 use std::collections::HashMap;
@@ -25,6 +27,38 @@ struct Window {
     shear: f64,
     first_half: f64,
     second_half: f64,
+    /// Volume fraction of the middle half of the gap and of the layers within
+    /// [`WALL_LAYER`] of the walls, from `fields.csv` over the window (None without it).
+    bulk: Option<(f64, f64)>,
+}
+
+/// The thickness of the layers along the walls whose volume fraction (c) reports.
+const WALL_LAYER: f64 = 3.0;
+
+/// The nominal volume fraction of every run here (the paper's).
+const NOMINAL_PHI: f64 = 0.6;
+
+/// The mean coarse-grained volume fraction over the window `[from, ∞)` of the profiles
+/// in `fields.csv`: of the middle half of the gap, and within [`WALL_LAYER`] of the walls.
+fn bulk_fraction(dir: &Path, from: f64, gap: f64) -> Result<Option<(f64, f64)>> {
+    let path = dir.join("fields.csv");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let rows = read_series(&path)?;
+    let inside = rows.iter().filter(|r| r["strain"] >= from);
+    let (mut bulk, mut nb, mut wall, mut nw) = (0.0, 0usize, 0.0, 0usize);
+    for r in inside {
+        let (z, phi) = (r["z"], r["volume_fraction"]);
+        if (0.25 * gap..=0.75 * gap).contains(&z) {
+            bulk += phi;
+            nb += 1;
+        } else if z < WALL_LAYER || z > gap - WALL_LAYER {
+            wall += phi;
+            nw += 1;
+        }
+    }
+    Ok((nb > 0 && nw > 0).then(|| (bulk / nb as f64, wall / nw as f64)))
 }
 
 /// The columns of a series file by name (also for `compare`), rows of numbers (comment lines skipped).
@@ -80,6 +114,7 @@ fn window_of(dir: &Path, window: f64) -> Result<Window> {
             .collect()
     };
     let volume = length.powi(3);
+    let bulk = bulk_fraction(dir, from, length)?;
     Ok(Window {
         name: dir.file_name().map_or_else(
             || dir.display().to_string(),
@@ -95,6 +130,7 @@ fn window_of(dir: &Path, window: f64) -> Result<Window> {
         shear: mean(&inside, |r| -r["sxz_kn"]),
         first_half: mean(&halves(false), |r| r["P_kn"]),
         second_half: mean(&halves(true), |r| r["P_kn"]),
+        bulk,
     })
 }
 
@@ -155,11 +191,11 @@ pub fn run(args: &[String]) -> Result<()> {
     )?;
     writeln!(
         md,
-        "| run | γ̇ t_col | γ window | P/k_n | τ/k_n | τ/P | P / paper | τ / paper | (a) P + streaming | (a) / paper | (a) τ/P | (b) t_col ratio for P | nearest type | (d) P, 1st → 2nd half |"
+        "| run | γ̇ t_col | γ window | P/k_n | τ/k_n | τ/P | P / paper | τ / paper | (a) P + streaming | (a) / paper | (a) τ/P | (b) t_col ratio for P | nearest type | (c) φ bulk, near walls | (c) nominal φ for a bulk 0.6 | (d) P, 1st → 2nd half |"
     )?;
     writeln!(
         md,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     )?;
     for w in &windows {
         let x2 = w.rate * w.rate;
@@ -173,9 +209,16 @@ pub fn run(args: &[String]) -> Result<()> {
             let (ty, type_ratio) = nearest_type(ratio);
             format!("{ty} ({type_ratio:.2})")
         };
+        let (bulk, nominal) = match w.bulk {
+            Some((b, near)) => (
+                format!("{b:.3}, {near:.3}"),
+                format!("{:.3}", NOMINAL_PHI * NOMINAL_PHI / b),
+            ),
+            None => ("(no fields.csv)".to_string(), "—".to_string()),
+        };
         writeln!(
             md,
-            "| {} | {:.1e} | {:.0}–{:.0} | {:.3e} | {:.3e} | {:.3} | {:.3} | {:.3} | {:.3e} | {:.3} | {:.3} | {:.2} | {nearest} | {:.3e} → {:.3e} |",
+            "| {} | {:.1e} | {:.0}–{:.0} | {:.3e} | {:.3e} | {:.3} | {:.3} | {:.3} | {:.3e} | {:.3} | {:.3} | {:.2} | {nearest} | {bulk} | {nominal} | {:.3e} → {:.3e} |",
             w.name,
             w.rate,
             w.from,
@@ -195,7 +238,7 @@ pub fn run(args: &[String]) -> Result<()> {
     }
     writeln!(
         md,
-        "\nColumns: (a) adds the kinetic pressure of the total velocities, `(2/3) K_trans / V` (LAMMPS's default `press`), in place of the peculiar one; it adds nothing to τ. (b) is the factor f that the paper's t_col would have to be of type 1's for `P = 180 (f γ̇ t_col)²` to hold, and the grain type whose `sqrt(m/d)` is nearest (every type's is ≥ 1, so an f below 1 has none; a t_col of another type also leaves τ/P as it is). (d) compares the two halves of the window: a P that still rises toward the paper's value would favour longer runs."
+        "\nColumns: (a) adds the kinetic pressure of the total velocities, `(2/3) K_trans / V` (LAMMPS's default `press`), in place of the peculiar one; it adds nothing to τ. (b) is the factor f that the paper's t_col would have to be of type 1's for `P = 180 (f γ̇ t_col)²` to hold, and the grain type whose `sqrt(m/d)` is nearest (every type's is ≥ 1, so an f below 1 has none; a t_col of another type also leaves τ/P as it is). (c) is the coarse-grained volume fraction (`fields.csv`, the window's profiles) of the middle half of the gap and of the layers within 3 d of the walls, where grain centres cannot reach: the bulk is denser than the nominal 0.6 (N V / L³), so the reading that the paper's 0.6 is the bulk's puts its nominal fraction at the value given, below 0.6, and a looser packing has a lower pressure at a given rate; this reading moves P away from the paper's, not toward it. (d) compares the two halves of the window: a P that still rises toward the paper's value would favour longer runs."
     )?;
     print!("{md}");
     if let Some(path) = out {
