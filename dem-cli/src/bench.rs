@@ -41,6 +41,8 @@ pub struct BenchPlan {
     pub rounds: u32,
     /// The most memory the preparation may take (`--max-memory`).
     pub max_memory: Option<u64>,
+    /// Where to write the state after the timed steps (`--save-state`).
+    pub save_state: Option<std::path::PathBuf>,
 }
 
 impl BenchPlan {
@@ -129,6 +131,7 @@ where
     W: WallLaw + Clone + Send,
 {
     let BenchPlan { steps, warmup, .. } = plan;
+    let save_state = plan.save_state.clone();
     let threads = match &compared {
         Some(counts) => {
             let list: Vec<String> = counts.iter().map(usize::to_string).collect();
@@ -271,7 +274,27 @@ where
         us(phases.wall),
         us(phases.gather)
     );
+    if let Some(path) = &save_state {
+        save_bench_state(&mut sim, path, text)?;
+    }
     bench_totals(&mut sim, rate)
+}
+
+/// Writes the bench's state as a checkpoint at `path`, gathered from every rank
+/// (written by rank 0).
+fn save_bench_state<P: PairLaw, W: WallLaw>(
+    sim: &mut Engine<P, W>,
+    path: &Path,
+    text: &str,
+) -> Result<()> {
+    let ckpt =
+        dem_io::checkpoint::Checkpoint::capture_gathered(sim, 0.0, text.to_string(), "bench");
+    if let Some(ckpt) = ckpt {
+        dem_io::checkpoint::write_file(path, &ckpt)
+            .with_context(|| format!("cannot write the state to {}", path.display()))?;
+        say!("state written to {}", path.display());
+    }
+    Ok(())
 }
 
 /// The last lines of `dem bench`, for a rate of `rate` steps/s: the state checksum

@@ -314,6 +314,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             oversubscribe,
             compare_threads,
             rounds,
+            save_state,
             allow_unstable,
         } => crate::bench::bench(
             state.as_deref(),
@@ -326,6 +327,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                 compare: compare_threads,
                 rounds,
                 max_memory,
+                save_state,
             },
             allow_unstable,
         ),

@@ -321,6 +321,11 @@ enum Command {
         /// Rounds of --compare-threads.
         #[arg(long, default_value_t = 10, requires = "compare_threads")]
         rounds: u32,
+        /// Write the state after the timed steps as a checkpoint (`.dem`): the whole
+        /// system, gathered from every MPI rank, which `dem bench --state` continues on
+        /// any number of ranks, bitwise as if never stopped.
+        #[arg(long, conflicts_with = "compare_threads")]
+        save_state: Option<PathBuf>,
         /// Run even when engine.time_step exceeds the stability bound (the check of
         /// the study file then only warns). For tests of the blow-up guard: a run
         /// that blows up stops with exit status 3 and DIR/blowup.txt.

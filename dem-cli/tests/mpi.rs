@@ -174,6 +174,66 @@ fn every_rank_and_thread_count_gives_the_same_state() {
     }
 }
 
+/// A state saved by a run on 3 ranks continues on 2 ranks and on one process, bitwise
+/// as the run that never stopped (the checkpoint holds the whole system, gathered).
+#[test]
+fn a_state_saved_on_three_ranks_resumes_on_any() {
+    let state = s(prepared());
+    let study = split_study();
+    let study = s(&study);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-resume");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let saved = dir.join("after300.dem");
+    let steps = |from: &str, n: &str, save: Option<&str>| {
+        let mut a = vec![
+            "bench",
+            "--state",
+            from,
+            "--config",
+            study,
+            "--steps",
+            n,
+            "--warmup",
+            "0",
+            "--threads",
+            "1",
+        ]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+        if let Some(path) = save {
+            a.push("--save-state".into());
+            a.push(path.into());
+        }
+        a
+    };
+    let run_one = |a: Vec<String>| {
+        let out = Command::new(dem()).args(&a).output().expect("dem runs");
+        assert!(out.status.success(), "{:?}", text(&out));
+        checksum(&text(&out).0)
+    };
+    let run_split = |ranks: usize, a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let out = mpirun(ranks, &a, Duration::from_secs(120));
+        assert!(out.status.success(), "{:?}", text(&out));
+        checksum(&text(&out).0)
+    };
+    let whole = run_one(steps(state, "500", None));
+    run_split(3, steps(state, "300", Some(s(&saved))));
+    assert!(saved.is_file(), "no state written");
+    assert_eq!(
+        run_split(2, steps(s(&saved), "200", None)),
+        whole,
+        "3 ranks, then 2"
+    );
+    assert_eq!(
+        run_one(steps(s(&saved), "200", None)),
+        whole,
+        "3 ranks, then one process"
+    );
+}
+
 /// From a LAMMPS data file (whose forces the first evaluation computes) with the
 /// default study, which sums by block: the split run still ends in the state of one
 /// process summing by partner (it evaluates those first forces by partner too).

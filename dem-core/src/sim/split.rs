@@ -429,6 +429,43 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
     }
 
+    /// Every contact history of the whole system at rank 0, keyed and sorted as
+    /// [`pair_histories`](Self::pair_histories) and
+    /// [`wall_histories`](Self::wall_histories) give them (a pair on two ranks once,
+    /// from the rank of its lower id's grain), for a checkpoint that any number of
+    /// ranks resumes. Collective; `None` on the other ranks.
+    #[allow(clippy::type_complexity)]
+    pub fn gather_histories(
+        &mut self,
+    ) -> Option<(
+        Vec<(u64, u64, P::History)>,
+        Vec<(u64, WallSide, W::History)>,
+    )> {
+        let mut pairs = self.pair_histories();
+        let walls = self.wall_histories();
+        let Some(split) = self.split.as_mut() else {
+            return Some((pairs, walls));
+        };
+        let index = id_index(&self.grains.id[..split.owned]);
+        pairs.retain(|&(a, _, _)| find(&index, a).is_some());
+        let parts = split.link.gather_bytes(&encode(&(pairs, walls)));
+        if split.link.rank() != 0 {
+            return None;
+        }
+        let (mut all_pairs, mut all_walls) = (Vec::new(), Vec::new());
+        for part in parts {
+            let (p, w): (
+                Vec<(u64, u64, P::History)>,
+                Vec<(u64, WallSide, W::History)>,
+            ) = decode(&part).ok()?;
+            all_pairs.extend(p);
+            all_walls.extend(w);
+        }
+        all_pairs.sort_unstable_by_key(|&(a, b, _)| (a, b));
+        all_walls.sort_unstable_by_key(|&(id, side, _)| (id, side == WallSide::Top));
+        Some((all_pairs, all_walls))
+    }
+
     /// Ends every rank of a split run at once with `code` (after an error only this
     /// rank saw); a run not split exits.
     pub fn abort(&self, code: i32) -> ! {

@@ -46,6 +46,49 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
         }
     }
 
+    /// Captures a simulation split over ranks as one whole system at rank 0 (grains by
+    /// id, every history once: [`Simulation::gather_grains`],
+    /// [`Simulation::gather_histories`]), which a run on any number of ranks resumes
+    /// ([`Simulation::split_over`] after the restore). Collective; `None` on the other
+    /// ranks. For a run not split, [`capture`](Self::capture) with the grains in id
+    /// order.
+    pub fn capture_gathered<P, L, N, I>(
+        sim: &mut Simulation<P, L, N, I>,
+        strain: f64,
+        config_toml: String,
+        stage: &str,
+    ) -> Option<Self>
+    where
+        P: PairLaw<History = H>,
+        L: WallLaw<History = W>,
+        N: NeighborFinder,
+        I: Integrator,
+    {
+        let grains = sim.gather_grains();
+        let histories = sim.gather_histories();
+        let (grains, (pair_histories, wall_histories)) = (grains?, histories?);
+        Some(Self {
+            state: SavedState {
+                grains,
+                domain: sim.domain().clone(),
+                settings: *sim.settings(),
+                step: sim.step_count(),
+                time: sim.time(),
+                strain,
+                rng_state: Vec::new(),
+                config_toml,
+                stage: stage.to_string(),
+                preparation: None,
+                reorder_clock: sim.reorder_clock(),
+                wall_loads: sim.wall_loads(),
+                wall_gap: 0.0,
+                energy_tally: sim.energy_tally().cloned(),
+            },
+            pair_histories,
+            wall_histories,
+        })
+    }
+
     /// Restores clock and contact histories into a simulation built from this
     /// checkpoint's grains, box and settings, and the re-ordering clock into one that
     /// re-orders between steps ([`ReorderSchedule::AfterStep`], as a study's engine);
