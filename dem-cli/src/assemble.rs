@@ -43,6 +43,15 @@ impl AnyStudy {
         }
     }
 
+    /// [`dem_study::Study::follow`] with the study's laws: a rank other than 0 of a
+    /// split run.
+    pub fn follow(&self, text: &str, options: &RunOptions<'_>) -> dem_study::Result<Outcome> {
+        match self {
+            AnyStudy::Paper(s) => s.follow(text, options),
+            AnyStudy::Granular(s) => s.follow(text, options),
+        }
+    }
+
     /// [`dem_study::Study::prepare`] with the study's laws.
     pub fn prepare(
         &self,

@@ -103,9 +103,17 @@ fn lock(dir: &Path) -> Result<RunDirLock> {
 /// Runs the parsed command line.
 pub fn dispatch(cli: Cli) -> Result<ExitCode> {
     let max_memory = cli.max_memory;
-    if crate::ranks::count() > 1 && !matches!(cli.command, Command::Bench { .. }) {
+    let splits = matches!(
+        cli.command,
+        Command::Bench { .. }
+            | Command::Run { .. }
+            | Command::Resume { .. }
+            | Command::Shear { .. }
+            | Command::Relax { .. }
+    );
+    if crate::ranks::count() > 1 && !splits {
         bail!(
-            "this command does not run split over MPI ranks yet (started on {} ranks): only `dem bench` does; run it as one process (with threads), or time the split engine with `mpirun -np R dem bench --state FILE`",
+            "this command does not run split over MPI ranks (started on {} ranks): `dem run`, `resume`, `shear`, `relax` and `bench` do; run it as one process (with threads)",
             crate::ranks::count()
         );
     }
@@ -129,8 +137,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                 None => Path::new("runs").join(&name),
             };
             set_threads(threads, &config, oversubscribe)?;
-            let _lock = lock(&dir)?;
-            if study.is_none() {
+            let _lock = lock_on_root(&dir)?;
+            if study.is_none() && crate::ranks::is_root() {
                 println!(
                     "dem run: no study file given, running the embedded default study (`dem config default` shows every key) into {}",
                     dir.display()
@@ -138,11 +146,10 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
             crate::signal::install();
             finish(
-                assemble::study(&config)?.run(
-                    &text,
-                    &base,
-                    &dir,
-                    &options(stop_after, allow_unstable, max_memory),
+                run_or_follow(
+                    &config,
+                    (&text, &base, &dir),
+                    options(stop_after, allow_unstable, max_memory),
                 )?,
                 &dir,
             )
@@ -163,14 +170,13 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
                 .with_context(|| format!("cannot read {}", study.display()))?;
             let config = dem_study::parse(&text, &study.display().to_string(), allow_unstable)?;
             set_threads(threads, &config, oversubscribe)?;
-            let _lock = lock(&dir)?;
+            let _lock = lock_on_root(&dir)?;
             crate::signal::install();
             finish(
-                assemble::study(&config)?.run(
-                    &text,
-                    &dir,
-                    &dir,
-                    &RunOptions {
+                run_or_follow(
+                    &config,
+                    (&text, &dir, &dir),
+                    RunOptions {
                         resuming: true,
                         time_step_override,
                         ..options(stop_after, allow_unstable, max_memory)
@@ -249,14 +255,13 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             set_threads(threads, &config, oversubscribe)?;
             // a bad state is refused before the output folder is touched
             dem_study::check_state_file(&state, &config)?;
-            let _lock = lock(&out)?;
+            let _lock = lock_on_root(&out)?;
             crate::signal::install();
             finish(
-                assemble::study(&config)?.run(
-                    &text,
-                    Path::new("."),
-                    &out,
-                    &options(stop_after, allow_unstable, max_memory),
+                run_or_follow(
+                    &config,
+                    (&text, Path::new("."), &out),
+                    options(stop_after, allow_unstable, max_memory),
                 )?,
                 &out,
             )
@@ -283,14 +288,13 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             set_threads(threads, &config, oversubscribe)?;
             // a bad state is refused before the output folder is touched
             dem_study::check_state_file(&state, &config)?;
-            let _lock = lock(&out)?;
+            let _lock = lock_on_root(&out)?;
             crate::signal::install();
             finish(
-                assemble::study(&config)?.run(
-                    &text,
-                    Path::new("."),
-                    &out,
-                    &RunOptions {
+                run_or_follow(
+                    &config,
+                    (&text, Path::new("."), &out),
+                    RunOptions {
                         relax_only: true,
                         ..options(None, allow_unstable, max_memory)
                     },
@@ -373,7 +377,70 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
     }
 }
 
+/// The run folder's lock, taken by the process that writes it (rank 0 of a split
+/// run, or the only process).
+fn lock_on_root(dir: &Path) -> Result<Option<dem_study::RunDirLock>> {
+    if crate::ranks::is_root() {
+        Ok(Some(lock(dir)?))
+    } else {
+        Ok(None)
+    }
+}
+
+/// Runs the study (`text`, its base folder, the run folder), or, on a rank other than
+/// 0 of a split run, follows rank 0's run. On several ranks an error ends them all.
+fn run_or_follow(
+    config: &Config,
+    (text, base, dir): (&str, &Path, &Path),
+    options: RunOptions<'static>,
+) -> Result<Outcome> {
+    let link = crate::ranks::link(config.engine.ranks);
+    let mut config = config.clone();
+    if link.is_some() {
+        // a split run sums by partner: so does an imported state's first evaluation
+        config.engine.summation = dem_core::Summation::ByPartner;
+    }
+    let study = assemble::study(&config)?;
+    let result = match link {
+        None => study.run(text, base, dir, &options),
+        Some(link) if link.is_root() => study.run(
+            text,
+            base,
+            dir,
+            &RunOptions {
+                ranks: Some(link),
+                ..options
+            },
+        ),
+        Some(link) => study.follow(
+            text,
+            &RunOptions {
+                ranks: Some(link),
+                monitor: None,
+                ..options
+            },
+        ),
+    };
+    match (result, link) {
+        (Ok(outcome), _) => Ok(outcome),
+        (Err(e), None) => Err(e.into()),
+        (Err(e), Some(link)) => {
+            // the other ranks may wait for this one in an exchange: end them all
+            let e = anyhow::Error::new(e);
+            if link.is_root() {
+                eprintln!("error: {e:#}");
+            } else {
+                eprintln!("error on rank {} of {}: {e:#}", link.rank(), link.ranks());
+            }
+            crate::ranks::abort(1)
+        }
+    }
+}
+
 fn finish(outcome: Outcome, dir: &Path) -> Result<ExitCode> {
+    if !crate::ranks::is_root() {
+        return Ok(ExitCode::SUCCESS);
+    }
     Ok(match outcome {
         Outcome::Finished => {
             println!("done: results in {}", dir.display());

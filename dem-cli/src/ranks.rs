@@ -76,6 +76,12 @@ mod with_mpi {
         }))
     }
 
+    /// Ends every rank at once with `code` (`MPI_Abort` on the world).
+    pub fn abort(code: i32) -> ! {
+        use mpi::traits::Communicator;
+        mpi::topology::SimpleCommunicator::world().abort(code)
+    }
+
     /// The world's transport (once), when MPI started.
     pub fn take() -> Option<Box<dyn Transport>> {
         TRANSPORT
@@ -87,7 +93,15 @@ mod with_mpi {
 }
 
 #[cfg(feature = "mpi")]
-pub use with_mpi::{start, take};
+pub use with_mpi::{abort, start, take};
+
+/// The ranks of a split study (once per process: the engine takes the transport), with
+/// the process grid `engine.ranks` when set; `None` without MPI.
+pub fn link(grid: Option<[usize; 3]>) -> Option<&'static dem_study::RankLink> {
+    static LINK: std::sync::OnceLock<Option<dem_study::RankLink>> = std::sync::OnceLock::new();
+    LINK.get_or_init(|| take().map(|t| dem_study::RankLink::new(t, grid)))
+        .as_ref()
+}
 
 /// MPI while the command runs (none in a build without the `mpi` feature).
 #[cfg(not(feature = "mpi"))]
@@ -112,6 +126,12 @@ fn mpi_size_above_one() -> bool {
         .iter()
         .filter_map(|v| std::env::var(v).ok())
         .any(|s| s.trim().parse::<usize>().is_ok_and(|n| n > 1))
+}
+
+/// Ends the process with `code` (without MPI there is no other rank to end).
+#[cfg(not(feature = "mpi"))]
+pub fn abort(code: i32) -> ! {
+    std::process::exit(code)
 }
 
 /// The world's transport (never, without the `mpi` feature).

@@ -329,27 +329,116 @@ fn a_bad_study_is_refused_once() {
     assert_eq!(stderr.matches("engine.skin").count(), 1, "{stderr}");
 }
 
-/// The commands that do not run split yet are refused on several ranks, with one
-/// message saying so (rather than as many whole runs into one folder).
+/// The commands that do not split are refused on several ranks, with one message
+/// (rather than as many runs into one folder).
 #[test]
-fn commands_not_split_yet_are_refused() {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-run");
+fn commands_that_do_not_split_are_refused() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-prepare");
     let _ = std::fs::remove_dir_all(&dir);
     let out = mpirun(
         2,
-        &["run", s(&split_study()), "--out", s(&dir)],
+        &["prepare", "--config", s(&split_study()), "--out", s(&dir)],
         Duration::from_secs(60),
     );
     let (stdout, stderr) = text(&out);
     assert!(!out.status.success(), "{stdout}\n{stderr}");
     assert_eq!(
-        stderr
-            .matches("does not run split over MPI ranks yet")
-            .count(),
+        stderr.matches("does not run split over MPI ranks").count(),
         1,
         "{stderr}"
     );
-    assert!(!dir.exists(), "the run folder was created");
+    assert!(!dir.exists(), "the folder was created");
+}
+
+/// The files a shear writes: every series, byte for byte.
+const SERIES: [&str; 5] = [
+    "thermo.csv",
+    "mixing.csv",
+    "walls.csv",
+    "profiles.csv",
+    "fields.csv",
+];
+
+/// `dem shear` of the prepared packing into `dir` on `ranks` ranks (0: one process
+/// without mpirun), stopping after `stop` steps when given.
+fn shear(ranks: usize, dir: &Path, stop: Option<&str>) -> String {
+    let _ = std::fs::remove_dir_all(dir);
+    let study = split_study();
+    let mut args = vec![
+        "shear",
+        "--state",
+        s(prepared()),
+        "--config",
+        s(&study),
+        "--out",
+        s(dir),
+    ];
+    if let Some(n) = stop {
+        args.extend(["--stop-after", n]);
+    }
+    run_any(ranks, &args)
+}
+
+/// `dem args` on `ranks` ranks (0: one process), which must succeed; its stdout.
+fn run_any(ranks: usize, args: &[&str]) -> String {
+    let out = if ranks == 0 {
+        Command::new(dem()).args(args).output().expect("dem runs")
+    } else {
+        mpirun(ranks, args, Duration::from_secs(240))
+    };
+    let (stdout, stderr) = text(&out);
+    assert!(
+        out.status.success(),
+        "{ranks} ranks {args:?}:\n{stdout}\n{stderr}"
+    );
+    stdout
+}
+
+fn same_series(a: &Path, b: &Path, what: &str) {
+    for name in SERIES {
+        let (x, y) = (std::fs::read(a.join(name)), std::fs::read(b.join(name)));
+        assert!(
+            x.is_ok() && x.ok() == y.ok(),
+            "{what}: {name} differs from one process's"
+        );
+    }
+}
+
+/// `dem shear` on 2 and 3 ranks writes every series of one process summing by
+/// partner, byte for byte (observables gathered at rank 0 in a fixed order), and rank
+/// 0 alone prints.
+#[test]
+fn a_split_shear_writes_the_series_of_one_process() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-shear");
+    let one = base.join("one");
+    shear(0, &one, None);
+    for ranks in [2, 3] {
+        let dir = base.join(format!("ranks{ranks}"));
+        let stdout = shear(ranks, &dir, None);
+        same_series(&one, &dir, &format!("{ranks} ranks"));
+        assert_eq!(stdout.matches("done: results in").count(), 1, "{stdout}");
+        assert!(dir.join("summary.json").is_file());
+    }
+    // a finished run resumed on several ranks: its analysis again, no stage to follow
+    let again = run_any(2, &["resume", s(&base.join("ranks2"))]);
+    assert!(again.contains("re-doing its analysis only"), "{again}");
+}
+
+/// A shear stopped on 3 ranks resumes on 2 ranks, and on one process, into the series
+/// of the run that never stopped, byte for byte (its checkpoint is the whole system,
+/// gathered).
+#[test]
+fn a_shear_stopped_on_three_ranks_resumes_on_two_and_on_one() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-stop");
+    let whole = base.join("whole");
+    shear(0, &whole, None);
+    for (then, name) in [(2, "on-two"), (0, "on-one")] {
+        let dir = base.join(name);
+        let stdout = shear(3, &dir, Some("1000"));
+        assert!(stdout.contains("stopped at step 1000"), "{stdout}");
+        run_any(then, &["resume", s(&dir)]);
+        same_series(&whole, &dir, name);
+    }
 }
 
 /// A process grid that does not match the rank count is refused, naming both.

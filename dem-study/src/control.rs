@@ -55,6 +55,9 @@ pub struct RunOptions<'a> {
     /// has available ([`crate::resources::memory_limit`]). A study estimated above it
     /// is refused before anything is allocated.
     pub max_memory: Option<u64>,
+    /// The MPI ranks the run is split over (none: one process). Rank 0 runs the study
+    /// with this; the others [`follow`](crate::Study::follow) it.
+    pub ranks: Option<&'a crate::ranks::RankLink>,
 }
 
 impl std::fmt::Debug for RunOptions<'_> {

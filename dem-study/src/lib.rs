@@ -62,6 +62,7 @@ mod error;
 pub mod figures;
 pub mod output;
 pub mod prepare;
+mod ranks;
 pub mod resources;
 mod rundir;
 pub mod scales;
@@ -80,6 +81,7 @@ pub use engine::{
 pub use error::{Result, StudyError};
 pub use output::{Output, Sample, Schedule};
 pub use prepare::PreparationReport;
+pub use ranks::RankLink;
 pub use resources::check_memory;
 pub use rundir::{LOCK_FILE, RunDir, RunDirLock, RunInfo};
 pub use scales::Scales;

@@ -17,7 +17,8 @@ use crate::scales::Scales;
 use crate::study::Outcome;
 use anyhow::{Context, Result};
 use dem_core::{
-    ContactList, Integrator, NeighborFinder, PairLaw, Snapshot, StepHook, WallLaw, WallSide,
+    ContactList, Integrator, NeighborFinder, PairLaw, Snapshot, StepHook, Summation, WallLaw,
+    WallSide,
 };
 use dem_io::CheckpointStore;
 use dem_io::config::Config;
@@ -30,7 +31,8 @@ pub(crate) struct Stage<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integr
     text: &'a str,
     rd: &'a RunDir,
     sim: Engine<P, W, N, I>,
-    store: CheckpointStore,
+    /// The checkpoints (rank 0's; none on the other ranks of a split run).
+    store: Option<CheckpointStore>,
     session: &'a Session<'a>,
     hook: H,
     info: RunInfo,
@@ -42,6 +44,10 @@ pub(crate) struct Stage<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integr
     pub strain_at_stop: f64,
     last_checkpoint: Instant,
     last_checkpoint_step: u64,
+    /// Whether this process writes (rank 0, or the only process).
+    io: bool,
+    /// Grains of the whole system (of every rank's, when split).
+    grains: usize,
 }
 
 impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
@@ -54,7 +60,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         (config, text): (&'a Config, &'a str),
         rd: &'a RunDir,
         mut sim: Engine<P, W, N, I>,
-        store: CheckpointStore,
+        store: Option<CheckpointStore>,
         session: &'a Session<'a>,
         (relax_only, hook): (bool, H),
         wall_gap: Option<f64>,
@@ -66,7 +72,8 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             None => Scales::of_domain(config, sim.domain()),
         };
         let height = scales.wall_gap;
-        if (height - config.cell.length).abs() > 1e-9 * height {
+        let io = store.is_some();
+        if io && (height - config.cell.length).abs() > 1e-9 * height {
             println!(
                 "note: the state's box height {height} differs from box.length = {}; v_aff = gamma_dot x {height}",
                 config.cell.length
@@ -89,8 +96,15 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         // an engine restored from a checkpoint is 0 too)
         follow_reorder_schedule(&mut sim, config);
         let sim_step = sim.step_count();
-        let mut info = RunInfo::load(&rd.root).unwrap_or_default();
-        info.grains = sim.grains().len();
+        let mut counts = [sim.owned() as u64];
+        sim.sum_over_ranks(&mut counts);
+        let grains = counts[0] as usize;
+        let mut info = if io {
+            RunInfo::load(&rd.root).unwrap_or_default()
+        } else {
+            RunInfo::default()
+        };
+        info.grains = grains;
         info.box_length = height;
         info.strain_rate_tcol = config.shear.strain_rate_tcol;
         info.t_col = scales.t_col;
@@ -104,8 +118,10 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         info.threads = rayon::current_num_threads();
         info.status = "running".into();
         info.describe_scale();
-        info.save(&rd.root)?;
-        println!("{}", info.scale);
+        if io {
+            info.save(&rd.root)?;
+            println!("{}", info.scale);
+        }
         Ok(Self {
             config,
             text,
@@ -122,7 +138,17 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             strain_at_stop: 0.0,
             last_checkpoint: Instant::now(),
             last_checkpoint_step: sim_step,
+            io,
+            grains,
         })
+    }
+
+    /// Saves `run.json` (rank 0 only).
+    fn save_info(&self) -> Result<()> {
+        if self.io {
+            self.info.save(&self.rd.root)?;
+        }
+        Ok(())
     }
 
     fn strain(&self) -> f64 {
@@ -243,17 +269,29 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         }
         self.info.status = "finished".into();
         self.info.step = self.sim.step_count();
-        self.info.save(&self.rd.root)?;
-        crate::figures::snapshot_figure(
-            self.sim.grains(),
-            self.sim.domain(),
-            &self.rd.root.join("plots").join("snapshot.png"),
-            &format!(
-                "step {}, gamma = {:.3}",
-                self.sim.step_count(),
-                self.strain()
-            ),
-        )?;
+        self.save_info()?;
+        let title = format!(
+            "step {}, gamma = {:.3}",
+            self.sim.step_count(),
+            self.strain()
+        );
+        let path = self.rd.root.join("plots").join("snapshot.png");
+        // (the whole system, gathered at rank 0 when split)
+        let figure = if self.sim.is_split() {
+            self.sim.with_gathered_snapshot(|s| {
+                crate::figures::snapshot_figure(s.grains, s.domain, &path, &title)
+            })
+        } else {
+            Some(crate::figures::snapshot_figure(
+                self.sim.grains(),
+                self.sim.domain(),
+                &path,
+                &title,
+            ))
+        };
+        if let Some(result) = figure {
+            result?;
+        }
         Ok(Outcome::Finished)
     }
 
@@ -267,13 +305,15 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         end: u64,
         detail: impl Fn(&Self) -> String,
     ) -> Result<bool> {
-        for o in outputs.iter_mut() {
-            o.setup(self.rd)?;
+        if self.io {
+            for o in outputs.iter_mut() {
+                o.setup(self.rd)?;
+            }
         }
         if initial && self.sim.step_count() == 0 {
             self.write_due(outputs, end)?;
         }
-        let n = self.sim.grains().len();
+        let n = self.grains;
         let mut progress: Box<dyn Progress> =
             self.session
                 .options
@@ -290,8 +330,10 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         }
         progress.finish(self.sim.step_count(), &detail(self));
         self.record_speed(timer);
-        for o in outputs.iter_mut() {
-            o.finish()?;
+        if self.io {
+            for o in outputs.iter_mut() {
+                o.finish()?;
+            }
         }
         Ok(false)
     }
@@ -302,8 +344,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         let t = start.elapsed().as_secs_f64();
         if steps > 0 && t > 0.0 {
             self.info.steps_per_second = Some(steps as f64 / t);
-            self.info.grain_steps_per_second =
-                Some(steps as f64 * self.sim.grains().len() as f64 / t);
+            self.info.grain_steps_per_second = Some(steps as f64 * self.grains as f64 / t);
             self.info.describe_scale();
         }
     }
@@ -366,7 +407,12 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             }
             Ok(())
         };
-        let written = if with_contacts {
+        let canonical = self.sim.is_split() || self.sim.summation() == Summation::ByPartner;
+        let written = if canonical {
+            // the whole system in a fixed order (gathered at rank 0 when split; the
+            // other ranks write nothing)
+            self.sim.with_gathered_snapshot(write).unwrap_or(Ok(()))
+        } else if with_contacts {
             self.sim.with_snapshot(write)
         } else {
             let none = ContactList::default();
@@ -394,7 +440,11 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             Ok(()) => return Ok(()),
             Err(e) => e,
         };
-        let last_good = match self.store.list() {
+        let Some(store) = self.store.as_ref() else {
+            // (another rank of a split run: its error ends the run, rank 0 writes none)
+            return Err(anyhow::Error::new(e).context("the engine failed"));
+        };
+        let last_good = match store.list() {
             Ok(list) if !list.is_empty() => format!(
                 "{} (step {}), kept; `dem resume {}` would continue from it with the same study (and blow up again)",
                 list[0].1.display(),
@@ -421,7 +471,7 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         // (the stage is set at checkpoints, and a run can blow up before its first)
         self.info.stage = stage.to_string();
         self.info.step = self.sim.step_count();
-        self.info.save(&self.rd.root)?;
+        self.save_info()?;
         Err(blow_up.write_into(&self.rd.root).into())
     }
 
@@ -438,10 +488,23 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
         let by_time = out.checkpoint_interval_minutes > 0.0
             && self.last_checkpoint.elapsed().as_secs_f64()
                 >= 60.0 * out.checkpoint_interval_minutes;
-        if self.session.stop_due() {
+        // (every rank of a split run decides alike: a stop or a clock on any rank)
+        let stop = self.session.stop_due();
+        let stop = if self.sim.is_split() {
+            self.sim.on_any_rank(stop)
+        } else {
+            stop
+        };
+        if stop {
             return Ok(true);
         }
-        if by_steps || by_time {
+        let due = by_steps || by_time;
+        let due = if self.sim.is_split() {
+            self.sim.on_any_rank(due)
+        } else {
+            due
+        };
+        if due {
             self.checkpoint()?;
         }
         Ok(false)
@@ -451,34 +514,50 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
     /// right after the re-ordering there).
     fn checkpoint(&mut self) -> Result<PathBuf> {
         let stage = self.stage_name();
-        let mut ckpt: EngineCheckpoint<P, W> = EngineCheckpoint::<P, W>::capture(
-            &self.sim,
-            self.strain(),
-            Vec::new(),
-            self.text.to_string(),
-            stage,
-        );
+        let strain = self.strain();
+        let captured: Option<EngineCheckpoint<P, W>> = if self.sim.is_split() {
+            // the whole system gathered at rank 0: any number of ranks resumes it
+            EngineCheckpoint::<P, W>::capture_gathered(
+                &mut self.sim,
+                strain,
+                self.text.to_string(),
+                stage,
+            )
+        } else {
+            Some(EngineCheckpoint::<P, W>::capture(
+                &self.sim,
+                strain,
+                Vec::new(),
+                self.text.to_string(),
+                stage,
+            ))
+        };
+        let (Some(mut ckpt), Some(store)) = (captured, self.store.as_ref()) else {
+            self.last_checkpoint = Instant::now();
+            self.last_checkpoint_step = self.sim.step_count();
+            return Ok(PathBuf::new());
+        };
         ckpt.state.wall_gap = self.scales.wall_gap;
         // the series' lengths first: a checkpoint never exists without them
         crate::rundir::record_series(self.rd, self.sim.step_count())?;
-        let path = self
-            .store
-            .save(&ckpt)
-            .context("cannot write a checkpoint")?;
+        let path = store.save(&ckpt).context("cannot write a checkpoint")?;
         // the rotation has deleted the oldest checkpoints: their manifests go with them
         crate::rundir::prune_manifests(self.rd, None)?;
         self.last_checkpoint = Instant::now();
         self.last_checkpoint_step = self.sim.step_count();
         self.info.stage = stage.to_string();
         self.info.step = self.sim.step_count();
-        self.info.save(&self.rd.root)?;
+        self.save_info()?;
         Ok(path)
     }
 
     fn stop(&mut self) -> Result<Outcome> {
         let path = self.checkpoint()?;
+        if !self.io {
+            return Ok(Outcome::Stopped);
+        }
         self.info.status = "stopped".into();
-        self.info.save(&self.rd.root)?;
+        self.save_info()?;
         println!(
             "stopped at step {} (stage {}, gamma = {:.4}); checkpoint {}\ncontinue with: dem resume {}",
             self.sim.step_count(),

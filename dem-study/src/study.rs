@@ -12,6 +12,7 @@
 use crate::control::{RunOptions, Session};
 use crate::engine::{EngineCheckpoint, Study};
 use crate::prepare::{self, checkpoint_dir, has_checkpoints};
+use crate::ranks::{Handshake, RankLink};
 use crate::rundir::{
     RunDir, RunInfo, SERIES, SeriesAtCheckpoint, preflight_output_dir, prune_manifests, prune_pvd,
     restore_series, series_at_checkpoint, truncate_series,
@@ -97,6 +98,50 @@ where
         Ok(self.run_study(text, base, dir, &Session::new(options))?)
     }
 
+    /// The side of a rank other than 0 in a split study ([`RunOptions::ranks`]): it
+    /// waits for rank 0's engine state, then steps the stages' engine split with
+    /// it, writing nothing (rank 0 writes). Returns when rank 0 has no stage to run.
+    pub fn follow(&self, text: &str, options: &RunOptions<'_>) -> crate::Result<Outcome> {
+        Ok(self.follow_inner(text, options)?)
+    }
+
+    fn follow_inner(&self, text: &str, options: &RunOptions<'_>) -> Result<Outcome> {
+        let config = parse_quiet(text, "study.toml", options.allow_unstable)?;
+        let Some(link) = options.ranks else {
+            bail!("follow: no MPI ranks to follow");
+        };
+        let mut transport = link.take()?;
+        let mut bytes = Vec::new();
+        transport.broadcast_bytes(&mut bytes);
+        if bytes.is_empty() {
+            return Ok(Outcome::Finished);
+        }
+        check_splittable(&config)?;
+        let handshake: Handshake<P, W> = postcard::from_bytes(&bytes)
+            .map_err(|e| anyhow::anyhow!("the hand-over from rank 0 does not decode: {e}"))?;
+        let ckpt = handshake.checkpoint()?;
+        let mut sim = self.engine_from_checkpoint(&config, &ckpt, None)?;
+        let grid = link.grid(sim.domain())?;
+        sim.split_over(transport, grid)
+            .context("cannot split the run over the MPI ranks")?;
+        let session = Session::new(options);
+        // (never written: this rank writes nothing)
+        let rd = RunDir {
+            root: std::path::PathBuf::new(),
+        };
+        let mut stages = Stage::new(
+            (&config, text),
+            &rd,
+            sim,
+            None,
+            &session,
+            (handshake.relax_only, self.hook().clone()),
+            handshake.wall_gap,
+        )?;
+        stages.strain_at_stop = handshake.strain_at_stop;
+        stages.run()
+    }
+
     pub(crate) fn run_study(
         &self,
         text: &str,
@@ -124,7 +169,16 @@ where
                 .with_context(|| format!("cannot write {}", study.display()))?;
         }
         if config.sweep.strain_rates_tcol.is_empty() && config.sweep.box_lengths.is_empty() {
-            self.run_single(&config, text, base, dir, session)
+            let outcome = self.run_single(&config, text, base, dir, session);
+            if let Some(link) = session.options.ranks {
+                // the other ranks wait for the stages: none to follow
+                release(link);
+            }
+            outcome
+        } else if session.options.ranks.is_some() {
+            bail!(
+                "a [sweep] does not run split over MPI ranks: run each of its runs as a study of its own"
+            )
         } else {
             sweep::run_sweep(self, &config, base, dir, session)
         }
@@ -308,11 +362,21 @@ where
         };
         let relax_only =
             session.options.relax_only || RunInfo::load(dir).is_some_and(|i| i.relax_only);
+        let sim = match session.options.ranks {
+            Some(link) => hand_over(
+                link,
+                sim,
+                config,
+                text,
+                (strain_at_stop, wall_gap, relax_only),
+            )?,
+            None => sim,
+        };
         let mut stages = Stage::new(
             (config, text),
             &rd,
             sim,
-            store,
+            Some(store),
             session,
             (relax_only, self.hook().clone()),
             wall_gap,
@@ -324,6 +388,59 @@ where
         }
         Ok(outcome)
     }
+}
+
+/// Rank 0's side of a split run: checks that the study can split, hands the engine's
+/// state and the stage's parameters to every rank, and splits the engine.
+fn hand_over<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
+    link: &RankLink,
+    mut sim: crate::engine::Engine<P, W, N, I>,
+    config: &Config,
+    text: &str,
+    (strain_at_stop, wall_gap, relax_only): (f64, Option<f64>, bool),
+) -> Result<crate::engine::Engine<P, W, N, I>> {
+    check_splittable(config)?;
+    let ckpt = EngineCheckpoint::<P, W>::capture(
+        &sim,
+        strain_at_stop,
+        Vec::new(),
+        text.to_string(),
+        "stages",
+    );
+    let handshake = Handshake::<P, W>::new(&ckpt, strain_at_stop, wall_gap, relax_only)?;
+    let mut bytes = postcard::to_stdvec(&handshake)
+        .map_err(|e| anyhow::anyhow!("cannot encode the hand-over to the ranks: {e}"))?;
+    let mut transport = link.take()?;
+    transport.broadcast_bytes(&mut bytes);
+    let grid = link.grid(sim.domain())?;
+    sim.split_over(transport, grid)
+        .context("cannot split the run over the MPI ranks")?;
+    Ok(sim)
+}
+
+/// Rank 0 tells the other ranks that no stage follows (the run finished before, or
+/// stopped in its preparation), when it has not handed them an engine.
+fn release(link: &RankLink) {
+    if let Ok(mut transport) = link.take() {
+        transport.broadcast_bytes(&mut Vec::new());
+    }
+}
+
+/// What a split run cannot do yet, refused by every rank alike.
+fn check_splittable(config: &Config) -> Result<()> {
+    if config.walls.top != dem_io::config::TopWallControl::Height {
+        bail!(
+            "walls.top = {:?}: a top wall driven by a load or a velocity table does not run split over MPI ranks yet (its load is not summed across them); run as one process",
+            config.walls.top
+        );
+    }
+    if config.sampling.energy_every > 0 {
+        bail!(
+            "sampling.energy_every = {}: the energy tally does not run split over MPI ranks yet; set it to 0 or run as one process",
+            config.sampling.energy_every
+        );
+    }
+    Ok(())
 }
 
 /// Refuses a checkpoint that is not this run's, before anything in the folder changes:

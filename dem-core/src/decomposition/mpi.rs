@@ -188,7 +188,11 @@ impl Transport for MpiTransport {
         let mut n = bytes.len() as u64;
         root.broadcast_into(&mut n);
         bytes.resize(n as usize, 0);
-        root.broadcast_into(&mut bytes[..]);
+        // (every rank knows the length now: an empty message needs no second call,
+        // whose buffer would be Rust's dangling address, refused by MPI)
+        if n > 0 {
+            root.broadcast_into(&mut bytes[..]);
+        }
     }
 
     fn abort(&self, code: i32) -> ! {

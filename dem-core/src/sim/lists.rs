@@ -169,6 +169,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// Re-orders the grains now (`order[k]` is the old index of new grain `k`), carrying
     /// ids and every history; the neighbor list is rebuilt.
     pub fn reorder(&mut self, order: &[usize]) -> Result<(), CoreError> {
+        if self.split.is_some() {
+            return Err(CoreError::InvalidSetting {
+                key: "reorder",
+                value: order.len() as f64,
+                allowed: "no re-ordering by hand in a run split over ranks (each rank orders its grains along the spatial order at every rebuild)",
+            });
+        }
         check_permutation(order, self.grains.len())?;
         self.detach_all();
         self.apply_permutation(order)?;
@@ -189,6 +196,11 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         let Some(order) = &self.spatial_order else {
             return Ok(false);
         };
+        if self.split.is_some() {
+            // (a rank orders its grains at every rebuild of a split run)
+            self.rebuild()?;
+            return Ok(true);
+        }
         let perm = order.order(&self.grains.position, &self.domain);
         self.reorder(&perm)?;
         Ok(true)

@@ -273,7 +273,13 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             .into_iter()
             .filter(|&(id, _, _)| find(&ids, id).is_some())
             .collect();
-        self.settle(owned, pairs, walls)
+        self.settle(owned, pairs, walls)?;
+        // the contacts of the last evaluation on the new lists (the wall forces too),
+        // as a restored engine has them; grain forces and histories stay as they are
+        if self.forces_current {
+            self.evaluate_again();
+        }
+        Ok(())
     }
 
     /// Whether the run is split over ranks.
@@ -421,6 +427,21 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         Some(f(&snapshot))
     }
 
+    /// Whether `flag` holds on any rank (collective; `flag` itself when not split): a
+    /// decision every rank must take alike, such as stopping at a sync step.
+    pub fn on_any_rank(&mut self, flag: bool) -> bool {
+        let mut v = [f64::from(u8::from(flag))];
+        self.max_over_ranks(&mut v);
+        v[0] > 0.0
+    }
+
+    /// Rank 0's `bytes` on every rank (collective; unchanged when not split).
+    pub fn broadcast_from_root(&mut self, bytes: &mut Vec<u8>) {
+        if let Some(split) = self.split.as_mut() {
+            split.link.broadcast_bytes(bytes);
+        }
+    }
+
     /// `values` replaced by their sums over the ranks (collective; unchanged when not
     /// split): counts of grains, ghosts, pairs or bytes of the whole run.
     pub fn sum_over_ranks(&mut self, values: &mut [u64]) {
@@ -525,7 +546,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// Every ghost's half-step velocity and spin as its owner takes them back from its
     /// kicked ones ([`contacts`](Self::contacts)), so that a contact evaluated on the
     /// rank of either grain has the same bits (collective; `None` when not split).
-    fn ghost_half_step(&mut self) -> Option<Vec<(Vec3, Vec3)>> {
+    pub(crate) fn ghost_half_step(&mut self) -> Option<Vec<(Vec3, Vec3)>> {
         let step = self.take_back_step();
         let split = self.split.as_mut()?;
         let g = &self.grains;

@@ -25,6 +25,18 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         if !self.forces_current || !(self.keep_pair_forces || self.record_details) {
             return;
         }
+        self.evaluate_again();
+    }
+
+    /// The evaluation of [`refresh_pair_forces`](Self::refresh_pair_forces), whatever
+    /// is kept (the wall forces are always): on a split run, the ghosts at their
+    /// owners' half-step velocities (collective).
+    pub(crate) fn evaluate_again(&mut self) {
+        let ghost_half_step = if self.kicked {
+            self.ghost_half_step()
+        } else {
+            None
+        };
         let saved_force = self.grains.force.clone();
         let saved_torque = self.grains.torque.clone();
         let saved_pair = self.pair_history.values.clone();
@@ -39,6 +51,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 (g.velocity[i], g.spin[i]) =
                     self.integrator
                         .before_second_half(step, g.velocity[i], g.spin[i], g.load(i));
+            }
+            for (k, &(v, w)) in ghost_half_step.iter().flatten().enumerate() {
+                (g.velocity[owned + k], g.spin[owned + k]) = (v, w);
             }
             kept
         });
