@@ -424,6 +424,15 @@ fn run_or_follow(
     match (result, link) {
         (Ok(outcome), _) => Ok(outcome),
         (Err(e), None) => Err(e.into()),
+        // every rank of a split run fails a blow-up at the same step: rank 0 reports
+        // it (and writes DIR/blowup.txt), the others end quietly
+        (Err(e), Some(link)) if e.blow_up().is_some() => {
+            if link.is_root() {
+                Err(e.into())
+            } else {
+                std::process::exit(i32::from(dem_study::EXIT_BLOW_UP))
+            }
+        }
         (Err(e), Some(link)) => {
             // the other ranks may wait for this one in an exchange: end them all
             let e = anyhow::Error::new(e);

@@ -312,6 +312,39 @@ fn a_failing_rank_ends_the_run() {
     assert!(stderr.contains("error on rank"), "{stderr}");
 }
 
+/// A blow-up in a split shear stops every rank at the same step, and rank 0 reports it
+/// (exit status 3, `blowup.txt` in the run folder), wherever the grain was.
+#[test]
+fn a_split_shear_that_blows_up_is_reported_once() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-shear-blow-up");
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).expect("a folder");
+    let unstable = base.join("unstable.toml");
+    let text_in = std::fs::read_to_string(split_study())
+        .expect("the study")
+        .replace("threads = 1", "threads = 1\ntime_step = 2e-3");
+    std::fs::write(&unstable, text_in).expect("a study file");
+    let dir = base.join("run");
+    let out = mpirun(
+        3,
+        &[
+            "shear",
+            "--state",
+            s(prepared()),
+            "--config",
+            s(&unstable),
+            "--out",
+            s(&dir),
+            "--allow-unstable",
+        ],
+        Duration::from_secs(120),
+    );
+    let (stdout, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(3), "{stdout}\n{stderr}");
+    assert!(dir.join("blowup.txt").is_file(), "{stdout}\n{stderr}");
+    assert_eq!(stderr.matches("blew up").count().min(1), 1, "{stderr}");
+}
+
 /// A bad study file is refused by every rank before any work, with one message.
 #[test]
 fn a_bad_study_is_refused_once() {

@@ -441,8 +441,22 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
             Err(e) => e,
         };
         let Some(store) = self.store.as_ref() else {
-            // (another rank of a split run: its error ends the run, rank 0 writes none)
-            return Err(anyhow::Error::new(e).context("the engine failed"));
+            // another rank of a split run: every rank fails a blow-up at this step and
+            // rank 0 writes the report; this one reports the blow-up without writing
+            let stage = self.stage_name();
+            return Err(
+                match BlowUp::from_error(
+                    &e,
+                    self.config,
+                    (self.sim.time(), self.sim.grains()),
+                    &self.scales,
+                    (stage, self.config.engine.settings.time_step),
+                    "(rank 0's)",
+                ) {
+                    Some(b) => b.into(),
+                    None => anyhow::Error::new(e).context("the engine failed"),
+                },
+            );
         };
         let last_good = match store.list() {
             Ok(list) if !list.is_empty() => format!(

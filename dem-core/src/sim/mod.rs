@@ -484,7 +484,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.measure_wall_loads();
         self.forces_current = true;
         self.kicked = false;
-        self.check_blow_up()
+        self.check_blow_up_everywhere()
     }
 
     /// One step of the integrator. Fails with [`CoreError::BlowUp`] (the state is then
@@ -580,7 +580,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.step += 1;
         self.time += self.settings.time_step;
         self.tally_step();
-        self.check_blow_up()?;
+        self.check_blow_up_everywhere()?;
         Ok(next)
     }
 

@@ -23,7 +23,7 @@
 
 use crate::decomposition::{ProcessGrid, Transport, distance_to_brick};
 use crate::domain::WallSide;
-use crate::error::CoreError;
+use crate::error::{BlowUpCause, CoreError};
 use crate::grains::Grains;
 use crate::history::id_index;
 use crate::integrator::Integrator;
@@ -151,6 +151,10 @@ struct WallRecord {
     normal_force: Vec3,
     tangential_force: Vec3,
 }
+
+/// A blow-up report as it travels between ranks: the cause (as its index), what was
+/// found, the grains' ids and the hint.
+type BlowUpReport = (u8, String, Vec<u64>, String);
 
 /// What one rank sends another at a rebuild: grains that move there, and histories.
 #[derive(Debug, Serialize, Deserialize)]
@@ -425,6 +429,63 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
         let snapshot = Snapshot::new(self.step, self.time, &grains, &self.domain, &list);
         Some(f(&snapshot))
+    }
+
+    /// The blow-up guard on every rank alike: when any rank's trips, every rank fails
+    /// at this step, rank 0 with the report of the first rank that tripped (so that it
+    /// writes it), the others with their own or a pointer to it. One maximum over the
+    /// ranks per step; the reports travel only on a failure. Collective.
+    pub(crate) fn check_blow_up_everywhere(&mut self) -> Result<(), CoreError> {
+        let local = self.check_blow_up();
+        if self.split.is_none() || !self.on_any_rank(local.is_err()) {
+            return local;
+        }
+        let step = self.step;
+        let Some(split) = self.split.as_mut() else {
+            return local;
+        };
+        // (the report as its parts: cause, what, grains, hint)
+        let mine = match &local {
+            Err(CoreError::BlowUp {
+                cause,
+                what,
+                grains,
+                hint,
+                ..
+            }) => encode(&(*cause as u8, what.clone(), grains.clone(), hint.clone())),
+            _ => Vec::new(),
+        };
+        let parts = split.link.gather_bytes(&mine);
+        let mut first = parts
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.is_empty())
+            .map(|(r, p)| {
+                let mut bytes = encode(&(r as u64));
+                bytes.extend_from_slice(p);
+                bytes
+            })
+            .unwrap_or_default();
+        split.link.broadcast_bytes(&mut first);
+        let me = split.link.rank();
+        let report: Option<(u64, BlowUpReport)> = postcard::take_from_bytes::<u64>(&first)
+            .ok()
+            .and_then(|(rank, rest)| decode(rest).ok().map(|r| (rank, r)));
+        match report {
+            Some((rank, _)) if rank as usize == me => local,
+            Some((rank, (cause, what, grains, hint))) => Err(CoreError::BlowUp {
+                step,
+                cause: match cause {
+                    0 => BlowUpCause::NonFinite,
+                    1 => BlowUpCause::ThroughWall,
+                    _ => BlowUpCause::Overlap,
+                },
+                what: format!("on rank {rank}: {what}"),
+                grains,
+                hint,
+            }),
+            None => local,
+        }
     }
 
     /// Whether `flag` holds on any rank (collective; `flag` itself when not split): a
