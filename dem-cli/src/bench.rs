@@ -105,7 +105,12 @@ pub fn bench(
     };
     let study_file = read_study(config)?;
     let text = study_file.text;
-    let mut config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+    let mut config = dem_study::parse_warning_if(
+        &text,
+        &study_file.origin,
+        allow_unstable,
+        crate::ranks::is_root(),
+    )?;
     if ranks::started() {
         // a split run sums by partner: so do the forces of an imported state's first
         // evaluation, before the split (as one process with this setting has them)

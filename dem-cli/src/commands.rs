@@ -128,7 +128,12 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(study.as_deref())?;
             let (text, base, name) = (study_file.text, study_file.base, study_file.name);
-            let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+            let config = dem_study::parse_warning_if(
+                &text,
+                &study_file.origin,
+                allow_unstable,
+                crate::ranks::is_root(),
+            )?;
             let dir = match out {
                 Some(d) => d,
                 None if config.output.dir != Config::default().output.dir => {
@@ -168,7 +173,12 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
             let text = std::fs::read_to_string(&study)
                 .with_context(|| format!("cannot read {}", study.display()))?;
-            let config = dem_study::parse(&text, &study.display().to_string(), allow_unstable)?;
+            let config = dem_study::parse_warning_if(
+                &text,
+                &study.display().to_string(),
+                allow_unstable,
+                crate::ranks::is_root(),
+            )?;
             set_threads(threads, &config, oversubscribe)?;
             let _lock = lock_on_root(&dir)?;
             crate::signal::install();
@@ -195,7 +205,12 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(config.as_deref())?;
             let text = study_file.text;
-            let config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+            let config = dem_study::parse_warning_if(
+                &text,
+                &study_file.origin,
+                allow_unstable,
+                crate::ranks::is_root(),
+            )?;
             set_threads(threads, &config, oversubscribe)?;
             let _lock = lock(&out)?;
             crate::signal::install();
@@ -239,7 +254,12 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(config.as_deref())?;
             let text = study_file.text;
-            let mut config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+            let mut config = dem_study::parse_warning_if(
+                &text,
+                &study_file.origin,
+                allow_unstable,
+                crate::ranks::is_root(),
+            )?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = false;
             if let Some(r) = rate {
@@ -277,7 +297,12 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(config.as_deref())?;
             let text = study_file.text;
-            let mut config = dem_study::parse(&text, &study_file.origin, allow_unstable)?;
+            let mut config = dem_study::parse_warning_if(
+                &text,
+                &study_file.origin,
+                allow_unstable,
+                crate::ranks::is_root(),
+            )?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = true;
             if let Some(n) = steps {

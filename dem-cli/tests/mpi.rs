@@ -343,6 +343,12 @@ fn a_split_shear_that_blows_up_is_reported_once() {
     assert_eq!(out.status.code(), Some(3), "{stdout}\n{stderr}");
     assert!(dir.join("blowup.txt").is_file(), "{stdout}\n{stderr}");
     assert_eq!(stderr.matches("blew up").count().min(1), 1, "{stderr}");
+    // the study's warning once, from rank 0
+    assert_eq!(
+        stderr.matches("exceeds the stability bound").count(),
+        1,
+        "{stderr}"
+    );
 }
 
 /// A bad study file is refused by every rank before any work, with one message.

@@ -85,7 +85,7 @@ pub use ranks::RankLink;
 pub use resources::check_memory;
 pub use rundir::{LOCK_FILE, RunDir, RunDirLock, RunInfo};
 pub use scales::Scales;
-pub use study::{Outcome, parse, preparation_checkpoints};
+pub use study::{Outcome, parse, parse_warning_if, preparation_checkpoints};
 
 use dem_core::{NeighborFinder, PairLaw, WallLaw};
 use dem_io::config::Config;

@@ -44,6 +44,17 @@ pub fn parse(text: &str, origin: &str, allow_unstable: bool) -> crate::Result<Co
     Ok(parse_inner(text, origin, allow_unstable, true)?)
 }
 
+/// [`parse`], printing its warnings only when `warn` (a rank other than 0 of a split
+/// run reads the same study as rank 0, which prints them once).
+pub fn parse_warning_if(
+    text: &str,
+    origin: &str,
+    allow_unstable: bool,
+    warn: bool,
+) -> crate::Result<Config> {
+    Ok(parse_inner(text, origin, allow_unstable, warn)?)
+}
+
 /// [`parse`] without printing the warning again (the study was parsed before).
 fn parse_quiet(text: &str, origin: &str, allow_unstable: bool) -> Result<Config> {
     parse_inner(text, origin, allow_unstable, false)
