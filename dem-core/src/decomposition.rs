@@ -312,6 +312,31 @@ mod tests {
     }
 
     #[test]
+    fn distance_to_a_brick_takes_the_nearest_periodic_image() {
+        // periodic along x and y, walls along z
+        let domain = Domain::shear_cell(10.0, 10.0, 10.0, Vec3::zeros());
+        let brick = (Vec3::new(5.0, 0.0, 0.0), Vec3::new(10.0, 10.0, 5.0));
+        // inside
+        assert_eq!(
+            distance_to_brick(Vec3::new(7.0, 3.0, 2.0), brick, &domain),
+            0.0
+        );
+        // 0.5 below x = 5 directly, and 0.5 past x = 10 through the periodic face
+        let a = distance_to_brick(Vec3::new(4.5, 3.0, 2.0), brick, &domain);
+        let b = distance_to_brick(Vec3::new(0.5, 3.0, 2.0), brick, &domain);
+        assert!(
+            (a - 0.5).abs() < 1e-12 && (b - 0.5).abs() < 1e-12,
+            "{a} {b}"
+        );
+        // along z there is no image: 5.5 is 0.5 above, 9.9 is 4.9 above
+        let c = distance_to_brick(Vec3::new(7.0, 3.0, 9.9), brick, &domain);
+        assert!((c - 4.9).abs() < 1e-12, "{c}");
+        // two axes at once: Euclidean
+        let d = distance_to_brick(Vec3::new(4.0, 3.0, 8.0), brick, &domain);
+        assert!((d - (1.0f64 + 9.0).sqrt()).abs() < 1e-12, "{d}");
+    }
+
+    #[test]
     fn every_grain_has_one_owner_and_the_bricks_tile_the_box() {
         let domain = Domain::shear_cell(12.0, 9.0, 6.0, Vec3::zeros());
         let grid = ProcessGrid::new([3, 2, 2]).unwrap();
