@@ -105,12 +105,7 @@ pub fn bench(
     };
     let study_file = read_study(config)?;
     let text = study_file.text;
-    let mut config = dem_study::parse_warning_if(
-        &text,
-        &study_file.origin,
-        allow_unstable,
-        crate::ranks::is_root(),
-    )?;
+    let mut config = crate::commands::parse_study(&text, &study_file.origin, allow_unstable)?;
     if ranks::started() {
         // a split run sums by partner: so do the forces of an imported state's first
         // evaluation, before the split (as one process with this setting has them)

@@ -128,12 +128,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(study.as_deref())?;
             let (text, base, name) = (study_file.text, study_file.base, study_file.name);
-            let config = dem_study::parse_warning_if(
-                &text,
-                &study_file.origin,
-                allow_unstable,
-                crate::ranks::is_root(),
-            )?;
+            let config = parse_study(&text, &study_file.origin, allow_unstable)?;
             let dir = match out {
                 Some(d) => d,
                 None if config.output.dir != Config::default().output.dir => {
@@ -173,12 +168,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
             let text = std::fs::read_to_string(&study)
                 .with_context(|| format!("cannot read {}", study.display()))?;
-            let config = dem_study::parse_warning_if(
-                &text,
-                &study.display().to_string(),
-                allow_unstable,
-                crate::ranks::is_root(),
-            )?;
+            let config = parse_study(&text, &study.display().to_string(), allow_unstable)?;
             set_threads(threads, &config, oversubscribe)?;
             let _lock = lock_on_root(&dir)?;
             crate::signal::install();
@@ -205,12 +195,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(config.as_deref())?;
             let text = study_file.text;
-            let config = dem_study::parse_warning_if(
-                &text,
-                &study_file.origin,
-                allow_unstable,
-                crate::ranks::is_root(),
-            )?;
+            let config = parse_study(&text, &study_file.origin, allow_unstable)?;
             set_threads(threads, &config, oversubscribe)?;
             let _lock = lock(&out)?;
             crate::signal::install();
@@ -254,12 +239,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(config.as_deref())?;
             let text = study_file.text;
-            let mut config = dem_study::parse_warning_if(
-                &text,
-                &study_file.origin,
-                allow_unstable,
-                crate::ranks::is_root(),
-            )?;
+            let mut config = parse_study(&text, &study_file.origin, allow_unstable)?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = false;
             if let Some(r) = rate {
@@ -297,12 +277,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
         } => {
             let study_file = read_study(config.as_deref())?;
             let text = study_file.text;
-            let mut config = dem_study::parse_warning_if(
-                &text,
-                &study_file.origin,
-                allow_unstable,
-                crate::ranks::is_root(),
-            )?;
+            let mut config = parse_study(&text, &study_file.origin, allow_unstable)?;
             config.preparation.from = std::path::absolute(&state)?.display().to_string();
             config.shear.relax = true;
             if let Some(n) = steps {
@@ -400,6 +375,17 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
         },
     }
+}
+
+/// Parses a study text, its warnings printed by rank 0 only (every rank of a split run
+/// reads the same file).
+pub(crate) fn parse_study(text: &str, origin: &str, allow_unstable: bool) -> Result<Config> {
+    Ok(dem_study::parse_warning_if(
+        text,
+        origin,
+        allow_unstable,
+        crate::ranks::is_root(),
+    )?)
 }
 
 /// The run folder's lock, taken by the process that writes it (rank 0 of a split

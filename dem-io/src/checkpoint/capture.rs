@@ -25,22 +25,14 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
         I: Integrator,
     {
         Self {
-            state: SavedState {
-                grains: sim.grains().clone(),
-                domain: sim.domain().clone(),
-                settings: *sim.settings(),
-                step: sim.step_count(),
-                time: sim.time(),
+            state: saved_state(
+                sim,
+                sim.grains().clone(),
                 strain,
                 rng_state,
                 config_toml,
-                stage: stage.to_string(),
-                preparation: None,
-                reorder_clock: sim.reorder_clock(),
-                wall_loads: sim.wall_loads(),
-                wall_gap: 0.0,
-                energy_tally: sim.energy_tally().cloned(),
-            },
+                stage,
+            ),
             pair_histories: sim.pair_histories(),
             wall_histories: sim.wall_histories(),
         }
@@ -68,22 +60,7 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
         let histories = sim.gather_histories();
         let (grains, (pair_histories, wall_histories)) = (grains?, histories?);
         Some(Self {
-            state: SavedState {
-                grains,
-                domain: sim.domain().clone(),
-                settings: *sim.settings(),
-                step: sim.step_count(),
-                time: sim.time(),
-                strain,
-                rng_state: Vec::new(),
-                config_toml,
-                stage: stage.to_string(),
-                preparation: None,
-                reorder_clock: sim.reorder_clock(),
-                wall_loads: sim.wall_loads(),
-                wall_gap: 0.0,
-                energy_tally: sim.energy_tally().cloned(),
-            },
+            state: saved_state(sim, grains, strain, Vec::new(), config_toml, stage),
             pair_histories,
             wall_histories,
         })
@@ -117,5 +94,33 @@ impl<H: dem_core::ContactHistory, W: dem_core::ContactHistory> Checkpoint<H, W> 
         sim.restore_wall_loads(&self.state.wall_loads);
         sim.restore_energy_tally(self.state.energy_tally.clone());
         Ok(())
+    }
+}
+
+/// The state of `sim` with `grains` (its own, or every rank's gathered) and what the
+/// engine does not hold.
+fn saved_state<P: PairLaw, L: WallLaw, N: NeighborFinder, I: Integrator>(
+    sim: &Simulation<P, L, N, I>,
+    grains: dem_core::Grains,
+    strain: f64,
+    rng_state: Vec<u8>,
+    config_toml: String,
+    stage: &str,
+) -> SavedState {
+    SavedState {
+        grains,
+        domain: sim.domain().clone(),
+        settings: *sim.settings(),
+        step: sim.step_count(),
+        time: sim.time(),
+        strain,
+        rng_state,
+        config_toml,
+        stage: stage.to_string(),
+        preparation: None,
+        reorder_clock: sim.reorder_clock(),
+        wall_loads: sim.wall_loads(),
+        wall_gap: 0.0,
+        energy_tally: sim.energy_tally().cloned(),
     }
 }
