@@ -107,9 +107,10 @@ pub fn bench(
     let text = study_file.text;
     let mut config = crate::commands::parse_study(&text, &study_file.origin, allow_unstable)?;
     if ranks::started() {
-        // a split run sums by partner: so do the forces of an imported state's first
-        // evaluation, before the split (as one process with this setting has them)
-        config.engine.summation = dem_core::Summation::ByPartner;
+        // the split run's summation (by partner unless set): so also the forces of an
+        // imported state's first evaluation, before the split (as one process with
+        // this setting has them)
+        config.engine.summation = Some(config.engine.summation_for(true));
     }
     match assemble::study(&config)? {
         AnyStudy::Paper(study) => bench_study(study, state, &config, &text, plan, compared),

@@ -408,8 +408,9 @@ fn run_or_follow(
     let link = crate::ranks::link(config.engine.ranks);
     let mut config = config.clone();
     if link.is_some() {
-        // a split run sums by partner: so does an imported state's first evaluation
-        config.engine.summation = dem_core::Summation::ByPartner;
+        // the split run's summation (by partner unless set): so also an imported
+        // state's first evaluation
+        config.engine.summation = Some(config.engine.summation_for(true));
     }
     let study = assemble::study(&config)?;
     let result = match link {

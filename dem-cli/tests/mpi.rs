@@ -290,6 +290,70 @@ fn summed_by_block_one_process_differs() {
     assert_ne!(bench(&by_partner), bench(&by_block));
 }
 
+/// Summed by block when split (`engine.summation = "by_block"`), each rank sums in its
+/// own storage order: the run goes through and keeps every contact, and after 500
+/// steps its grains lie within 1e-9 d of the one-process run's, though not bitwise
+/// there (a dense packing is chaotic, so the round-off differences grow; 500 steps of
+/// this small system keep them near 1e-14 d, so 1e-9 leaves room without hiding a
+/// force summed wrongly, which moves grains by far more).
+#[test]
+fn a_split_summed_by_block_stays_near_one_process() {
+    let state = s(prepared());
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-split-by-block");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let by_block = dir.join("by_block.toml");
+    let text_in = std::fs::read_to_string(split_study())
+        .expect("the study")
+        .replace("summation = \"by_partner\"", "summation = \"by_block\"");
+    std::fs::write(&by_block, text_in).expect("a study file");
+    let (one_state, split_state) = (dir.join("one.dem"), dir.join("split.dem"));
+    let args = |save: &Path| {
+        let mut a = bench_args(state, s(&by_block), "1")
+            .into_iter()
+            .map(String::from)
+            .collect::<Vec<_>>();
+        a.extend(["--save-state".to_string(), s(save).to_string()]);
+        a
+    };
+    let one = Command::new(dem())
+        .args(args(&one_state))
+        .output()
+        .expect("dem runs");
+    assert!(one.status.success(), "{:?}", text(&one));
+    let split_args = args(&split_state);
+    let split_args: Vec<&str> = split_args.iter().map(String::as_str).collect();
+    let split = mpirun(3, &split_args, Duration::from_secs(120));
+    let (stdout, stderr) = text(&split);
+    assert!(split.status.success(), "{stdout}\n{stderr}");
+    assert_eq!(contacts(&stdout), contacts(&text(&one).0), "{stdout}");
+    let read = |p: &Path| dem_io::checkpoint::read_state(p).expect("a saved state");
+    let (a, b) = (read(&one_state), read(&split_state));
+    let by_id = |g: &dem_core::Grains| {
+        let mut v: Vec<(u64, dem_core::Vec3)> =
+            g.id.iter()
+                .copied()
+                .zip(g.position.iter().copied())
+                .collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    let (pa, pb) = (by_id(&a.grains), by_id(&b.grains));
+    assert_eq!(pa.len(), pb.len());
+    let worst = pa
+        .iter()
+        .zip(&pb)
+        .map(|((ia, xa), (ib, xb))| {
+            assert_eq!(ia, ib);
+            (xa - xb).norm()
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-9,
+        "the split run by block strays {worst:e} d from one process"
+    );
+}
+
 /// A rank that fails (here the blow-up guard, tripped by a time step far above the
 /// stability bound) ends every rank with its message, instead of leaving the others
 /// waiting in the next exchange.

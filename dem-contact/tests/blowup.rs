@@ -145,12 +145,22 @@ fn non_finite_force_is_caught_within_one_step() {
 /// One type-2 grain (radius 0.615, mass 2.504) fired at the top wall of a shear cell
 /// along +z at `speed`; the grain and the outcome of `steps` steps of the paper's model.
 fn fired_at_the_top_wall(speed: f64, steps: usize) -> (dem_core::Grains, Result<(), CoreError>) {
+    fired_at_a_wall_of(dem_core::WallExtent::Plane, speed, steps)
+}
+
+/// As [`fired_at_the_top_wall`], with walls of `extent`.
+fn fired_at_a_wall_of(
+    extent: dem_core::WallExtent,
+    speed: f64,
+    steps: usize,
+) -> (dem_core::Grains, Result<(), CoreError>) {
     let l = 10.0;
     let domain = Domain::shear_cell(l, l, l, Vec3::zeros());
     let mut grain = dem_core::Grain::at_rest(7, 2, 0.615, 2.504, Vec3::new(5.0, 5.0, l - 0.7));
     grain.velocity = Vec3::new(0.0, 0.0, speed);
     let grains = dem_core::Grains::from_grains(&[grain]);
     let mut sim = paper_sim(grains, domain, dem_core::EngineSettings::default());
+    sim.set_wall_extent(extent);
     let mut outcome = Ok(());
     for _ in 0..steps {
         if let Err(e) = sim.step() {
@@ -192,6 +202,46 @@ fn a_grain_through_a_wall_is_caught_at_the_crossing() {
             // step's travel
             let beyond = lost.position[0].z - 10.0;
             assert!(beyond > 0.0 && beyond < 20_000.0 * 1e-5, "{beyond}");
+        }
+        other => panic!("expected the guard to stop the run, got {other:?}"),
+    }
+}
+
+/// A half-space wall holds a grain that a plane wall loses. At 1500 the grain carries
+/// 1.9× the plane wall's energy over one radius, so it passes the plane; a half-space
+/// wall's repulsion over two radii, 2^2.5 = 5.7× that energy, still turns it back. At
+/// 20000 it carries more than even that and ends wholly inside the wall, which stops the
+/// run.
+#[test]
+fn a_half_space_wall_pushes_a_grain_past_its_plane_back_in() {
+    use dem_core::WallExtent;
+    let (_, outcome) = fired_at_a_wall_of(WallExtent::Plane, 1500.0, 400);
+    assert!(
+        matches!(
+            outcome,
+            Err(CoreError::BlowUp {
+                cause: dem_core::BlowUpCause::ThroughWall,
+                ..
+            })
+        ),
+        "a plane wall loses it: {outcome:?}"
+    );
+    let (bounced, outcome) = fired_at_a_wall_of(WallExtent::HalfSpace, 1500.0, 400);
+    outcome.expect("a half-space wall turns a grain at 1500 back");
+    let v = bounced.velocity[0];
+    assert!(v.z < 0.0, "it comes back: {v:?}");
+    assert!(v.z.abs() <= 1500.0, "the wall gives no energy: {v:?}");
+    assert!(
+        bounced.position[0].z < 10.0 - 0.615,
+        "clear of the wall: {:?}",
+        bounced.position[0]
+    );
+    let (inside, outcome) = fired_at_a_wall_of(WallExtent::HalfSpace, 20_000.0, 400);
+    match outcome {
+        Err(CoreError::BlowUp { cause, what, .. }) => {
+            assert_eq!(cause, dem_core::BlowUpCause::ThroughWall);
+            assert!(what.contains("wholly inside"), "{what}");
+            assert!(inside.position[0].z > 10.0 + 0.615);
         }
         other => panic!("expected the guard to stop the run, got {other:?}"),
     }

@@ -16,6 +16,45 @@ pub enum WallSide {
     Top,
 }
 
+/// How far a flat wall extends beyond its plane: what a grain whose centre has passed
+/// the plane touches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallExtent {
+    /// A plane that repels from both of its sides, `δ_w = R − |z − z_w|` (SPEC, as
+    /// LAMMPS's `fix wall/gran`): a centre pushed past the plane is pushed on outward,
+    /// so the grain is lost and the engine stops with a blow-up report.
+    #[default]
+    Plane,
+    /// A solid half-space behind the plane, `δ_w = R − s` with `s = n̂·(r − r_w)` the
+    /// signed distance of the centre (as MercuryDPM's infinite walls): a grain pressed
+    /// past the plane overlaps the wall by more than its radius and is pushed back into
+    /// the box. A grain wholly inside the wall (`s < −R`) stops the run.
+    HalfSpace,
+}
+
+impl WallExtent {
+    /// The distance of a centre from the wall, as the overlap `δ_w = R − distance`
+    /// takes it, from its signed distance `s` (positive on the box's side).
+    #[inline(always)]
+    pub fn distance(self, signed: f64) -> f64 {
+        match self {
+            WallExtent::Plane => signed.abs(),
+            WallExtent::HalfSpace => signed,
+        }
+    }
+
+    /// Whether a grain of radius `radius` at signed distance `signed` has left the box
+    /// for good through the wall.
+    #[inline(always)]
+    pub fn is_through(self, signed: f64, radius: f64) -> bool {
+        match self {
+            WallExtent::Plane => signed < 0.0,
+            WallExtent::HalfSpace => signed < -radius,
+        }
+    }
+}
+
 /// A flat wall normal to z, moving in its own plane (SPEC: the top wall moves with
 /// `v_w = v_aff x̂`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -86,7 +86,7 @@ pub mod snapshot;
 pub mod team;
 pub mod vector;
 
-pub use domain::{Domain, MinimumImage, Wall, WallSide};
+pub use domain::{Domain, MinimumImage, Wall, WallExtent, WallSide};
 pub use error::{BlowUpCause, CoreError, NeighborError};
 pub use grains::{Grain, Grains};
 pub use history::PairHistoryStore;

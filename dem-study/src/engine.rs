@@ -139,7 +139,8 @@ where
             self.integrator.clone(),
         )
         .context("cannot build the simulation")?;
-        sim.set_summation(config.engine.summation);
+        sim.set_summation(config.engine.summation_for(false));
+        sim.set_wall_extent(config.walls.extent);
         follow_reorder_schedule(&mut sim, config);
         Ok(sim)
     }

@@ -132,6 +132,7 @@ where
             .map_err(|e| anyhow::anyhow!("the hand-over from rank 0 does not decode: {e}"))?;
         let ckpt = handshake.checkpoint()?;
         let mut sim = self.engine_from_checkpoint(&config, &ckpt, None)?;
+        sim.set_summation(config.engine.summation_for(true));
         let grid = link.grid(sim.domain())?;
         sim.split_over(transport, grid)
             .context("cannot split the run over the MPI ranks")?;
@@ -423,6 +424,7 @@ fn hand_over<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
         .map_err(|e| anyhow::anyhow!("cannot encode the hand-over to the ranks: {e}"))?;
     let mut transport = link.take()?;
     transport.broadcast_bytes(&mut bytes);
+    sim.set_summation(config.engine.summation_for(true));
     let grid = link.grid(sim.domain())?;
     sim.split_over(transport, grid)
         .context("cannot split the run over the MPI ranks")?;

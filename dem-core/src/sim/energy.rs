@@ -355,7 +355,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             let i = c.grain as usize;
             let wall = &self.domain.walls[c.wall as usize];
             let held = W::HOLDS_APART && *h != W::History::default();
-            let Some(geometry) = wall_geometry(wall, g, i, current(i), held) else {
+            let Some(geometry) = wall_geometry((wall, self.wall_extent), g, i, current(i), held)
+            else {
                 continue;
             };
             let e = self.wall_law.stored_energy(&geometry, h)?;
@@ -398,6 +399,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         let (details, pairs) = (&self.details[..], &self.pairs.pairs[..]);
         let (candidates, wall_forces) = (&self.wall_candidates[..], &self.wall_forces[..]);
         let walls = &self.domain.walls;
+        let extent = self.wall_extent;
         let damping = self.settings.global_damping;
         // the damping force −γ v_{n−½} used the half-step velocity, taken back from the
         // kicked one (exactly before a second half: a step of no length)
@@ -486,7 +488,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         w.sliding.add(t * dt);
                     }
                     w.wall_drive.add(f.total().dot(&wall.velocity) * dt);
-                    let Some(geometry) = wall_geometry(wall, g, i, half_step(i), W::HOLDS_APART)
+                    let Some(geometry) =
+                        wall_geometry((wall, extent), g, i, half_step(i), W::HOLDS_APART)
                     else {
                         continue;
                     };

@@ -85,7 +85,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 .domain
                 .walls
                 .iter()
-                .find(|w| w.signed_distance(z) < 0.0)
+                .find(|w| {
+                    self.wall_extent
+                        .is_through(w.signed_distance(z), g.radius[i])
+                })
                 .copied();
             let (side, z_w) = wall.map_or(("a", f64::NAN), |w| {
                 let side = match w.side {
@@ -98,13 +101,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 step: self.step,
                 cause: BlowUpCause::ThroughWall,
                 what: format!(
-                    "grain {} (type {}, radius {}, mass {}) went through {side} wall: its centre is at z = {z}, {:.6e} beyond the wall plane z = {z_w}, with velocity {:?}. Beyond a wall the wall law (delta_w = R - |z - z_w|) pushes a grain outward, so it would leave the box for good (LAMMPS stops such a run with 'Lost atoms')",
+                    "grain {} (type {}, radius {}, mass {}) went through {side} wall: its centre is at z = {z}, {:.6e} beyond the wall plane z = {z_w}, with velocity {:?}. {}",
                     g.id[i],
                     g.grain_type[i],
                     g.radius[i],
                     g.mass[i],
                     (z - z_w).abs(),
                     g.velocity[i].as_slice(),
+                    match self.wall_extent {
+                        crate::domain::WallExtent::Plane => "Beyond a plane wall the wall law (delta_w = R - |z - z_w|) pushes a grain outward, so it would leave the box for good (LAMMPS stops such a run with 'Lost atoms'); a wall that is a solid half-space (walls.extent = \"half-space\") pushes it back in",
+                        crate::domain::WallExtent::HalfSpace => "it lies wholly inside the half-space wall, more than its radius beyond the plane",
+                    },
                 ),
                 grains: vec![g.id[i]],
                 hint: "a grain goes through a flat wall when it meets the wall (or is pressed into it by heavier grains) with more kinetic energy than the wall's repulsion takes up over one radius: an impact speed the strain rate sets, not the time step, unless the step is too long to resolve the impact".into(),

@@ -177,6 +177,8 @@ pub struct Simulation<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator =
     split: Option<Box<split::Split>>,
     /// The order of each grain's sum over its pairs.
     summation: Summation,
+    /// What a grain past a wall's plane touches.
+    wall_extent: crate::domain::WallExtent,
 }
 
 impl<P: PairLaw, W: WallLaw, N: NeighborFinder> Simulation<P, W, N> {
@@ -273,6 +275,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             team: Team::new(rayon::current_num_threads()),
             split: None,
             summation: Summation::ByBlock,
+            wall_extent: crate::domain::WallExtent::Plane,
         })
     }
 
@@ -653,6 +656,17 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             self.summation = summation;
             self.needs_rebuild = true;
         }
+    }
+
+    /// How far the walls extend beyond their planes.
+    pub fn wall_extent(&self) -> crate::domain::WallExtent {
+        self.wall_extent
+    }
+
+    /// Sets how far the walls extend beyond their planes, from the next force
+    /// evaluation on (the forces of the current state stay as they are).
+    pub fn set_wall_extent(&mut self, extent: crate::domain::WallExtent) {
+        self.wall_extent = extent;
     }
 
     /// The time step (the engine's one: [`EngineSettings::time_step`]).

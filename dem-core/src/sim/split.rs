@@ -17,9 +17,12 @@
 //! - **Rebuilds.** Grains move to the rank of the brick they are in, with their wall
 //!   histories; a pair history goes to the ranks of both its grains; then the ghosts
 //!   are sent anew.
-//! - **Bits.** Forces are summed by partner ([`Summation::ByPartner`]), so a grain's
-//!   force depends only on its contacts: the trajectory is bitwise the same on any
-//!   number of ranks and threads.
+//! - **Bits.** Summed by partner ([`Summation::ByPartner`], set before the split), a
+//!   grain's force depends only on its contacts: the trajectory is bitwise the same on
+//!   any number of ranks and threads. Summed by block, each rank sums its grains' pairs
+//!   in its own storage order, which depends on the rank count: the trajectory then
+//!   differs between rank counts in the last bits (and, a dense flow being chaotic,
+//!   more as it goes on), as LAMMPS's does.
 
 use crate::decomposition::{ProcessGrid, Transport, distance_to_brick};
 use crate::domain::WallSide;
@@ -204,8 +207,10 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// Splits the run over the ranks of `link`, one brick of `grid` each: every rank
     /// calls this with the same whole system (read from the same study or checkpoint),
     /// keeps the grains of its brick and fetches its ghosts. From then on every rank
-    /// steps together (each step is collective), forces are summed by partner, and the
-    /// trajectory is bitwise that of one rank. The engine's own re-ordering is replaced
+    /// steps together (each step is collective) in the engine's order of summation:
+    /// set [`Summation::ByPartner`] first and the trajectory is bitwise that of one
+    /// rank summing by partner, on any rank count; by block it is faster, and differs
+    /// between rank counts in the last bits. The engine's own re-ordering is replaced
     /// by the rank's (its grains in the spatial order at every rebuild, when one is
     /// set).
     ///
@@ -244,7 +249,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 allowed: "walls at a set velocity in a run split over ranks (a wall driven by a load needs its load summed across them, not yet done)",
             });
         }
-        self.set_summation(Summation::ByPartner);
         if self.needs_rebuild || self.reference_positions.len() != self.grains.len() {
             self.rebuild_now()?;
         }

@@ -169,7 +169,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         {
             let i = c.grain as usize;
             let wall = &self.domain.walls[c.wall as usize];
-            let distance = wall.signed_distance(g.position[i].z).abs();
+            let distance = self
+                .wall_extent
+                .distance(wall.signed_distance(g.position[i].z));
             let overlap = g.radius[i] - distance;
             let held = W::HOLDS_APART && *h != W::History::default();
             if overlap > 0.0 || held {
@@ -347,13 +349,13 @@ pub(crate) fn pair_geometry(
 /// The geometry of grain `i` on `wall` with its `(velocity, spin)` as given, as the
 /// force pass computes it; `None` when it does not touch and is not `held`.
 pub(crate) fn wall_geometry(
-    wall: &crate::domain::Wall,
+    (wall, extent): (&crate::domain::Wall, crate::domain::WallExtent),
     g: &crate::grains::Grains,
     i: usize,
     (velocity, spin): (Vec3, Vec3),
     held: bool,
 ) -> Option<WallGeometry> {
-    let distance = wall.signed_distance(g.position[i].z).abs();
+    let distance = extent.distance(wall.signed_distance(g.position[i].z));
     let overlap = g.radius[i] - distance;
     (overlap > 0.0 || held).then(|| WallGeometry {
         normal: wall.normal(),

@@ -7,7 +7,7 @@
 use dem_analysis::{CgKernel, Weighting};
 use dem_contact::DampingMode;
 use dem_contact::granular::ContactModel;
-use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod, Summation};
+use dem_core::{EngineSettings, GrainType, Powder, RelaxationMethod, Summation, WallExtent};
 use serde::de::value::StringDeserializer;
 use serde::de::{DeserializeSeed, Error as _, IntoDeserializer, MapAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -201,16 +201,25 @@ pub struct EngineConfig {
     /// faces as small as can be.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ranks: Option<[usize; 3]>,
-    /// The order of each grain's sum over its pairs (`"by_block"`, the fastest, or
-    /// `"by_partner"`, the order of a run split over ranks). Written only when set, so
-    /// that the text of a study (kept in its checkpoints) stays as it was without it.
-    #[serde(skip_serializing_if = "by_block")]
-    pub summation: Summation,
+    /// The order of each grain's sum over its pairs: `"by_block"` (the fastest) or
+    /// `"by_partner"` (bitwise the same on any number of ranks and threads); absent:
+    /// by block on one process, by partner when split over ranks
+    /// ([`summation_for`](Self::summation_for)). Written only when set, so that the
+    /// text of a study (kept in its checkpoints) stays as it was without it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub summation: Option<Summation>,
 }
 
-/// Whether `s` is the default order (not written).
-fn by_block(s: &Summation) -> bool {
-    *s == Summation::ByBlock
+impl EngineConfig {
+    /// The order of summation of a run on one process (`split: false`) or split over
+    /// ranks: the one set, else by block on one process and by partner when split.
+    pub fn summation_for(&self, split: bool) -> Summation {
+        self.summation.unwrap_or(if split {
+            Summation::ByPartner
+        } else {
+            Summation::ByBlock
+        })
+    }
 }
 
 impl Default for EngineConfig {
@@ -221,7 +230,7 @@ impl Default for EngineConfig {
             threads: 0,
             max_step_fraction: 0.1,
             ranks: None,
-            summation: Summation::ByBlock,
+            summation: None,
         }
     }
 }
@@ -304,7 +313,7 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for StudyKeys<A> {
                 "threads" => self.study.threads = self.map.next_value()?,
                 "max_step_fraction" => self.study.max_step_fraction = self.map.next_value()?,
                 "ranks" => self.study.ranks = Some(self.map.next_value()?),
-                "summation" => self.study.summation = self.map.next_value()?,
+                "summation" => self.study.summation = Some(self.map.next_value()?),
                 k if self.settings_fields.contains(&k) => {
                     let key: StringDeserializer<A::Error> = key.into_deserializer();
                     return seed.deserialize(key).map(Some);
@@ -448,6 +457,16 @@ pub struct WallsConfig {
     /// the shear's start, in the time unit; `v_z` in d per time unit; constant beyond
     /// the ends; times strictly increasing).
     pub velocity_table: Vec<[f64; 2]>,
+    /// What a grain pressed past a wall's plane touches: `"plane"` (the paper's and
+    /// LAMMPS's wall law, which loses it) or `"half-space"` (a solid wall that pushes
+    /// it back in). Written only when set, so that a study's text stays as it was.
+    #[serde(skip_serializing_if = "is_plane")]
+    pub extent: WallExtent,
+}
+
+/// Whether `e` is the paper's plane wall (not written).
+fn is_plane(e: &WallExtent) -> bool {
+    *e == WallExtent::Plane
 }
 
 impl SamplingConfig {

@@ -224,8 +224,12 @@ impl SpanIndex {
 /// The default configuration as a TOML table: the schema of known keys.
 /// Tables and keys that the default study leaves out (`None`), whose values their own types check
 /// (unknown fields refused by name), with the key where they sit.
-pub(super) const OPTIONAL_TABLES: [&str; 3] =
-    ["material.contact", "engine.ranks", "engine.summation"];
+pub(super) const OPTIONAL_TABLES: [&str; 4] = [
+    "material.contact",
+    "engine.ranks",
+    "engine.summation",
+    "walls.extent",
+];
 
 pub(super) fn schema() -> toml::Table {
     match toml::Value::try_from(Config::default()) {

@@ -117,7 +117,7 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
     (
         "engine",
         "summation",
-        "order of each grain's sum over its pairs: \"by_block\" (fastest) or \"by_partner\" (by the partners' ids: bitwise the same on any number of MPI ranks; a run split over ranks uses it)",
+        "order of each grain's sum over its pairs: \"by_block\" (fastest; split over MPI ranks, the trajectory then differs from one rank count to another in the last bits, as LAMMPS's does) or \"by_partner\" (by the partners' ids: bitwise the same on any number of MPI ranks and threads); not set: by_block on one process, by_partner split over ranks",
     ),
     (
         "engine",
@@ -230,6 +230,11 @@ pub const KEY_DOCS: &[(&str, &str, &str)] = &[
         "walls",
         "velocity_table",
         "velocity control: [[t, v_z], ...] points of a piecewise-linear v_z(t), t from the shear's start in time units, v_z in d per time unit, times increasing; constant beyond the ends (only with top = \"velocity\")",
+    ),
+    (
+        "walls",
+        "extent",
+        "what a grain pressed past a wall's plane touches: \"plane\" (the paper's law delta_w = R - |z - z_w|, as LAMMPS's fix wall/gran: it is pushed on outward and lost, and the run stops) or \"half-space\" (a solid wall, delta_w = R - (signed distance): it is pushed back into the box; the run stops only if a grain lies wholly inside the wall)",
     ),
     (
         "sampling",

@@ -29,7 +29,19 @@ fn engine_ranks_and_summation_are_read() {
     let c =
         Config::from_toml_str("[engine]\nranks = [2, 1, 3]\nsummation = \"by_partner\"\n").unwrap();
     assert_eq!(c.engine.ranks, Some([2, 1, 3]));
-    assert_eq!(c.engine.summation, dem_core::Summation::ByPartner);
+    assert_eq!(c.engine.summation, Some(dem_core::Summation::ByPartner));
+    let block = Config::from_toml_str("[engine]\nsummation = \"by_block\"\n").unwrap();
+    // set, it holds on one process and split alike
+    for split in [false, true] {
+        assert_eq!(
+            c.engine.summation_for(split),
+            dem_core::Summation::ByPartner
+        );
+        assert_eq!(
+            block.engine.summation_for(split),
+            dem_core::Summation::ByBlock
+        );
+    }
     // a wrong shape or name is refused at its key
     for (text, key) in [
         ("[engine]\nranks = [1, 2]", "engine.ranks"),
@@ -38,12 +50,32 @@ fn engine_ranks_and_summation_are_read() {
         let e = err(text).all()[0].clone();
         assert_names(&e, key, Some(2));
     }
-    // absent: chosen for the rank count, summed by block
+    // absent: chosen for the rank count, summed by block on one process and by
+    // partner when split
     let d = Config::default();
-    assert_eq!(
-        (d.engine.ranks, d.engine.summation),
-        (None, dem_core::Summation::ByBlock)
+    assert_eq!((d.engine.ranks, d.engine.summation), (None, None));
+    assert_eq!(d.engine.summation_for(false), dem_core::Summation::ByBlock);
+    assert_eq!(d.engine.summation_for(true), dem_core::Summation::ByPartner);
+}
+
+#[test]
+fn walls_extent_is_read_and_written_only_when_set() {
+    let c = Config::from_toml_str("[walls]\nextent = \"half-space\"\n").unwrap();
+    assert_eq!(c.walls.extent, dem_core::WallExtent::HalfSpace);
+    let e = err("[walls]\nextent = \"halfspace\"").all()[0].clone();
+    assert_names(&e, "walls.extent", Some(2));
+    assert_eq!(Config::default().walls.extent, dem_core::WallExtent::Plane);
+    // the paper's plane wall leaves a study's text as it was; a half-space one is
+    // written and read back
+    assert!(
+        !Config::default()
+            .to_toml_string()
+            .unwrap()
+            .contains("extent")
     );
+    let text = c.to_toml_string().unwrap();
+    assert!(text.contains("extent = \"half-space\""), "{text}");
+    assert_eq!(Config::from_toml_str(&text).unwrap(), c);
 }
 
 #[test]

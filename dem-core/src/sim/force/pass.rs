@@ -338,6 +338,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         };
         let walls: &[Wall] = &self.domain.walls;
         let wall_law = &self.wall_law;
+        let wall_extent = self.wall_extent;
         // one part per member: its share of the blocks (whose grains are about those
         // it kicks, drifts and gathers), of the boundary chunks and of the wall chunks
         let mut items = items;
@@ -407,12 +408,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                         let i = candidate.grain as usize;
                         let wall = &walls[candidate.wall as usize];
                         let signed = wall.signed_distance(inputs.position[i].z);
-                        // a centre beyond the plane is pushed outward by the wall law
-                        // (SPEC's |z_i − z_w|): the grain is lost, as LAMMPS's are
-                        if signed < 0.0 {
+                        // a centre beyond a plane wall is pushed outward by the wall
+                        // law (SPEC's |z_i − z_w|): the grain is lost, as LAMMPS's are
+                        if wall_extent.is_through(signed, inputs.radius[i]) {
                             first_crossed = first_crossed.min(i);
                         }
-                        let distance = signed.abs();
+                        let distance = wall_extent.distance(signed);
                         let overlap = inputs.radius[i] - distance;
                         let held = W::HOLDS_APART
                             && overlap > -wall_law.holding_gap(inputs.radius[i])
