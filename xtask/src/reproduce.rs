@@ -178,7 +178,7 @@ fn mean(v: &[f64]) -> f64 {
 }
 
 /// The campaigns of `studies/` with their results folders, in the order they run.
-const CAMPAIGNS: [(&str, &str); 3] = [
+const CAMPAIGNS: [(&str, &str); 5] = [
     (
         "studies/campaign-2.4e-3.toml",
         "studies/results/rate-2.4e-3",
@@ -190,6 +190,15 @@ const CAMPAIGNS: [(&str, &str); 3] = [
     (
         "studies/campaign-2.4e-2.toml",
         "studies/results/rate-2.4e-2",
+    ),
+    // the two rates that lose a grain through a plane wall, with half-space walls
+    (
+        "studies/campaign-2.4e-2-half-space.toml",
+        "studies/results/rate-2.4e-2-half-space",
+    ),
+    (
+        "studies/campaign-7.6e-3-half-space.toml",
+        "studies/results/rate-7.6e-3-half-space",
     ),
 ];
 

@@ -506,19 +506,20 @@ fn dem_rate(o: &Options, dem: &Path, data: &Path, threads: usize) -> Result<(f64
     Ok((rate, bytes))
 }
 
-/// How `dem bench` runs: one process on a number of threads (with a study file, for
-/// the summation by partner), or split over a number of MPI ranks of one thread each.
+/// How `dem bench` runs: one process on a number of threads, or split over a number
+/// of MPI ranks of one thread each; either with a study file (for the order of
+/// summation).
 #[derive(Debug, Clone, Copy)]
 enum DemRun<'a> {
     Threads(usize, Option<&'a Path>),
-    Ranks(usize),
+    Ranks(usize, Option<&'a Path>),
 }
 
 /// `dem bench`'s steps/s, bytes/grain and state checksum.
 fn dem_bench(o: &Options, dem: &Path, data: &Path, how: DemRun<'_>) -> Result<(f64, f64, String)> {
     let mut cmd = match how {
         DemRun::Threads(..) => Command::new(dem),
-        DemRun::Ranks(ranks) => {
+        DemRun::Ranks(ranks, _) => {
             let mut c = Command::new("mpirun");
             c.args(["--allow-run-as-root", "--oversubscribe", "-np"])
                 .arg(ranks.to_string())
@@ -528,7 +529,7 @@ fn dem_bench(o: &Options, dem: &Path, data: &Path, how: DemRun<'_>) -> Result<(f
     };
     let threads = match how {
         DemRun::Threads(t, _) => t,
-        DemRun::Ranks(_) => 1,
+        DemRun::Ranks(..) => 1,
     };
     cmd.arg("bench")
         .arg("--state")
@@ -536,7 +537,7 @@ fn dem_bench(o: &Options, dem: &Path, data: &Path, how: DemRun<'_>) -> Result<(f
         .args(["--steps", &o.steps.to_string()])
         .args(["--warmup", &o.warmup.to_string()])
         .args(["--threads", &threads.to_string()]);
-    if let DemRun::Threads(_, Some(study)) = how {
+    if let DemRun::Threads(_, Some(study)) | DemRun::Ranks(_, Some(study)) = how {
         cmd.arg("--config").arg(study);
     }
     let text = run_checked(&mut cmd, &format!("dem bench ({how:?})"))?;
@@ -558,8 +559,9 @@ fn dem_bench(o: &Options, dem: &Path, data: &Path, how: DemRun<'_>) -> Result<(f
 
 /// `--ranks`: per rank count P, alternated rounds of LAMMPS on P ranks, `dem` as one
 /// process on P threads (summed by block, the default, and by partner) and `dem` split
-/// over P ranks of one thread (summed by partner, so bitwise the state of the second
-/// process run: the checksums are compared every round). Returns the Markdown report.
+/// over P ranks of one thread, summed by partner (the split default: bitwise the state
+/// of the by-partner process run, and the checksums are compared every round) and by
+/// block. Returns the Markdown report.
 fn ranks_mode(
     o: &Options,
     dem: &Path,
@@ -569,15 +571,18 @@ fn ranks_mode(
 ) -> Result<String> {
     let partner = work.join("by_partner.toml");
     std::fs::write(&partner, "[engine]\nsummation = \"by_partner\"\n")?;
-    // per count: LAMMPS, dem by block, dem by partner, dem split
-    let mut rates = vec![[Vec::new(), Vec::new(), Vec::new(), Vec::new()]; o.counts.len()];
+    let block = work.join("by_block.toml");
+    std::fs::write(&block, "[engine]\nsummation = \"by_block\"\n")?;
+    // per count: LAMMPS, dem by block, dem by partner, dem split by partner, dem split
+    // by block
+    let mut rates = vec![std::array::from_fn::<Vec<f64>, 5, _>(|_| Vec::new()); o.counts.len()];
     let mut grains = 0;
     for r in 0..o.rounds {
         for (k, &c) in o.counts.iter().enumerate() {
-            let mut order = [0usize, 1, 2, 3];
-            order.rotate_left(r % 4);
+            let mut order = [0usize, 1, 2, 3, 4];
+            order.rotate_left(r % 5);
             let mut sums = (String::new(), String::new());
-            let mut line = [0.0f64; 4];
+            let mut line = [0.0f64; 5];
             for which in order {
                 line[which] = match which {
                     0 => {
@@ -593,11 +598,12 @@ fn ranks_mode(
                         sums.0 = sum;
                         rate
                     }
-                    _ => {
-                        let (rate, _, sum) = dem_bench(o, dem, data, DemRun::Ranks(c))?;
+                    3 => {
+                        let (rate, _, sum) = dem_bench(o, dem, data, DemRun::Ranks(c, None))?;
                         sums.1 = sum;
                         rate
                     }
+                    _ => dem_bench(o, dem, data, DemRun::Ranks(c, Some(&block)))?.0,
                 };
             }
             ensure!(
@@ -608,14 +614,15 @@ fn ranks_mode(
                 sums.0
             );
             println!(
-                "round {}/{}, P = {c}: steps/s LAMMPS {:.1}, dem 1x{c} by block {:.1}, by partner {:.1}, dem {c}x1 ranks {:.1} (checksum {} on both)",
+                "round {}/{}, P = {c}: steps/s LAMMPS {:.1}, dem 1x{c} by block {:.1}, by partner {:.1}, dem {c}x1 ranks by partner {:.1} (checksum {} on both), by block {:.1}",
                 r + 1,
                 o.rounds,
                 line[0],
                 line[1],
                 line[2],
                 line[3],
-                sums.1
+                sums.1,
+                line[4]
             );
             for (v, x) in rates[k].iter_mut().zip(line) {
                 v.push(x);
@@ -625,30 +632,33 @@ fn ranks_mode(
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{grains} grains, {} rounds of {} timed steps after {} warm-up steps, the four runs of each round in a rotating order; dem split over P ranks of 1 thread each (MPI, forces summed by partner) beside one process on P threads\n",
+        "{grains} grains, {} rounds of {} timed steps after {} warm-up steps, the five runs of each round in a rotating order; dem split over P ranks of 1 thread each (MPI; forces summed by partner, the split default, bitwise the same on any rank count, or by block, as `engine.summation = \"by_block\"` sets) beside one process on P threads\n",
         o.rounds, o.steps, o.warmup
     );
     let _ = writeln!(
         s,
-        "| P | LAMMPS P ranks | dem 1 x P threads (by block) | dem 1 x P threads (by partner) | dem P ranks x 1 thread | split / 1 x P by block | split / 1 x P by partner | split / LAMMPS |\n|---|---|---|---|---|---|---|---|"
+        "| P | LAMMPS P ranks | dem 1 x P threads (by block) | dem 1 x P threads (by partner) | dem P ranks x 1 thread (by partner) | dem P ranks x 1 thread (by block) | split by partner / 1 x P by block | split by partner / 1 x P by partner | split by block / 1 x P by block | split by partner / LAMMPS | split by block / LAMMPS |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for (k, &c) in o.counts.iter().enumerate() {
         let m: Vec<f64> = rates[k].iter().map(|v| median(v)).collect();
         let _ = writeln!(
             s,
-            "| {c} | {:.1} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.2} |",
+            "| {c} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} |",
             m[0],
             m[1],
             m[2],
             m[3],
+            m[4],
             m[3] / m[1],
             m[3] / m[2],
-            m[3] / m[0]
+            m[4] / m[1],
+            m[3] / m[0],
+            m[4] / m[0]
         );
     }
     let _ = writeln!(
         s,
-        "\nMedians over the rounds (steps/s); the ratios are ratios of medians. LAMMPS in its configuration of the tuning pass: {}. The split run's state checksum equalled the by-partner run's in every round.",
+        "\nMedians over the rounds (steps/s); the ratios are ratios of medians. LAMMPS in its configuration of the tuning pass: {}. The split run's state checksum (by partner) equalled the by-partner process run's in every round.",
         o.counts
             .iter()
             .zip(configs)
