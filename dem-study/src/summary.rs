@@ -226,7 +226,7 @@ pub(crate) fn finish(config: &Config, dir: &Path) -> Result<RunSummary> {
             &format!("step {}", state.step),
         )?;
     }
-    write_readme(dir, info.as_ref(), &summary)?;
+    write_readme(dir, info.as_ref(), &summary, config.walls.extent)?;
     Ok(summary)
 }
 
@@ -247,8 +247,18 @@ pub(crate) fn newest_state(dir: &Path) -> Option<dem_io::State> {
         .map(|s| s.to_state())
 }
 
-fn write_readme(dir: &Path, info: Option<&RunInfo>, summary: &RunSummary) -> Result<()> {
+fn write_readme(
+    dir: &Path,
+    info: Option<&RunInfo>,
+    summary: &RunSummary,
+    extent: dem_core::WallExtent,
+) -> Result<()> {
     let mut text = String::from("dem run folder\n==============\n\n");
+    if extent == dem_core::WallExtent::HalfSpace {
+        text.push_str(
+            "Walls: solid half-spaces (walls.extent = \"half-space\"), not the paper's planes: a grain pressed past a wall's plane overlaps it by R - (signed distance) and is pushed back into the box; on the box's side of the planes the wall law is the paper's.\n\n",
+        );
+    }
     if let Some(i) = info {
         text.push_str(&format!(
             "Scale of this run\n-----------------\n{}\n\n",
