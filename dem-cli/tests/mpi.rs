@@ -527,6 +527,49 @@ fn a_split_shear_writes_the_series_of_one_process() {
     assert!(again.contains("re-doing its analysis only"), "{again}");
 }
 
+/// A top wall that holds a pressure (it moves along z with the load of every rank's
+/// grains on it, summed in the order of their ids) on half-space walls: on 2 and 3
+/// ranks the same series as one process, byte for byte, and the wall moves.
+#[test]
+fn a_split_shear_under_a_pressure_wall_writes_the_series_of_one_process() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-pressure");
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).expect("a folder");
+    let study = base.join("pressure.toml");
+    let text_in = std::fs::read_to_string(split_study()).expect("the study")
+        + "\n[walls]\ntop = \"pressure\"\npressure_kn = 1e-3\nextent = \"half-space\"\n";
+    std::fs::write(&study, text_in).expect("a study file");
+    let shear_into = |ranks: usize, dir: &Path| {
+        let args = [
+            "shear",
+            "--state",
+            s(prepared()),
+            "--config",
+            s(&study),
+            "--out",
+            s(dir),
+        ];
+        run_any(ranks, &args)
+    };
+    let one = base.join("one");
+    shear_into(0, &one);
+    let heights: Vec<String> = std::fs::read_to_string(one.join("walls.csv"))
+        .expect("walls.csv")
+        .lines()
+        .filter(|l| l.contains("top"))
+        .map(|l| l.split(',').nth(3).unwrap_or_default().to_string())
+        .collect();
+    assert!(
+        heights.first() != heights.last(),
+        "the pressure wall did not move: {heights:?}"
+    );
+    for ranks in [2, 3] {
+        let dir = base.join(format!("ranks{ranks}"));
+        shear_into(ranks, &dir);
+        same_series(&one, &dir, &format!("pressure wall, {ranks} ranks"));
+    }
+}
+
 /// A shear stopped on 3 ranks resumes on 2 ranks, and on one process, into the series
 /// of the run that never stopped, byte for byte (its checkpoint is the whole system,
 /// gathered).

@@ -239,10 +239,11 @@ pub fn sync_lists<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
     Ok(())
 }
 
-/// How `config`'s `[walls]` drives the top wall along z, for an engine holding
-/// `grains` (a pressure wall of `walls.mass = 0` weighs as much as all of them, summed
-/// in the order of their ids so that a re-ordered state gives the same mass).
-pub fn top_wall_drive(config: &Config, grains: &Grains) -> WallDrive {
+/// How `config`'s `[walls]` drives the top wall along z, for a system of grains of
+/// total mass `total_mass` (a pressure wall of `walls.mass = 0` weighs as much as all
+/// of them: [`Simulation::total_mass`](dem_core::Simulation::total_mass), summed in the
+/// order of their ids so that a re-ordered or split state gives the same mass).
+pub fn top_wall_drive(config: &Config, total_mass: f64) -> WallDrive {
     let w = &config.walls;
     match w.top {
         TopWallControl::Height => WallDrive::Fixed,
@@ -250,18 +251,7 @@ pub fn top_wall_drive(config: &Config, grains: &Grains) -> WallDrive {
             points: w.velocity_table.iter().map(|p| (p[0], p[1])).collect(),
         }),
         TopWallControl::Pressure => {
-            let mass = if w.mass > 0.0 {
-                w.mass
-            } else {
-                let mut by_id: Vec<(u64, f64)> = grains
-                    .id
-                    .iter()
-                    .copied()
-                    .zip(grains.mass.iter().copied())
-                    .collect();
-                by_id.sort_unstable_by_key(|g| g.0);
-                by_id.iter().map(|g| g.1).sum()
-            };
+            let mass = if w.mass > 0.0 { w.mass } else { total_mass };
             WallDrive::Pressure(PressureControl {
                 pressure: w.pressure_kn * config.normal_stiffness(),
                 mass,

@@ -224,7 +224,9 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
     /// Runs the stages to their end (or to a stop).
     pub fn run(&mut self) -> Result<Outcome> {
         // the top wall along z, in the shear and the relaxation ([walls])
-        let drive = crate::engine::top_wall_drive(self.config, self.sim.grains());
+        // (collective when split: every rank takes part)
+        let total_mass = self.sim.total_mass();
+        let drive = crate::engine::top_wall_drive(self.config, total_mass);
         self.sim
             .set_wall_drive(WallSide::Top, drive)
             .map_err(|e| crate::StudyError::Failed(format!("invalid [walls]: {e}")))?;

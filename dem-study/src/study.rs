@@ -441,12 +441,6 @@ fn release(link: &RankLink) {
 
 /// What a split run cannot do yet, refused by every rank alike.
 fn check_splittable(config: &Config) -> Result<()> {
-    if config.walls.top != dem_io::config::TopWallControl::Height {
-        bail!(
-            "walls.top = {:?}: a top wall driven by a load or a velocity table does not run split over MPI ranks yet (its load is not summed across them); run as one process",
-            config.walls.top
-        );
-    }
     if config.sampling.energy_every > 0 {
         bail!(
             "sampling.energy_every = {}: the energy tally does not run split over MPI ranks yet; set it to 0 or run as one process",

@@ -202,26 +202,49 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
     }
 
+    /// The mass of the whole system, every grain's summed in the order of their ids
+    /// (so the same on any storage order and, split over ranks, on every rank and any
+    /// rank count; collective when split).
+    pub fn total_mass(&mut self) -> f64 {
+        let owned = self.owned();
+        let g = &self.grains;
+        let mine: Vec<(u64, f64)> = g.id[..owned]
+            .iter()
+            .copied()
+            .zip(g.mass[..owned].iter().copied())
+            .collect();
+        let mut by_id = match self.split.as_mut() {
+            Some(split) => split.share_by_id(&mine),
+            None => mine,
+        };
+        by_id.sort_unstable_by_key(|g| g.0);
+        by_id.iter().map(|g| g.1).sum()
+    }
+
     /// Whether any wall moves along z.
     pub(crate) fn walls_driven(&self) -> bool {
         self.driven.iter().any(|d| d.drive != WallDrive::Fixed)
     }
 
     /// The force of the grains on each driven wall along z, from the wall forces of
-    /// the last evaluation (summed in candidate order: the same for any thread count).
+    /// the last evaluation, summed in the order of the grains' ids. Split over ranks
+    /// (collective), every rank sums the terms of every rank's grains in that order, so
+    /// the load is the same on every rank and on any rank count.
     pub(crate) fn measure_wall_loads(&mut self) {
         if !self.walls_driven() {
             return;
         }
         // summed in the order of the grains' ids, so that the sum does not depend on
-        // the grains' order in memory (a resumed run re-orders them)
+        // the grains' order in memory (a resumed run re-orders them) nor on the ranks
         // (into a buffer kept between steps: this runs every step of a driven wall)
         let mut terms = std::mem::take(&mut self.load_terms);
         terms.clear();
+        let owned = self.owned();
         terms.extend(
             self.wall_candidates
                 .iter()
                 .zip(&self.wall_forces)
+                .filter(|(c, _)| (c.grain as usize) < owned)
                 .map(|(c, wf)| {
                     (
                         c.wall,
@@ -231,6 +254,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 })
                 .filter(|t| t.2 != 0.0),
         );
+        if let Some(split) = self.split.as_mut() {
+            split.share_load_terms(&mut terms);
+        }
         terms.sort_unstable_by_key(|t| (t.0, t.1));
         for d in &mut self.driven {
             d.load = 0.0;

@@ -58,6 +58,62 @@ pub(crate) struct Split {
     pub(crate) sent: Traffic,
 }
 
+impl Split {
+    /// Every rank's `mine`, by rank, on every rank (an all-gather; collective),
+    /// counted with the per-step traffic.
+    fn all_gather(&mut self, mine: Vec<u8>) -> Vec<Vec<u8>> {
+        let me = self.link.rank();
+        let outgoing: Vec<Vec<u8>> = (0..self.link.ranks())
+            .map(|r| if r == me { Vec::new() } else { mine.clone() })
+            .collect();
+        for out in outgoing.iter().filter(|o| !o.is_empty()) {
+            self.sent.refresh_bytes += out.len() as u64;
+            self.sent.refresh_messages += 1;
+        }
+        let mut all = self.link.exchange_bytes(&outgoing);
+        all[me] = mine;
+        all
+    }
+
+    /// Every rank's wall load terms `(wall, grain id, force z)` in place of this
+    /// rank's `terms`, on every rank (collective).
+    pub(crate) fn share_load_terms(&mut self, terms: &mut Vec<(u8, u64, f64)>) {
+        let mut mine = Vec::with_capacity(terms.len() * 17);
+        for &(wall, id, f) in terms.iter() {
+            mine.push(wall);
+            mine.extend_from_slice(&id.to_le_bytes());
+            mine.extend_from_slice(&f.to_bits().to_le_bytes());
+        }
+        terms.clear();
+        for bytes in self.all_gather(mine) {
+            for t in bytes.chunks_exact(17) {
+                terms.push((t[0], word(&t[1..9]), f64::from_bits(word(&t[9..17]))));
+            }
+        }
+    }
+
+    /// Every rank's owned `(id, value)` pairs, on every rank (collective).
+    pub(crate) fn share_by_id(&mut self, mine: &[(u64, f64)]) -> Vec<(u64, f64)> {
+        let mut bytes = Vec::with_capacity(mine.len() * 16);
+        for &(id, v) in mine {
+            bytes.extend_from_slice(&id.to_le_bytes());
+            bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+        }
+        self.all_gather(bytes)
+            .iter()
+            .flat_map(|b| b.chunks_exact(16))
+            .map(|t| (word(&t[..8]), f64::from_bits(word(&t[8..]))))
+            .collect()
+    }
+}
+
+/// A little-endian `u64` from 8 bytes.
+fn word(b: &[u8]) -> u64 {
+    let mut w = [0u8; 8];
+    w.copy_from_slice(b);
+    u64::from_le_bytes(w)
+}
+
 /// What a rank of a split run sent to the others so far: bytes and messages that
 /// carried any (a rank sends nothing to the ranks whose bricks are beyond its grains'
 /// reach), at each step's ghost refresh and at the rebuilds.
@@ -214,8 +270,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// by the rank's (its grains in the spatial order at every rebuild, when one is
     /// set).
     ///
-    /// Refused: a grid of another size than the ranks, an energy tally, or walls
-    /// driven by a load (their load would need a sum over the ranks).
+    /// Refused: a grid of another size than the ranks, or an energy tally. A wall
+    /// driven by a load has its load summed over every rank's grains in the order of
+    /// their ids, so it moves alike on every rank.
     pub fn split_over(
         &mut self,
         link: Box<dyn Transport>,
@@ -240,13 +297,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 key: "energy",
                 value: 1.0,
                 allowed: "no energy tally in a run split over ranks (not yet summed across them)",
-            });
-        }
-        if self.walls_driven() {
-            return Err(CoreError::InvalidSetting {
-                key: "walls",
-                value: 1.0,
-                allowed: "walls at a set velocity in a run split over ranks (a wall driven by a load needs its load summed across them, not yet done)",
             });
         }
         if self.needs_rebuild || self.reference_positions.len() != self.grains.len() {
