@@ -570,6 +570,50 @@ fn a_split_shear_under_a_pressure_wall_writes_the_series_of_one_process() {
     }
 }
 
+/// A sweep over two strain rates on 2 ranks: rank 0 announces each run, every rank
+/// splits its engine in turn, and each run writes the series of one process, byte
+/// for byte, as does the gathered steady table.
+#[test]
+fn a_split_sweep_writes_the_runs_of_one_process() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-sweep");
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).expect("a folder");
+    let study = base.join("sweep.toml");
+    let text_in = std::fs::read_to_string(split_study())
+        .expect("the study")
+        .replace(
+            "[preparation]\n",
+            &format!("[preparation]\nfrom = {:?}\n", s(prepared())),
+        )
+        + "\n[sweep]\nstrain_rates_tcol = [2.4e-3, 4.8e-3]\n";
+    std::fs::write(&study, text_in).expect("a study file");
+    let (one, two) = (base.join("one"), base.join("two"));
+    run_any(0, &["run", s(&study), "--out", s(&one)]);
+    let stdout = run_any(2, &["run", s(&study), "--out", s(&two)]);
+    let runs: Vec<_> = std::fs::read_dir(&one)
+        .expect("the sweep folder")
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().contains("-rate"))
+        .collect();
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    for run in &runs {
+        same_series(
+            &one.join(run),
+            &two.join(run),
+            &format!("sweep run {run:?}"),
+        );
+    }
+    // (the last column names each run's folder)
+    let steady = |dir: &Path| {
+        std::fs::read_to_string(dir.join("steady.csv"))
+            .expect("steady.csv")
+            .replace(s(dir), "DIR")
+    };
+    assert_eq!(steady(&one), steady(&two), "steady.csv");
+    assert!(stdout.contains("sweep: run"), "{stdout}");
+}
+
 /// A shear stopped on 3 ranks resumes on 2 ranks, and on one process, into the series
 /// of the run that never stopped, byte for byte (its checkpoint is the whole system,
 /// gathered).

@@ -259,6 +259,9 @@ pub trait Transport: Send {
     /// Ends the whole run at once, every rank, with `code` (after an error on this rank
     /// that the others cannot know of: they would otherwise wait for it for ever).
     fn abort(&self, code: i32) -> !;
+    /// Another handle on the same ranks, for a later engine of the same process (a
+    /// sweep splits one engine per run, one after another, over the same ranks).
+    fn duplicate(&self) -> Box<dyn Transport>;
 }
 
 /// The one rank of a run that is not split: every collective returns its own input.
@@ -288,6 +291,9 @@ impl Transport for Solo {
     fn broadcast_bytes(&mut self, _bytes: &mut Vec<u8>) {}
     fn abort(&self, code: i32) -> ! {
         std::process::exit(code)
+    }
+    fn duplicate(&self) -> Box<dyn Transport> {
+        Box::new(Solo)
     }
 }
 

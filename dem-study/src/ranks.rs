@@ -13,7 +13,10 @@ use std::sync::Mutex;
 
 /// The ranks a study runs on, with the transport the engine takes at the split.
 pub struct RankLink {
+    /// The transport of this run's engine (taken once per run).
     transport: Mutex<Option<Box<dyn Transport>>>,
+    /// A handle kept for the announcements between a sweep's runs.
+    spare: Mutex<Box<dyn Transport>>,
     rank: usize,
     ranks: usize,
     grid: Option<[usize; 3]>,
@@ -36,6 +39,7 @@ impl RankLink {
         Self {
             rank: transport.rank(),
             ranks: transport.ranks(),
+            spare: Mutex::new(transport.duplicate()),
             transport: Mutex::new(Some(transport)),
             grid,
         }
@@ -56,7 +60,8 @@ impl RankLink {
         self.rank == 0
     }
 
-    /// The transport (once: the engine keeps it).
+    /// The transport of this run (once: its engine keeps it; a sweep's next run gets
+    /// another with [`announce`](Self::announce) and [`next_run`](Self::next_run)).
     pub(crate) fn take(&self) -> crate::Result<Box<dyn Transport>> {
         self.transport
             .lock()
@@ -64,9 +69,30 @@ impl RankLink {
             .take()
             .ok_or_else(|| {
                 crate::StudyError::Failed(
-                    "the MPI ranks were already handed to an engine (one split per process)".into(),
+                    "the MPI ranks were already handed to this run's engine".into(),
                 )
             })
+    }
+
+    /// Rank 0 tells the others whether another run of a sweep follows (`true`) or
+    /// the sweep ended (collective: each other rank waits in
+    /// [`next_run`](Self::next_run)); a run that follows gets its transport.
+    pub(crate) fn announce(&self, another: bool) {
+        self.broadcast_flag(&mut vec![u8::from(another)]);
+    }
+
+    /// The other side of [`announce`](Self::announce): whether another run follows.
+    pub(crate) fn next_run(&self) -> bool {
+        let mut flag = Vec::new();
+        self.broadcast_flag(&mut flag);
+        flag.first() == Some(&1)
+    }
+
+    fn broadcast_flag(&self, flag: &mut Vec<u8>) {
+        let spare = self.spare.lock().unwrap_or_else(|e| e.into_inner());
+        let mut handle = spare.duplicate();
+        handle.broadcast_bytes(flag);
+        *self.transport.lock().unwrap_or_else(|e| e.into_inner()) = Some(spare.duplicate());
     }
 
     /// The process grid for `domain`: `engine.ranks` checked against the rank count,

@@ -112,12 +112,26 @@ where
     /// The side of a rank other than 0 in a split study ([`RunOptions::ranks`]): it
     /// waits for rank 0's engine state, then steps the stages' engine split with
     /// it, writing nothing (rank 0 writes). Returns when rank 0 has no stage to run.
+    /// A sweep is followed run by run, as rank 0 announces them.
     pub fn follow(&self, text: &str, options: &RunOptions<'_>) -> crate::Result<Outcome> {
-        Ok(self.follow_inner(text, options)?)
+        let config = parse_quiet(text, "study.toml", options.allow_unstable)?;
+        let Some(link) = options.ranks else {
+            return Err(anyhow::anyhow!("follow: no MPI ranks to follow").into());
+        };
+        if config.sweep.strain_rates_tcol.is_empty() && config.sweep.box_lengths.is_empty() {
+            return Ok(self.follow_inner(Some(text), options)?);
+        }
+        let mut outcome = Outcome::Finished;
+        while link.next_run() {
+            // (each run's own study, which rank 0 hands over with its state)
+            outcome = self.follow_inner(None, options)?;
+        }
+        Ok(outcome)
     }
 
-    fn follow_inner(&self, text: &str, options: &RunOptions<'_>) -> Result<Outcome> {
-        let config = parse_quiet(text, "study.toml", options.allow_unstable)?;
+    /// Follows one run: of the study `text`, or (`None`) of the study the state
+    /// handed over was written with (a sweep's run).
+    fn follow_inner(&self, text: Option<&str>, options: &RunOptions<'_>) -> Result<Outcome> {
         let Some(link) = options.ranks else {
             bail!("follow: no MPI ranks to follow");
         };
@@ -127,10 +141,13 @@ where
         if bytes.is_empty() {
             return Ok(Outcome::Finished);
         }
-        check_splittable(&config)?;
         let handshake: Handshake<P, W> = postcard::from_bytes(&bytes)
             .map_err(|e| anyhow::anyhow!("the hand-over from rank 0 does not decode: {e}"))?;
         let ckpt = handshake.checkpoint()?;
+        let text = text.unwrap_or(&ckpt.state.config_toml).to_string();
+        let text = text.as_str();
+        let config = parse_quiet(text, "study.toml", options.allow_unstable)?;
+        check_splittable(&config)?;
         let mut sim = self.engine_from_checkpoint(&config, &ckpt, None)?;
         sim.set_summation(config.engine.summation_for(true));
         let grid = link.grid(sim.domain())?;
@@ -187,12 +204,13 @@ where
                 release(link);
             }
             outcome
-        } else if session.options.ranks.is_some() {
-            bail!(
-                "a [sweep] does not run split over MPI ranks: run each of its runs as a study of its own"
-            )
         } else {
-            sweep::run_sweep(self, &config, base, dir, session)
+            let outcome = sweep::run_sweep(self, &config, base, dir, session);
+            if let Some(link) = session.options.ranks {
+                // finished or stopped: the other ranks wait for no further run
+                link.announce(false);
+            }
+            outcome
         }
     }
 

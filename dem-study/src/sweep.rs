@@ -87,6 +87,10 @@ where
                     "sweep: run L = {l}, gamma_dot t_col = {rate:e} in {}",
                     sub_dir.display()
                 );
+                if let Some(link) = session.options.ranks {
+                    // split: the other ranks follow this run
+                    link.announce(true);
+                }
                 if study.run_study(&text, base, &sub_dir, session)? == Outcome::Stopped {
                     return Ok(Outcome::Stopped);
                 }

@@ -198,4 +198,10 @@ impl Transport for MpiTransport {
     fn abort(&self, code: i32) -> ! {
         self.world.abort(code)
     }
+
+    fn duplicate(&self) -> Box<dyn Transport> {
+        // (the world communicator again: engines of one process use it one after
+        // another, never at once)
+        Box::new(Self::new(SimpleCommunicator::world()))
+    }
 }
