@@ -4,9 +4,10 @@
 //! and, for the longest constant-volume run, at strains 1, 10, 100, 1000 and its last
 //! (the paper's Fig. configs, from `profiles.csv`),
 //! and the window's P and τ against γ̇ t_col (log-log) with the paper's Bagnold lines
-//! `180 (γ̇ t_col)²` and `62 (γ̇ t_col)²`. Each run is labelled by its folder, rate
-//! and strain window: none of these runs is steady (see `summary.json`), so the
-//! figures compare transients.
+//! `180 (γ̇ t_col)²` and `62 (γ̇ t_col)²`; for a rate run in boxes of several sizes,
+//! P/k_n against γ and the last window's profile per box (the paper's Fig. L, zvxL).
+//! Each run is labelled by its folder, rate and whether its `summary.json` calls its
+//! last window steady ("steady", "not steady", or "running" before it has one).
 
 use crate::reconcile::read_series;
 use anyhow::{Context, Result};
@@ -21,6 +22,8 @@ type Row = HashMap<String, f64>;
 struct Run {
     label: String,
     rate: f64,
+    /// Grains in the box.
+    grains: u64,
     /// Whether the top wall held a pressure (such a run is left out of the rate figure,
     /// whose Bagnold lines are the paper's constant-volume ones).
     pressure_held: bool,
@@ -48,9 +51,20 @@ fn load(dir: &Path) -> Result<Run> {
         }
     };
     let pressure_held = study_of(dir)?.walls.top == TopWallControl::Pressure;
+    let steady = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|s| s["steady_state"]["steadiness"]["steady"].as_bool());
+    let finished = info["status"].as_str() == Some("finished");
+    let state = match (finished, steady) {
+        (true, Some(true)) => "steady",
+        (true, _) => "not steady",
+        (false, _) => "running",
+    };
     Ok(Run {
-        label: format!("{name} (γ̇ t_col = {rate:.1e})"),
+        label: format!("{name} (γ̇ t_col = {rate:.1e}, {state})"),
         rate,
+        grains: info["grains"].as_u64().unwrap_or(0),
         pressure_held,
         thermo: read_series(&dir.join("thermo.csv"))?,
         mixing: optional("mixing.csv")?,
@@ -116,6 +130,7 @@ pub fn run(args: &[String]) -> Result<()> {
     if dirs.is_empty() {
         dirs = [
             "studies/results/rate-2.4e-2-half-space",
+            "studies/results/rate-2.4e-2-131420-half-space",
             "studies/results/rate-7.6e-3-half-space",
             "studies/results/rate-7.6e-3",
             "studies/results/rate-2.4e-3",
@@ -150,7 +165,7 @@ pub fn run(args: &[String]) -> Result<()> {
         .collect();
     chart(
         "pressure.png",
-        "P/k_n against strain (transients: not steady)",
+        "P/k_n against strain",
         "shear strain γ",
         "P / k_n",
         &pressure,
@@ -161,7 +176,7 @@ pub fn run(args: &[String]) -> Result<()> {
         .collect();
     chart(
         "shear_stress.png",
-        "τ/k_n = −σ_xz/k_n against strain (transients: not steady)",
+        "τ/k_n = −σ_xz/k_n against strain",
         "shear strain γ",
         "τ / k_n",
         &shear,
@@ -235,6 +250,54 @@ pub fn run(args: &[String]) -> Result<()> {
         chart(
             "profiles_at_strains.png",
             &format!("v_x/v_aff against z/L as the shear goes on: {}", long.label),
+            "v_x / v_aff",
+            "z / L",
+            &series,
+        )?;
+    }
+    // the paper's Fig. L and zvxL: a rate run in boxes of several sizes
+    let mut rates: Vec<f64> = runs.iter().map(|r| r.rate).collect();
+    rates.sort_by(f64::total_cmp);
+    rates.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs());
+    for rate in rates {
+        let mut sizes: Vec<&Run> = runs
+            .iter()
+            .filter(|r| (r.rate - rate).abs() <= 1e-9 * rate.abs() && !r.pressure_held)
+            .collect();
+        sizes.sort_by_key(|r| r.grains);
+        sizes.dedup_by_key(|r| r.grains);
+        if sizes.len() < 2 {
+            continue;
+        }
+        let name = |r: &Run| format!("N = {}: {}", r.grains, r.label);
+        let series: Vec<Series> = sizes
+            .iter()
+            .map(|r| line(name(r), pick(&r.thermo, "strain", "P_kn", 1.0)))
+            .collect();
+        chart(
+            &format!("box_sizes_pressure_{rate:e}.png"),
+            &format!("P/k_n against strain in boxes of several sizes, γ̇ t_col = {rate:.1e}"),
+            "shear strain γ",
+            "P / k_n",
+            &series,
+        )?;
+        let series: Vec<Series> = sizes
+            .iter()
+            .map(|r| {
+                let to = last_strain(&r.profiles);
+                let from = to - window.min(0.5 * to);
+                Series {
+                    name: format!("{}, γ ≥ {from:.0}", name(r)),
+                    points: profile_between(&r.profiles, from, to),
+                    markers: true,
+                }
+            })
+            .collect();
+        chart(
+            &format!("box_sizes_profiles_{rate:e}.png"),
+            &format!(
+                "v_x/v_aff against z/L over the last window by box size, γ̇ t_col = {rate:.1e}"
+            ),
             "v_x / v_aff",
             "z / L",
             &series,

@@ -167,6 +167,7 @@ pub fn run(args: &[String]) -> Result<()> {
     if dirs.is_empty() {
         dirs = [
             "studies/results/rate-2.4e-2-half-space",
+            "studies/results/rate-2.4e-2-131420-half-space",
             "studies/results/rate-7.6e-3-half-space",
             "studies/results/rate-7.6e-3",
             "studies/results/rate-2.4e-3",

@@ -178,7 +178,7 @@ fn mean(v: &[f64]) -> f64 {
 }
 
 /// The campaigns of `studies/` with their results folders, in the order they run.
-const CAMPAIGNS: [(&str, &str); 5] = [
+const CAMPAIGNS: [(&str, &str); 6] = [
     (
         "studies/campaign-2.4e-3.toml",
         "studies/results/rate-2.4e-3",
@@ -199,6 +199,11 @@ const CAMPAIGNS: [(&str, &str); 5] = [
     (
         "studies/campaign-7.6e-3-half-space.toml",
         "studies/results/rate-7.6e-3-half-space",
+    ),
+    // the box-size comparison at the fastest rate (it prepares its 131420 grains first)
+    (
+        "studies/campaign-131420-2.4e-2-half-space.toml",
+        "studies/results/rate-2.4e-2-131420-half-space",
     ),
 ];
 
