@@ -570,6 +570,49 @@ fn a_split_shear_under_a_pressure_wall_writes_the_series_of_one_process() {
     }
 }
 
+/// The energy tally split over ranks: each rank's terms in fixed point, summed over
+/// the ranks as integers, so `energy.csv` on 2 and 3 ranks is one process's, byte for
+/// byte (and the other series too).
+#[test]
+fn a_split_energy_tally_writes_the_balance_of_one_process() {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-energy");
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).expect("a folder");
+    let study = base.join("energy.toml");
+    let text_in = std::fs::read_to_string(split_study())
+        .expect("the study")
+        .replace("[sampling]\n", "[sampling]\nenergy_every = 1\n");
+    std::fs::write(&study, text_in).expect("a study file");
+    let shear_into = |ranks: usize, dir: &Path| {
+        let args = [
+            "shear",
+            "--state",
+            s(prepared()),
+            "--config",
+            s(&study),
+            "--out",
+            s(dir),
+        ];
+        run_any(ranks, &args)
+    };
+    let one = base.join("one");
+    shear_into(0, &one);
+    let energy = std::fs::read_to_string(one.join("energy.csv")).expect("energy.csv");
+    assert!(energy.lines().count() > 10, "{energy}");
+    for ranks in [2, 3] {
+        let dir = base.join(format!("ranks{ranks}"));
+        shear_into(ranks, &dir);
+        same_series(&one, &dir, &format!("energy tally, {ranks} ranks"));
+        assert_eq!(
+            std::fs::read_to_string(dir.join("energy.csv"))
+                .ok()
+                .as_deref(),
+            Some(energy.as_str()),
+            "energy.csv on {ranks} ranks"
+        );
+    }
+}
+
 /// A sweep over two strain rates on 2 ranks: rank 0 announces each run, every rank
 /// splits its engine in turn, and each run writes the series of one process, byte
 /// for byte, as does the gathered steady table.

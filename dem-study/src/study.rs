@@ -147,7 +147,6 @@ where
         let text = text.unwrap_or(&ckpt.state.config_toml).to_string();
         let text = text.as_str();
         let config = parse_quiet(text, "study.toml", options.allow_unstable)?;
-        check_splittable(&config)?;
         let mut sim = self.engine_from_checkpoint(&config, &ckpt, None)?;
         sim.set_summation(config.engine.summation_for(true));
         let grid = link.grid(sim.domain())?;
@@ -429,7 +428,6 @@ fn hand_over<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator>(
     text: &str,
     (strain_at_stop, wall_gap, relax_only): (f64, Option<f64>, bool),
 ) -> Result<crate::engine::Engine<P, W, N, I>> {
-    check_splittable(config)?;
     let ckpt = EngineCheckpoint::<P, W>::capture(
         &sim,
         strain_at_stop,
@@ -455,17 +453,6 @@ fn release(link: &RankLink) {
     if let Ok(mut transport) = link.take() {
         transport.broadcast_bytes(&mut Vec::new());
     }
-}
-
-/// What a split run cannot do yet, refused by every rank alike.
-fn check_splittable(config: &Config) -> Result<()> {
-    if config.sampling.energy_every > 0 {
-        bail!(
-            "sampling.energy_every = {}: the energy tally does not run split over MPI ranks yet; set it to 0 or run as one process",
-            config.sampling.energy_every
-        );
-    }
-    Ok(())
 }
 
 /// Refuses a checkpoint that is not this run's, before anything in the folder changes:

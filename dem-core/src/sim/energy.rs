@@ -270,7 +270,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             self.setup()?;
         }
         let initial = self.energy_levels();
-        let power = self.step_work();
+        let power = self.work_over_ranks();
         self.energy = Some(Box::new(EnergyTally {
             sum: power,
             first: power,
@@ -301,22 +301,66 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         self.energy = tally.map(Box::new);
     }
 
-    /// The energy balance now, when the tally is on.
-    pub fn energy_book(&self) -> Option<EnergyBook> {
-        let tally = self.energy.as_ref()?;
+    /// The energy balance now, when the tally is on (collective when split: every rank
+    /// calls it, and every rank gets the whole system's).
+    pub fn energy_book(&mut self) -> Option<EnergyBook> {
+        let (initial, work) = {
+            let tally = self.energy.as_ref()?;
+            (tally.initial, tally.work())
+        };
         Some(EnergyBook {
             now: self.energy_levels(),
-            initial: tally.initial,
-            work: tally.work(),
+            initial,
+            work,
         })
     }
 
+    /// The step's work by kind over the whole system: split over ranks, each rank's
+    /// terms (ghosts at their owners' full-step and half-step velocities) summed over
+    /// the ranks in fixed point, so the same bits on any rank count (collective).
+    fn work_over_ranks(&mut self) -> WorkTerms<ExactSum> {
+        if self.split.is_none() {
+            return self.step_work(None);
+        }
+        self.refresh_ghosts();
+        let ghosts = self.ghost_half_step();
+        let w = self.step_work(ghosts.as_deref());
+        let mut sums = w.to_array();
+        self.sum_exact_over_ranks(&mut sums);
+        WorkTerms::from_array(sums)
+    }
+
+    /// Fixed-point sums replaced by their sums over the ranks: integers, so exact and
+    /// in any order (collective; nothing when not split).
+    fn sum_exact_over_ranks(&mut self, sums: &mut [ExactSum]) {
+        let Some(split) = self.split.as_mut() else {
+            return;
+        };
+        // four 32-bit limbs of each two's-complement sum, added as integers (no limb
+        // overflows for fewer than 2^32 ranks), then carried back together modulo 2^128
+        let mut limbs: Vec<u64> = sums
+            .iter()
+            .flat_map(|s| {
+                let u = s.0 as u128;
+                (0..4).map(move |k| ((u >> (32 * k)) & 0xffff_ffff) as u64)
+            })
+            .collect();
+        split.link.sum_all(&mut limbs);
+        for (s, l) in sums.iter_mut().zip(limbs.chunks_exact(4)) {
+            let u = l.iter().enumerate().fold(0u128, |u, (k, &x)| {
+                u.wrapping_add(u128::from(x) << (32 * k))
+            });
+            s.0 = u as i128;
+        }
+    }
+
     /// The kinetic energies of the grains and the elastic energy of their contacts
-    /// (from the state, the contact histories of the last evaluation).
-    pub fn energy_levels(&self) -> EnergyLevels {
+    /// (from the state, the contact histories of the last evaluation): of the whole
+    /// system, summed over the ranks when split (collective).
+    pub fn energy_levels(&mut self) -> EnergyLevels {
         let g = &self.grains;
         let (mut translational, mut rotational) = (ExactSum::default(), ExactSum::default());
-        for i in 0..g.len() {
+        for i in 0..self.owned() {
             translational.add(0.5 * g.mass[i] * g.velocity[i].norm_squared());
             let w = g.spin[i];
             // I ω² with I = 1/inverse_inertia (a grain of zero inverse inertia does not spin)
@@ -324,21 +368,43 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 rotational.add(0.5 * w.norm_squared() / g.inverse_inertia[i]);
             }
         }
+        let mut kinetic = [translational, rotational];
+        self.sum_exact_over_ranks(&mut kinetic);
         EnergyLevels {
-            kinetic_translational: translational.value(),
-            kinetic_rotational: rotational.value(),
+            kinetic_translational: kinetic[0].value(),
+            kinetic_rotational: kinetic[1].value(),
             stored: self.stored_energy(),
         }
     }
 
     /// The elastic energy of every touching pair and wall contact, or `None` when a
-    /// law does not say.
-    pub fn stored_energy(&self) -> Option<StoredEnergy> {
+    /// law does not say (of the whole system, summed over the ranks when split;
+    /// collective).
+    pub fn stored_energy(&mut self) -> Option<StoredEnergy> {
+        let local = self.local_stored_energy();
+        let mut unknown = [f64::from(u8::from(local.is_none()))];
+        self.max_over_ranks(&mut unknown);
+        let [normal, tangential] = local.unwrap_or_default();
+        let mut sums = [normal, tangential];
+        self.sum_exact_over_ranks(&mut sums);
+        (unknown[0] == 0.0).then(|| StoredEnergy {
+            normal: sums[0].value(),
+            tangential: sums[1].value(),
+        })
+    }
+
+    /// The fixed-point stored energies (normal, tangential) of this rank's contacts: a
+    /// pair on the rank owning its grain of the lower id, a wall contact on its grain's.
+    fn local_stored_energy(&self) -> Option<[ExactSum; 2]> {
         let g = &self.grains;
+        let owned = self.owned();
         let (mut normal, mut tangential) = (ExactSum::default(), ExactSum::default());
         let current = |i: usize| (g.velocity[i], g.spin[i]);
         for (k, pair) in self.pairs.pairs.iter().enumerate() {
             let (i, j) = (pair[0] as usize, pair[1] as usize);
+            if i >= owned {
+                continue;
+            }
             let held = P::HOLDS_APART && self.pair_history.values[k] != P::History::default();
             let Some(geometry) =
                 pair_geometry(&self.domain, g, (i, j), current(i), current(j), held)
@@ -353,6 +419,9 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         }
         for (c, h) in self.wall_candidates.iter().zip(&self.wall_history) {
             let i = c.grain as usize;
+            if i >= owned {
+                continue;
+            }
             let wall = &self.domain.walls[c.wall as usize];
             let held = W::HOLDS_APART && *h != W::History::default();
             let Some(geometry) = wall_geometry((wall, self.wall_extent), g, i, current(i), held)
@@ -363,10 +432,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             normal.add(e.normal);
             tangential.add(e.tangential);
         }
-        Some(StoredEnergy {
-            normal: normal.value(),
-            tangential: tangential.value(),
-        })
+        Some([normal, tangential])
     }
 
     /// Tallies the step just taken (forces of this evaluation, full-step velocities).
@@ -381,7 +447,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     #[cold]
     #[inline(never)]
     fn tally_step_on(&mut self) {
-        let power = self.step_work();
+        let power = self.work_over_ranks();
         if let Some(t) = self.energy.as_mut() {
             t.sum = t.sum.plus_terms(power);
             t.last = power;
@@ -392,9 +458,12 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// `P δt` of the current forces at the current velocities, by kind, in fixed point:
     /// the pairs, wall candidates and grains in fixed chunks handed to the team (the
     /// fixed-point sums do not depend on which member took which chunk).
-    fn step_work(&self) -> WorkTerms<ExactSum> {
+    fn step_work(&self, ghost_half_step: Option<&[(Vec3, Vec3)]>) -> WorkTerms<ExactSum> {
         let dt = self.settings.time_step;
         let g = &self.grains;
+        // split over ranks: a pair counted on the rank owning its grain of the lower id
+        // (listed first), a wall contact and a grain on their owner's
+        let owned = self.owned();
         let (velocity, spin) = (&g.velocity[..], &g.spin[..]);
         let (details, pairs) = (&self.details[..], &self.pairs.pairs[..]);
         let (candidates, wall_forces) = (&self.wall_candidates[..], &self.wall_forces[..]);
@@ -412,12 +481,15 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
         let radius = &g.radius[..];
         let domain = &self.domain;
         let (pair_law, wall_law) = (&self.pair_law, &self.wall_law);
-        let half_step =
-            |i: usize| integrator.before_second_half(step, velocity[i], spin[i], g.load(i));
+        // (a ghost's half-step velocities are its owner's, taken back there)
+        let half_step = |i: usize| match ghost_half_step {
+            Some(ghosts) if i >= owned => ghosts[i - owned],
+            _ => integrator.before_second_half(step, velocity[i], spin[i], g.load(i)),
+        };
         let pair_chunks = details.len().min(pairs.len()).div_ceil(PAIR_CHUNK);
         let wall_chunks = candidates.len().min(wall_forces.len()).div_ceil(WALL_CHUNK);
         let grain_chunks = if damping != 0.0 {
-            g.len().div_ceil(GRAIN_CHUNK)
+            owned.div_ceil(GRAIN_CHUNK)
         } else {
             0
         };
@@ -434,7 +506,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
             if k < pair_chunks {
                 let range = chunk(k, PAIR_CHUNK, details.len().min(pairs.len()));
                 for (d, pair) in details[range.clone()].iter().zip(&pairs[range]) {
-                    if d.normal == ZERO && d.tangential == ZERO {
+                    if (d.normal == ZERO && d.tangential == ZERO) || pair[0] as usize >= owned {
                         continue;
                     }
                     let (i, j) = (pair[0] as usize, pair[1] as usize);
@@ -475,7 +547,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 let len = candidates.len().min(wall_forces.len());
                 let range = chunk(k - pair_chunks, WALL_CHUNK, len);
                 for (c, f) in candidates[range.clone()].iter().zip(&wall_forces[range]) {
-                    if f.normal == ZERO && f.tangential == ZERO {
+                    if (f.normal == ZERO && f.tangential == ZERO) || c.grain as usize >= owned {
                         continue;
                     }
                     let i = c.grain as usize;
@@ -502,7 +574,7 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                     }
                 }
             } else {
-                let range = chunk(k - pair_chunks - wall_chunks, GRAIN_CHUNK, g.len());
+                let range = chunk(k - pair_chunks - wall_chunks, GRAIN_CHUNK, owned);
                 for i in range {
                     let half: Vec3 = half_step(i).0;
                     w.global_damping.add(-damping * half.dot(&velocity[i]) * dt);
@@ -521,6 +593,32 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
 }
 
 impl WorkTerms<ExactSum> {
+    /// The terms in their declared order.
+    fn to_array(self) -> [ExactSum; 7] {
+        [
+            self.normal,
+            self.normal_damping,
+            self.tangential,
+            self.tangential_damping,
+            self.sliding,
+            self.wall_drive,
+            self.global_damping,
+        ]
+    }
+
+    /// The terms from [`to_array`](Self::to_array)'s order.
+    fn from_array(a: [ExactSum; 7]) -> Self {
+        Self {
+            normal: a[0],
+            normal_damping: a[1],
+            tangential: a[2],
+            tangential_damping: a[3],
+            sliding: a[4],
+            wall_drive: a[5],
+            global_damping: a[6],
+        }
+    }
+
     /// Term-by-term sum.
     fn plus_terms(self, other: Self) -> Self {
         self.zip(other, ExactSum::plus)

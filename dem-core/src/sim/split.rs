@@ -270,7 +270,8 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
     /// by the rank's (its grains in the spatial order at every rebuild, when one is
     /// set).
     ///
-    /// Refused: a grid of another size than the ranks, or an energy tally. A wall
+    /// Refused: a grid of another size than the ranks. An energy tally is summed over
+    /// the ranks in fixed point (the same bits on any rank count). A wall
     /// driven by a load has its load summed over every rank's grains in the order of
     /// their ids, so it moves alike on every rank.
     pub fn split_over(
@@ -290,13 +291,6 @@ impl<P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator> Simulation<P, W, 
                 key: "ranks",
                 value: link.ranks() as f64,
                 allowed: "one split per run (this one is split already)",
-            });
-        }
-        if self.energy.is_some() {
-            return Err(CoreError::InvalidSetting {
-                key: "energy",
-                value: 1.0,
-                allowed: "no energy tally in a run split over ranks (not yet summed across them)",
             });
         }
         if self.needs_rebuild || self.reference_positions.len() != self.grains.len() {
