@@ -6,8 +6,9 @@
 //! and the window's P and τ against γ̇ t_col (log-log) with the paper's Bagnold lines
 //! `180 (γ̇ t_col)²` and `62 (γ̇ t_col)²`; for a rate run in boxes of several sizes,
 //! P/k_n against γ and the last window's profile per box (the paper's Fig. L, zvxL).
-//! Each run is labelled by its folder, rate and whether its `summary.json` calls its
-//! last window steady ("steady", "not steady", or "running" before it has one).
+//! Each run is labelled by its folder, rate and state: "steady" or "not steady" (as
+//! its `summary.json` calls its last window) once finished, else "paused", "running"
+//! or "ended by a blow-up".
 
 use crate::reconcile::read_series;
 use anyhow::{Context, Result};
@@ -55,11 +56,12 @@ fn load(dir: &Path) -> Result<Run> {
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|s| s["steady_state"]["steadiness"]["steady"].as_bool());
-    let finished = info["status"].as_str() == Some("finished");
-    let state = match (finished, steady) {
-        (true, Some(true)) => "steady",
-        (true, _) => "not steady",
-        (false, _) => "running",
+    let state = match (info["status"].as_str(), steady) {
+        (Some("finished"), Some(true)) => "steady",
+        (Some("finished"), _) => "not steady",
+        (Some("blew-up"), _) => "ended by a blow-up",
+        (Some("stopped"), _) => "paused",
+        _ => "running",
     };
     Ok(Run {
         label: format!("{name} (γ̇ t_col = {rate:.1e}, {state})"),
