@@ -299,14 +299,9 @@ fn summed_by_block_one_process_differs() {
 #[test]
 fn a_split_summed_by_block_stays_near_one_process() {
     let state = s(prepared());
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-split-by-block");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("a folder");
-    let by_block = dir.join("by_block.toml");
-    let text_in = std::fs::read_to_string(split_study())
-        .expect("the study")
-        .replace("summation = \"by_partner\"", "summation = \"by_block\"");
-    std::fs::write(&by_block, text_in).expect("a study file");
+    let (dir, by_block) = study_variant("dem-cli-mpi-split-by-block", |t| {
+        t.replace("summation = \"by_partner\"", "summation = \"by_block\"")
+    });
     let (one_state, split_state) = (dir.join("one.dem"), dir.join("split.dem"));
     let args = |save: &Path| {
         let mut a = bench_args(state, s(&by_block), "1")
@@ -465,14 +460,18 @@ const SERIES: [&str; 5] = [
 /// `dem shear` of the prepared packing into `dir` on `ranks` ranks (0: one process
 /// without mpirun), stopping after `stop` steps when given.
 fn shear(ranks: usize, dir: &Path, stop: Option<&str>) -> String {
+    shear_study(ranks, &split_study(), dir, stop)
+}
+
+/// [`shear`] with the study file `study`.
+fn shear_study(ranks: usize, study: &Path, dir: &Path, stop: Option<&str>) -> String {
     let _ = std::fs::remove_dir_all(dir);
-    let study = split_study();
     let mut args = vec![
         "shear",
         "--state",
         s(prepared()),
         "--config",
-        s(&study),
+        s(study),
         "--out",
         s(dir),
     ];
@@ -480,6 +479,18 @@ fn shear(ranks: usize, dir: &Path, stop: Option<&str>) -> String {
         args.extend(["--stop-after", n]);
     }
     run_any(ranks, &args)
+}
+
+/// A fresh folder `name` under the tests' temporary folder, holding `study.toml`: the
+/// split study as `edit` changes it.
+fn study_variant(name: &str, edit: impl FnOnce(String) -> String) -> (PathBuf, PathBuf) {
+    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).expect("a folder");
+    let study = base.join("study.toml");
+    let text = edit(std::fs::read_to_string(split_study()).expect("the study"));
+    std::fs::write(&study, text).expect("a study file");
+    (base, study)
 }
 
 /// `dem args` on `ranks` ranks (0: one process), which must succeed; its stdout.
@@ -532,27 +543,11 @@ fn a_split_shear_writes_the_series_of_one_process() {
 /// ranks the same series as one process, byte for byte, and the wall moves.
 #[test]
 fn a_split_shear_under_a_pressure_wall_writes_the_series_of_one_process() {
-    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-pressure");
-    let _ = std::fs::remove_dir_all(&base);
-    std::fs::create_dir_all(&base).expect("a folder");
-    let study = base.join("pressure.toml");
-    let text_in = std::fs::read_to_string(split_study()).expect("the study")
-        + "\n[walls]\ntop = \"pressure\"\npressure_kn = 1e-3\nextent = \"half-space\"\n";
-    std::fs::write(&study, text_in).expect("a study file");
-    let shear_into = |ranks: usize, dir: &Path| {
-        let args = [
-            "shear",
-            "--state",
-            s(prepared()),
-            "--config",
-            s(&study),
-            "--out",
-            s(dir),
-        ];
-        run_any(ranks, &args)
-    };
+    let (base, study) = study_variant("dem-cli-mpi-pressure", |t| {
+        t + "\n[walls]\ntop = \"pressure\"\npressure_kn = 1e-3\nextent = \"half-space\"\n"
+    });
     let one = base.join("one");
-    shear_into(0, &one);
+    shear_study(0, &study, &one, None);
     let heights: Vec<String> = std::fs::read_to_string(one.join("walls.csv"))
         .expect("walls.csv")
         .lines()
@@ -565,7 +560,7 @@ fn a_split_shear_under_a_pressure_wall_writes_the_series_of_one_process() {
     );
     for ranks in [2, 3] {
         let dir = base.join(format!("ranks{ranks}"));
-        shear_into(ranks, &dir);
+        shear_study(ranks, &study, &dir, None);
         same_series(&one, &dir, &format!("pressure wall, {ranks} ranks"));
     }
 }
@@ -575,33 +570,16 @@ fn a_split_shear_under_a_pressure_wall_writes_the_series_of_one_process() {
 /// byte (and the other series too).
 #[test]
 fn a_split_energy_tally_writes_the_balance_of_one_process() {
-    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-energy");
-    let _ = std::fs::remove_dir_all(&base);
-    std::fs::create_dir_all(&base).expect("a folder");
-    let study = base.join("energy.toml");
-    let text_in = std::fs::read_to_string(split_study())
-        .expect("the study")
-        .replace("[sampling]\n", "[sampling]\nenergy_every = 1\n");
-    std::fs::write(&study, text_in).expect("a study file");
-    let shear_into = |ranks: usize, dir: &Path| {
-        let args = [
-            "shear",
-            "--state",
-            s(prepared()),
-            "--config",
-            s(&study),
-            "--out",
-            s(dir),
-        ];
-        run_any(ranks, &args)
-    };
+    let (base, study) = study_variant("dem-cli-mpi-energy", |t| {
+        t.replace("[sampling]\n", "[sampling]\nenergy_every = 1\n")
+    });
     let one = base.join("one");
-    shear_into(0, &one);
+    shear_study(0, &study, &one, None);
     let energy = std::fs::read_to_string(one.join("energy.csv")).expect("energy.csv");
     assert!(energy.lines().count() > 10, "{energy}");
     for ranks in [2, 3] {
         let dir = base.join(format!("ranks{ranks}"));
-        shear_into(ranks, &dir);
+        shear_study(ranks, &study, &dir, None);
         same_series(&one, &dir, &format!("energy tally, {ranks} ranks"));
         assert_eq!(
             std::fs::read_to_string(dir.join("energy.csv"))
@@ -618,18 +596,12 @@ fn a_split_energy_tally_writes_the_balance_of_one_process() {
 /// for byte, as does the gathered steady table.
 #[test]
 fn a_split_sweep_writes_the_runs_of_one_process() {
-    let base = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dem-cli-mpi-sweep");
-    let _ = std::fs::remove_dir_all(&base);
-    std::fs::create_dir_all(&base).expect("a folder");
-    let study = base.join("sweep.toml");
-    let text_in = std::fs::read_to_string(split_study())
-        .expect("the study")
-        .replace(
+    let (base, study) = study_variant("dem-cli-mpi-sweep", |t| {
+        t.replace(
             "[preparation]\n",
             &format!("[preparation]\nfrom = {:?}\n", s(prepared())),
-        )
-        + "\n[sweep]\nstrain_rates_tcol = [2.4e-3, 4.8e-3]\n";
-    std::fs::write(&study, text_in).expect("a study file");
+        ) + "\n[sweep]\nstrain_rates_tcol = [2.4e-3, 4.8e-3]\n"
+    });
     let (one, two) = (base.join("one"), base.join("two"));
     run_any(0, &["run", s(&study), "--out", s(&one)]);
     let stdout = run_any(2, &["run", s(&study), "--out", s(&two)]);

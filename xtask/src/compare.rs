@@ -205,17 +205,18 @@ pub fn run(args: &[String]) -> Result<()> {
         )?;
     }
     // the velocity profile over each run's last window, weighted by grain samples
+    let last_profile = |r: &Run, name: String| {
+        let to = last_strain(&r.profiles);
+        let from = to - window.min(0.5 * to);
+        Series {
+            name: format!("{name}, γ ≥ {from:.0}"),
+            points: profile_between(&r.profiles, from, to),
+            markers: true,
+        }
+    };
     let profiles: Vec<Series> = runs
         .iter()
-        .map(|r| {
-            let to = last_strain(&r.profiles);
-            let from = to - window.min(0.5 * to);
-            Series {
-                name: format!("{}, γ ≥ {from:.0}", r.label),
-                points: profile_between(&r.profiles, from, to),
-                markers: true,
-            }
-        })
+        .map(|r| last_profile(r, r.label.clone()))
         .collect();
     chart(
         "profiles.png",
@@ -283,18 +284,7 @@ pub fn run(args: &[String]) -> Result<()> {
             "P / k_n",
             &series,
         )?;
-        let series: Vec<Series> = sizes
-            .iter()
-            .map(|r| {
-                let to = last_strain(&r.profiles);
-                let from = to - window.min(0.5 * to);
-                Series {
-                    name: format!("{}, γ ≥ {from:.0}", name(r)),
-                    points: profile_between(&r.profiles, from, to),
-                    markers: true,
-                }
-            })
-            .collect();
+        let series: Vec<Series> = sizes.iter().map(|r| last_profile(r, name(r))).collect();
         chart(
             &format!("box_sizes_profiles_{rate:e}.png"),
             &format!(
