@@ -93,3 +93,49 @@ fn moving_top_wall_drags_and_spins_the_grain() {
     approx::assert_relative_eq!(vx, 0.5 * wall_speed, max_relative = 0.1);
     approx::assert_relative_eq!(wy * radius, 0.5 * wall_speed, max_relative = 0.1);
 }
+
+/// The state's bits: every grain's position, velocity and spin.
+fn state_bits(g: &Grains) -> Vec<u64> {
+    (0..g.len())
+        .flat_map(|i| {
+            let (x, v, w) = (g.position[i], g.velocity[i], g.spin[i]);
+            [x, v, w]
+                .into_iter()
+                .flat_map(|a| a.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
+        })
+        .collect()
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+    /// On the box's side of the planes a half-space wall is the paper's plane wall, bit
+    /// for bit: grains pressed a little into both walls (at most 5% of their radius),
+    /// sliding, spinning and moving too slowly to pass a plane, follow the same
+    /// trajectory for 200 steps under either extent.
+    #[test]
+    fn a_half_space_wall_is_the_plane_wall_on_the_box_side(
+        seeds in proptest::collection::vec((0.0f64..0.05, -20.0f64..20.0, -20.0f64..20.0, -50.0f64..50.0), 2..8)
+    ) {
+        let (l, radius, mass) = (12.0, 0.615, 2.504);
+        let mut grains = Vec::new();
+        for (k, &(press, vx, vz, spin)) in seeds.iter().enumerate() {
+            // alternately on the bottom and the top wall, on a grid 2.5 d apart (they
+            // travel less than 0.05 d in the 200 steps, so never meet)
+            let z = if k % 2 == 0 { radius * (1.0 - press) } else { l - radius * (1.0 - press) };
+            let position = Vec3::new(1.5 + 2.5 * (k % 4) as f64, 1.5 + 2.5 * (k / 4) as f64, z);
+            let mut g = Grain::at_rest(k as u64 + 1, 2, radius, mass, position);
+            g.velocity = Vec3::new(vx, 0.0, vz);
+            g.spin = Vec3::new(0.0, spin, 0.0);
+            grains.push(g);
+        }
+        let domain = Domain::shear_cell(l, l, l, Vec3::new(30.0, 0.0, 0.0));
+        let run = |extent: dem_core::WallExtent| {
+            let mut sim = paper_sim(Grains::from_grains(&grains), domain.clone(), undamped_settings(0.4));
+            sim.set_wall_extent(extent);
+            sim.run(200).expect("no grain passes a plane at these speeds");
+            state_bits(sim.grains())
+        };
+        proptest::prop_assert_eq!(run(dem_core::WallExtent::Plane), run(dem_core::WallExtent::HalfSpace));
+    }
+}
