@@ -224,8 +224,14 @@ impl<'a, P: PairLaw, W: WallLaw, N: NeighborFinder, I: Integrator, H: StepHook>
     /// Runs the stages to their end (or to a stop).
     pub fn run(&mut self) -> Result<Outcome> {
         // the top wall along z, in the shear and the relaxation ([walls])
-        // (collective when split: every rank takes part)
-        let total_mass = self.sim.total_mass();
+        // only a pressure wall of walls.mass = 0 weighs the system (collective when split:
+        // every rank has the same study, so all take part or none)
+        let w = &self.config.walls;
+        let total_mass = if w.top == dem_io::config::TopWallControl::Pressure && w.mass <= 0.0 {
+            self.sim.total_mass()
+        } else {
+            0.0
+        };
         let drive = crate::engine::top_wall_drive(self.config, total_mass);
         self.sim
             .set_wall_drive(WallSide::Top, drive)
