@@ -1,5 +1,5 @@
 //! ns per pair contact of every granular model, scalar (`PairLaw::force`) and batched
-//! (`PairLaw::force_batch`, 8 lanes), in one table, with the paper's `HertzMindlin` as
+//! (`PairLaw::force_batch`, `PAIR_LANES` lanes), in one table, with the paper's `HertzMindlin` as
 //! the reference, and the laws a study file chooses by name (`chosen:`, the parts
 //! dispatched at run time). The granular laws have no batched kernel of their own (their
 //! batched column is the trait's lane-by-lane fallback). `-- --quick` measures fewer rounds.

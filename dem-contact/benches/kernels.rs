@@ -1,6 +1,6 @@
 //! Criterion benches of the contact kernels: ns per pair contact (Hertz–Mindlin–Tsuji
 //! with history, about one contact in five sliding, near the share of the sheared
-//! benchmark state), one by one and in batches of 8 lanes, and per wall contact.
+//! benchmark state), one by one and in batches of `PAIR_LANES` lanes, and per wall contact.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use dem_contact::{HertzMindlin, HertzWall, TangentialDisplacement, WallDisplacement};
@@ -118,7 +118,7 @@ fn bench_pair(c: &mut Criterion) {
     });
 }
 
-/// The same contacts through the batched law (8 lanes side by side), as the engine
+/// The same contacts through the batched law (`PAIR_LANES` lanes side by side), as the engine
 /// calls it.
 fn bench_pair_batch(c: &mut Criterion) {
     let law = HertzMindlin::paper();

@@ -3,7 +3,7 @@
 //!
 //! 1. The machine's peaks, measured here: triad bandwidth `a = b + s c` with arrays that
 //!    fit L2, L3 and only main memory; the throughput of `sqrt`, of division and of
-//!    multiply-adds on 8-lane arrays of `f64` (the pair law's lanes), one thread.
+//!    multiply-adds on arrays of `f64` as wide as the pair law's batches (`PAIR_LANES`), one thread.
 //! 2. What one item of each phase costs, counted from the code (the constants below, with
 //!    where they come from): for the pair pass per candidate (screening) and per contact
 //!    (geometry, gather, law, scatter), for the gather and the drift per grain.
@@ -22,9 +22,6 @@ use bench_state::Ckpt;
 use dem_io::checkpoint::read_file;
 use std::hint::black_box;
 use std::time::Instant;
-
-/// Lanes of the pair law's batches.
-const L: usize = dem_core::PAIR_LANES;
 
 /// What one item of a phase costs, counted from the code.
 struct Cost {
@@ -107,10 +104,10 @@ fn triad(len: usize) -> f64 {
 }
 
 /// Seconds per lane-operation of `op`, applied `depth` times in a row to each of 128
-/// independent values (16 vectors of 8 lanes in flight, so that the units' throughput,
+/// independent values (16 registers of 8 lanes in flight, so that the units' throughput,
 /// not their latency, is measured).
 fn lane_throughput(depth: usize, op: impl Fn(f64) -> f64 + Copy) -> f64 {
-    const VALUES: usize = 16 * L;
+    const VALUES: usize = 128;
     const ROUNDS: usize = 20_000;
     let mut x = [0.0_f64; VALUES];
     for (k, v) in x.iter_mut().enumerate() {

@@ -152,6 +152,9 @@ fn reduced_radius_and_mass(ri: f64, rj: f64, mi: f64, mj: f64) -> (f64, f64) {
 /// side rather than lane by lane.
 const VECTOR_CAP_LANES: u32 = 2;
 
+// the lanes' sliding mask is one u64
+const _: () = assert!(PAIR_LANES <= 64);
+
 /// The Coulomb cap of a trial tangential force `F_t = −k_t a ξ − η_t v_t` above the
 /// limit (`|F_t|² = magnitude_sq > limit²`), shared by the scalar and the batched law:
 /// with a stored spring, `F_t` scaled to the limit and (for `k_t a > 0`) `ξ` reset to
@@ -390,15 +393,15 @@ impl PairLaw for HertzMindlin {
             magnitude_sq[l] = tx * tx + ty * ty + tz * tz;
         }
         // stage 4: the Coulomb cap for the lanes in use above the limit: lane by lane
-        // when one slides (most batches hold one: all 8 lanes' square root and two
-        // divisions would cost more), all lanes side by side from VECTOR_CAP_LANES on
+        // when one slides (all lanes' square roots and divisions would cost more),
+        // all lanes side by side from VECTOR_CAP_LANES on
         // (all lanes compared, then the unused ones masked off: one vector compare and
         // its mask, where a loop to `used` extracts the lanes one by one)
-        let mut over = 0u32;
+        let mut over = 0u64;
         for l in 0..L {
-            over |= ((magnitude_sq[l] > limit[l] * limit[l]) as u32) << l;
+            over |= ((magnitude_sq[l] > limit[l] * limit[l]) as u64) << l;
         }
-        over &= (1u32 << used) - 1;
+        over &= u64::MAX.checked_shr((64 - used) as u32).unwrap_or(0);
         out.sliding = [false; L];
         if over.count_ones() >= VECTOR_CAP_LANES {
             // several lanes slide: the cap on all lanes side by side, kept for those above

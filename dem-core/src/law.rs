@@ -124,8 +124,11 @@ impl PairForce {
 }
 
 /// Number of lanes of a [`PairBatch`]: the engine hands touching pairs to a law this
-/// many at a time, so that a law may evaluate them side by side (SIMD).
-pub const PAIR_LANES: usize = 8;
+/// many at a time, so that a law may evaluate them side by side (SIMD). Many more
+/// lanes than one register holds, so that the core overlaps the long square roots and
+/// divisions of several registers and the batch's fixed costs are shared by more pairs;
+/// a batch's arrays still fit in L1.
+pub const PAIR_LANES: usize = 64;
 
 /// The geometry of up to [`PAIR_LANES`] touching pairs, one pair per lane, as a
 /// structure of arrays (`normal[0][l]` is the x component of lane `l`'s normal).
