@@ -12,7 +12,9 @@
 //! `--campaign` instead runs (or resumes) the long campaigns of `studies/` (issue 26)
 //! one after the other, at low priority (`nice -n 19`), each in its committed results
 //! folder: a finished run is skipped, one that blew up is reported and skipped (the
-//! model's limit, see its README), one with a checkpoint is resumed. Ctrl-C pauses the
+//! model's limit, see its README), one with a checkpoint is resumed, and a relaxation
+//! starts (`dem relax`) from the last state of the run it relaxes once that run has
+//! finished, and waits for it before. Ctrl-C pauses the
 //! running one with a checkpoint; the same command continues. At the end it redraws
 //! `studies/results/compare/` and `studies/results/reconciliation.md`.
 //!
@@ -177,46 +179,97 @@ fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
+/// A campaign of `studies/`: its study file, its results folder and, for a relaxation,
+/// the run whose last state it relaxes (`dem relax`, once that run has finished).
+struct Campaign {
+    study: &'static str,
+    dir: &'static str,
+    relaxes: Option<&'static str>,
+}
+
+/// A shear campaign.
+const fn shear(study: &'static str, dir: &'static str) -> Campaign {
+    Campaign {
+        study,
+        dir,
+        relaxes: None,
+    }
+}
+
 /// The campaigns of `studies/` with their results folders, in the order they run.
-const CAMPAIGNS: [(&str, &str); 6] = [
-    (
+const CAMPAIGNS: [Campaign; 8] = [
+    shear(
         "studies/campaign-2.4e-3.toml",
         "studies/results/rate-2.4e-3",
     ),
-    (
+    // the relaxation of the 2.4e-3 steady state (the paper's t_col/tau_r)
+    Campaign {
+        study: "studies/relax-2.4e-3.toml",
+        dir: "studies/results/relax-2.4e-3",
+        relaxes: Some("studies/results/rate-2.4e-3"),
+    },
+    shear(
         "studies/campaign-7.6e-3.toml",
         "studies/results/rate-7.6e-3",
     ),
-    (
+    shear(
         "studies/campaign-2.4e-2.toml",
         "studies/results/rate-2.4e-2",
     ),
     // the two rates that lose a grain through a plane wall, with half-space walls
-    (
+    shear(
         "studies/campaign-2.4e-2-half-space.toml",
         "studies/results/rate-2.4e-2-half-space",
     ),
-    (
+    shear(
         "studies/campaign-7.6e-3-half-space.toml",
         "studies/results/rate-7.6e-3-half-space",
     ),
+    // the relaxation of the highest rate's state at gamma = 3000
+    Campaign {
+        study: "studies/relax-2.4e-2-half-space.toml",
+        dir: "studies/results/relax-2.4e-2-half-space",
+        relaxes: Some("studies/results/rate-2.4e-2-half-space"),
+    },
     // the box-size comparison at the fastest rate (it prepares its 131420 grains first)
-    (
+    shear(
         "studies/campaign-131420-2.4e-2-half-space.toml",
         "studies/results/rate-2.4e-2-131420-half-space",
     ),
 ];
 
+/// A run folder's status (`run.json`), if it has one.
+fn run_status(dir: &Path) -> Option<String> {
+    std::fs::read_to_string(dir.join("run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["status"].as_str().map(String::from))
+}
+
+/// The last state of a finished run: its newest checkpoint (a finished run keeps the
+/// one of its last step).
+fn final_state(dir: &Path) -> Option<PathBuf> {
+    if run_status(dir).as_deref() != Some("finished") {
+        return None;
+    }
+    let mut states: Vec<PathBuf> = std::fs::read_dir(dir.join("checkpoints"))
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "dem"))
+        .collect();
+    // (the names carry the step zero-padded, so the last in order is the newest)
+    states.sort();
+    states.pop()
+}
+
 /// Runs or resumes every campaign (see the module docs), then redraws the comparison.
 fn campaigns(root: &Path, dem: &Path) -> Result<()> {
     // (the comparison's default folders are relative to the workspace root)
     std::env::set_current_dir(root).with_context(|| format!("cannot enter {}", root.display()))?;
-    for (study, dir) in CAMPAIGNS {
-        let (study, dir) = (root.join(study), root.join(dir));
-        let status = std::fs::read_to_string(dir.join("run.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-            .and_then(|v| v["status"].as_str().map(String::from));
+    for campaign in &CAMPAIGNS {
+        let (study, dir) = (root.join(campaign.study), root.join(campaign.dir));
+        let status = run_status(&dir);
         let resumable = std::fs::read_dir(dir.join("checkpoints"))
             .map(|mut d| d.next().is_some())
             .unwrap_or(false);
@@ -250,6 +303,22 @@ fn campaigns(root: &Path, dem: &Path) -> Result<()> {
         command.args(["-n", "19"]).arg(dem);
         if resumable {
             command.arg("resume").arg(&dir);
+        } else if let Some(source) = campaign.relaxes {
+            let Some(state) = final_state(&root.join(source)) else {
+                println!(
+                    "{}: waits for {source} to finish (it relaxes that run's last state)",
+                    dir.display()
+                );
+                continue;
+            };
+            command
+                .arg("relax")
+                .arg("--state")
+                .arg(&state)
+                .arg("--config")
+                .arg(&study)
+                .arg("--out")
+                .arg(&dir);
         } else {
             command.arg("run").arg(&study).arg("--out").arg(&dir);
         }
