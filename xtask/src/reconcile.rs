@@ -11,6 +11,18 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The paper's relaxation rate `t_col/τ_r` (SPEC "Relaxation").
+const PAPER_RELAXATION_RATE: f64 = 2e-6;
+
+/// The relaxation folders (`dem relax` of a campaign's last state) and the run each relaxes.
+const RELAXATIONS: [(&str, &str); 2] = [
+    (
+        "studies/results/relax-2.4e-2-half-space",
+        "rate-2.4e-2-half-space",
+    ),
+    ("studies/results/relax-2.4e-3", "rate-2.4e-3"),
+];
+
 /// The paper's Bagnold prefactors for `P/k_n` and `τ/k_n` (SPEC "Bagnold scaling").
 const PAPER_PRESSURE: f64 = 180.0;
 const PAPER_SHEAR: f64 = 62.0;
@@ -243,10 +255,81 @@ pub fn run(args: &[String]) -> Result<()> {
         md,
         "\nColumns: (a) adds the kinetic pressure of the total velocities, `(2/3) K_trans / V` (LAMMPS's default `press`), in place of the peculiar one; it adds nothing to τ. (b) is the factor f that the paper's t_col would have to be of type 1's for `P = 180 (f γ̇ t_col)²` to hold, and the grain type whose `sqrt(m/d)` is nearest (every type's is ≥ 1, so an f below 1 has none; a t_col of another type also leaves τ/P as it is). (c) is the coarse-grained volume fraction (`fields.csv`, the window's profiles) of the middle half of the gap and of the layers within 3 d of the walls, where grain centres cannot reach: the bulk is denser than the nominal 0.6 (N V / L³), so the reading that the paper's 0.6 is the bulk's puts its nominal fraction at the value given, below 0.6, and a looser packing has a lower pressure at a given rate; this reading moves P away from the paper's, not toward it. (d) compares the two halves of the window: a P that still rises toward the paper's value would favour longer runs."
     )?;
+    relaxations(&mut md)?;
     print!("{md}");
     if let Some(path) = out {
         std::fs::write(&path, &md).with_context(|| format!("{}", path.display()))?;
         println!("written to {}", path.display());
     }
     Ok(())
+}
+
+/// The relaxations' fits (`summary.json` of each folder of [`RELAXATIONS`] that has
+/// one; a relaxation still running is listed with its status) against the paper's
+/// `t_col/τ_r ≈ 2e-6`.
+fn relaxations(md: &mut String) -> Result<()> {
+    writeln!(
+        md,
+        "\n## Relaxation: the shear switched off from a steady state\n\nThe paper: `P(t) ~ exp(−t/τ_r)` with `t_col/τ_r ≈ {PAPER_RELAXATION_RATE:.0e}`, which it reads as the critical strain rate below which the flow is quasistatic and the pressure zero.\n"
+    )?;
+    writeln!(
+        md,
+        "| relaxation | of | steps | P/k_n at the first sample → last | t_col/τ_r (fit) | / paper | status |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    for (dir, of) in RELAXATIONS {
+        let dir = Path::new(dir);
+        let Ok(run) = std::fs::read_to_string(dir.join("run.json")) else {
+            writeln!(
+                md,
+                "| {} | {of} | — | — | — | — | not started |",
+                name_of(dir)
+            )?;
+            continue;
+        };
+        let run: serde_json::Value =
+            serde_json::from_str(&run).with_context(|| format!("{}: run.json", dir.display()))?;
+        let status = run["status"].as_str().unwrap_or("?").to_string();
+        let steps = run["step"].as_u64().unwrap_or(0);
+        let series = read_series(&dir.join("relax.csv")).unwrap_or_default();
+        let first_last = match (series.first(), series.last()) {
+            (Some(a), Some(b)) => format!(
+                "{:.3e} → {:.3e}",
+                a.get("P_kn").copied().unwrap_or(f64::NAN),
+                b.get("P_kn").copied().unwrap_or(f64::NAN)
+            ),
+            _ => "—".to_string(),
+        };
+        let fit = std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| {
+                let r = &v["relaxation"];
+                Some((r["rate_tcol"].as_f64()?, r["rate_tcol_error"].as_f64()?))
+            });
+        let (rate, ratio) = match fit {
+            Some((k, e)) => (
+                format!("{k:.3e} ± {e:.1e}"),
+                format!("{:.0}", k / PAPER_RELAXATION_RATE),
+            ),
+            None => ("(no fit yet)".to_string(), "—".to_string()),
+        };
+        writeln!(
+            md,
+            "| {} | {of} | {steps} | {first_last} | {rate} | {ratio} | {status} |",
+            name_of(dir)
+        )?;
+    }
+    writeln!(
+        md,
+        "\nThe fit is over the whole series from the first sample; the first few hundred t_col hold a faster drop (the collisional part of P), so the exponential is a compromise there."
+    )?;
+    Ok(())
+}
+
+/// A run folder's name.
+fn name_of(dir: &Path) -> String {
+    dir.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
