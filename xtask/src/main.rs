@@ -54,6 +54,15 @@ const TASKS: &[Task] = &[
     },
 ];
 
+/// The release `dem` binary of the workspace at `root`, where cargo put it:
+/// `CARGO_TARGET_DIR` when set, else the workspace's `target/`.
+pub(crate) fn release_dem(root: &std::path::Path) -> std::path::PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| root.join("target"))
+        .join("release/dem")
+}
+
 fn usage() -> String {
     let mut s = String::from("usage: cargo xtask <task> [options]\n\ntasks:\n");
     for t in TASKS {

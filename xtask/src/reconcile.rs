@@ -14,15 +14,6 @@ use std::path::{Path, PathBuf};
 /// The paper's relaxation rate `t_col/τ_r` (SPEC "Relaxation").
 const PAPER_RELAXATION_RATE: f64 = 2e-6;
 
-/// The relaxation folders (`dem relax` of a campaign's last state) and the run each relaxes.
-const RELAXATIONS: [(&str, &str); 2] = [
-    (
-        "studies/results/relax-2.4e-2-half-space",
-        "rate-2.4e-2-half-space",
-    ),
-    ("studies/results/relax-2.4e-3", "rate-2.4e-3"),
-];
-
 /// The paper's Bagnold prefactors for `P/k_n` and `τ/k_n` (SPEC "Bagnold scaling").
 const PAPER_PRESSURE: f64 = 180.0;
 const PAPER_SHEAR: f64 = 62.0;
@@ -128,10 +119,7 @@ fn window_of(dir: &Path, window: f64) -> Result<Window> {
     let volume = length.powi(3);
     let bulk = bulk_fraction(dir, from, length)?;
     Ok(Window {
-        name: dir.file_name().map_or_else(
-            || dir.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        ),
+        name: name_of(dir),
         rate,
         from,
         to: last,
@@ -264,8 +252,8 @@ pub fn run(args: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// The relaxations' fits (`summary.json` of each folder of [`RELAXATIONS`] that has
-/// one; a relaxation still running is listed with its status) against the paper's
+/// The relaxations' fits (`summary.json` of each relaxation campaign of `cargo xtask
+/// reproduce --campaign` that has one; a relaxation still running is listed with its status) against the paper's
 /// `t_col/τ_r ≈ 2e-6`.
 fn relaxations(md: &mut String) -> Result<()> {
     writeln!(
@@ -277,8 +265,11 @@ fn relaxations(md: &mut String) -> Result<()> {
         "| relaxation | of | steps | P/k_n at the first sample → last | t_col/τ_r (fit) | / paper | status |"
     )?;
     writeln!(md, "|---|---|---|---|---|---|---|")?;
-    for (dir, of) in RELAXATIONS {
-        let dir = Path::new(dir);
+    let relaxations = crate::reproduce::CAMPAIGNS
+        .iter()
+        .filter_map(|c| Some((c.dir, c.relaxes?)));
+    for (dir, of) in relaxations {
+        let (dir, of) = (Path::new(dir), name_of(Path::new(of)));
         let Ok(run) = std::fs::read_to_string(dir.join("run.json")) else {
             writeln!(
                 md,
@@ -327,9 +318,10 @@ fn relaxations(md: &mut String) -> Result<()> {
     Ok(())
 }
 
-/// A run folder's name.
+/// A run folder's name (its path when it has none).
 fn name_of(dir: &Path) -> String {
-    dir.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
+    dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }

@@ -181,10 +181,10 @@ fn mean(v: &[f64]) -> f64 {
 
 /// A campaign of `studies/`: its study file, its results folder and, for a relaxation,
 /// the run whose last state it relaxes (`dem relax`, once that run has finished).
-struct Campaign {
-    study: &'static str,
-    dir: &'static str,
-    relaxes: Option<&'static str>,
+pub(crate) struct Campaign {
+    pub(crate) study: &'static str,
+    pub(crate) dir: &'static str,
+    pub(crate) relaxes: Option<&'static str>,
 }
 
 /// A shear campaign.
@@ -197,7 +197,7 @@ const fn shear(study: &'static str, dir: &'static str) -> Campaign {
 }
 
 /// The campaigns of `studies/` with their results folders, in the order they run.
-const CAMPAIGNS: [Campaign; 8] = [
+pub(crate) const CAMPAIGNS: [Campaign; 8] = [
     shear(
         "studies/campaign-2.4e-3.toml",
         "studies/results/rate-2.4e-3",
@@ -382,11 +382,7 @@ pub fn run(args: &[String]) -> Result<()> {
     if !status.success() {
         bail!("building the dem binary failed");
     }
-    // (where cargo put it: CARGO_TARGET_DIR when set, else the workspace's target/)
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"));
-    let dem = target.join("release/dem");
+    let dem = crate::release_dem(&root);
     if o.campaign {
         return campaigns(&root, &dem);
     }

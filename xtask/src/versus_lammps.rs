@@ -705,11 +705,7 @@ pub fn run(args: &[String]) -> Result<()> {
         build.args(["--features", "mpi"]);
     }
     run_checked(&mut build, "cargo build -p dem-cli")?;
-    // (where cargo put it: CARGO_TARGET_DIR when set, else the workspace's target/)
-    let dem = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target"))
-        .join("release/dem");
+    let dem = crate::release_dem(&root());
     let work = root().join("target/versus-lammps");
     std::fs::create_dir_all(&work)?;
     let data = data_file(&o, &dem, &work)?;
